@@ -1,0 +1,370 @@
+//! The components a raylit scene is made of. Pure data: no behaviour beyond small constructors.
+//!
+//! Conventions, for every component here:
+//! - Lengths are in metres (glTF's unit), angles in radians.
+//! - Colours are **linear** RGB (not sRGB), one `f32` per channel.
+//! - Cameras, spot lights and directional lights look down their local **-Z** axis, +Y up (glTF).
+
+use std::sync::Arc;
+
+use glam::{DAffine3, DVec3, Quat, Vec2, Vec3, Vec4};
+
+/// Local transform of an entity relative to its [`Parent`] (or to the world when it has none).
+/// Applied as scale, then rotation, then translation (glTF's TRS order).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    /// Metres.
+    pub translation: Vec3,
+    /// Unit quaternion.
+    pub rotation: Quat,
+    /// Unitless; negative values mirror.
+    pub scale: Vec3,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+impl Transform {
+    pub const IDENTITY: Self = Self { translation: Vec3::ZERO, rotation: Quat::IDENTITY, scale: Vec3::ONE };
+
+    pub fn from_translation(translation: Vec3) -> Self {
+        Self { translation, ..Self::IDENTITY }
+    }
+
+    /// `parent_from_local` in f64 (the precision world transforms are composed in).
+    pub fn parent_from_local(&self) -> DAffine3 {
+        DAffine3::from_scale_rotation_translation(
+            self.scale.as_dvec3(),
+            self.rotation.as_dquat().normalize(),
+            self.translation.as_dvec3(),
+        )
+    }
+}
+
+/// The hierarchy: this entity's [`Transform`] is relative to the parent entity's world transform.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Parent(pub hecs::Entity);
+
+/// Computed by `propagate_transforms`: `world_from_local`, in f64 so that a scene far from the origin can be
+/// rebased on the camera before it is converted to f32 (camera-relative rendering). Do not write it by hand
+/// unless the entity has no [`Transform`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldTransform(pub DAffine3);
+
+impl Default for WorldTransform {
+    fn default() -> Self {
+        Self(DAffine3::IDENTITY)
+    }
+}
+
+impl WorldTransform {
+    pub fn translation(&self) -> DVec3 {
+        self.0.translation
+    }
+    /// The local -Z axis in world space (not normalised when scaled).
+    pub fn forward(&self) -> DVec3 {
+        -self.0.matrix3.z_axis
+    }
+}
+
+/// Triangle geometry, shared between instances through an [`Arc`]: one bottom-level BVH is built per
+/// distinct `Arc<MeshData>` and reused by every entity that holds a clone of it.
+#[derive(Clone, Debug)]
+pub struct Mesh(pub Arc<MeshData>);
+
+/// Vertex attributes and triangles of one mesh in its local space. Attribute vectors are either empty
+/// (attribute absent) or have one entry per position.
+#[derive(Clone, Debug, Default)]
+pub struct MeshData {
+    pub name: String,
+    /// Metres, local space.
+    pub positions: Vec<Vec3>,
+    /// Unit vectors, local space; empty: flat (geometric) normals are used.
+    pub normals: Vec<Vec3>,
+    /// `TEXCOORD_0`: texture coordinates for material textures.
+    pub uv0: Vec<Vec2>,
+    /// `TEXCOORD_1`: the lightmap UV set used by the baker.
+    pub uv1: Vec<Vec2>,
+    /// `COLOR_0`: linear RGBA vertex colours, multiplied into the base colour.
+    pub colors: Vec<Vec4>,
+    /// Three indices per triangle, each `< positions.len()` (checked by [`MeshData::validate`]).
+    pub indices: Vec<u32>,
+}
+
+/// Why a mesh cannot be traced.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum MeshError {
+    IndexCountNotMultipleOfThree(usize),
+    IndexOutOfRange { index: u32, vertex_count: usize },
+    AttributeLength { attribute: &'static str, len: usize, vertex_count: usize },
+}
+
+impl std::fmt::Display for MeshError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MeshError::IndexCountNotMultipleOfThree(n) => write!(f, "{n} indices is not a whole number of triangles"),
+            MeshError::IndexOutOfRange { index, vertex_count } => {
+                write!(f, "index {index} is out of range for {vertex_count} vertices")
+            }
+            MeshError::AttributeLength { attribute, len, vertex_count } => {
+                write!(f, "{attribute} has {len} entries for {vertex_count} vertices")
+            }
+        }
+    }
+}
+
+impl std::error::Error for MeshError {}
+
+impl MeshData {
+    pub fn triangle_count(&self) -> usize {
+        self.indices.len() / 3
+    }
+
+    /// The three vertex indices of triangle `t`.
+    #[inline]
+    pub fn triangle(&self, t: usize) -> [u32; 3] {
+        [self.indices[3 * t], self.indices[3 * t + 1], self.indices[3 * t + 2]]
+    }
+
+    /// Checks the invariants the tracer relies on (index range, attribute lengths).
+    pub fn validate(&self) -> Result<(), MeshError> {
+        let n = self.positions.len();
+        if self.indices.len() % 3 != 0 {
+            return Err(MeshError::IndexCountNotMultipleOfThree(self.indices.len()));
+        }
+        if let Some(&index) = self.indices.iter().find(|&&i| i as usize >= n) {
+            return Err(MeshError::IndexOutOfRange { index, vertex_count: n });
+        }
+        for (attribute, len) in [
+            ("normals", self.normals.len()),
+            ("uv0", self.uv0.len()),
+            ("uv1", self.uv1.len()),
+            ("colors", self.colors.len()),
+        ] {
+            if len != 0 && len != n {
+                return Err(MeshError::AttributeLength { attribute, len, vertex_count: n });
+            }
+        }
+        Ok(())
+    }
+
+    /// Removes triangles with a non-finite vertex or zero area (they can never be hit, and obvhs's
+    /// builder panics on NaN). Returns how many were removed.
+    pub fn drop_degenerate_triangles(&mut self) -> usize {
+        let before = self.triangle_count();
+        let positions = &self.positions;
+        let mut kept = Vec::with_capacity(self.indices.len());
+        for tri in self.indices.chunks_exact(3) {
+            let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| positions[i as usize]);
+            let finite = a.is_finite() && b.is_finite() && c.is_finite();
+            if finite && (b - a).cross(c - a).length_squared() > 0.0 {
+                kept.extend_from_slice(tri);
+            }
+        }
+        self.indices = kept;
+        before - self.triangle_count()
+    }
+
+    /// Local-space bounds of the referenced vertices, or `None` for an empty mesh.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mut it = self.indices.iter().map(|&i| self.positions[i as usize]);
+        let first = it.next()?;
+        Some(it.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+    }
+}
+
+/// How a texture coordinate outside [0, 1] is mapped (glTF sampler wrap modes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Wrap {
+    #[default]
+    Repeat,
+    MirroredRepeat,
+    ClampToEdge,
+}
+
+/// Texture filtering.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Filter {
+    Nearest,
+    #[default]
+    Bilinear,
+}
+
+/// A decoded texture: linear RGBA, rows top to bottom (glTF's UV origin is the top-left corner).
+#[derive(Clone, Debug)]
+pub struct Texture {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec4>,
+}
+
+/// A texture as a material uses it: which UV set, how it wraps and filters, and the
+/// `KHR_texture_transform` applied to the UVs (`uv' = uv_transform * (u, v, 1)`).
+#[derive(Clone, Debug)]
+pub struct TextureBinding {
+    pub texture: Arc<Texture>,
+    pub uv_set: u32,
+    pub wrap_s: Wrap,
+    pub wrap_t: Wrap,
+    pub filter: Filter,
+    /// Rows of a 2×3 affine matrix: `[a, b, tx], [c, d, ty]`.
+    pub uv_transform: [[f32; 3]; 2],
+}
+
+impl TextureBinding {
+    pub const IDENTITY_UV_TRANSFORM: [[f32; 3]; 2] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+    pub fn new(texture: Arc<Texture>) -> Self {
+        Self {
+            texture,
+            uv_set: 0,
+            wrap_s: Wrap::Repeat,
+            wrap_t: Wrap::Repeat,
+            filter: Filter::Bilinear,
+            uv_transform: Self::IDENTITY_UV_TRANSFORM,
+        }
+    }
+}
+
+/// Phong reflectances of a surface. With `t` = base-colour texture × vertex colour (1 where absent) and
+/// `e` = emissive texture (1 where absent), the terms of the lighting model are
+///
+/// - `r_d = diffuse · t`
+/// - `r_s = specular + specular_tinted · t`
+/// - `r_a = ambient · t`
+/// - `k_e = emissive · e`
+///
+/// `specular_tinted` exists so that a metal's specular colour follows its texture; the glTF importer
+/// documents how metallic-roughness maps onto these fields.
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub diffuse: Vec3,
+    pub specular: Vec3,
+    pub specular_tinted: Vec3,
+    /// Phong exponent `ns` (≥ 0).
+    pub shininess: f32,
+    pub ambient: Vec3,
+    /// Emitted radiance added as is (linear RGB; glTF's emissiveFactor × emissiveStrength).
+    pub emissive: Vec3,
+    pub base_color_texture: Option<TextureBinding>,
+    pub emissive_texture: Option<TextureBinding>,
+    /// Multiply the base colour by the mesh's `COLOR_0` when it has one.
+    pub use_vertex_colors: bool,
+}
+
+impl Default for Material {
+    /// A grey, slightly glossy dielectric (what glTF's default material maps to).
+    fn default() -> Self {
+        Self {
+            diffuse: Vec3::splat(1.0),
+            specular: Vec3::splat(0.04),
+            specular_tinted: Vec3::ZERO,
+            shininess: 0.0,
+            ambient: Vec3::splat(1.0),
+            emissive: Vec3::ZERO,
+            base_color_texture: None,
+            emissive_texture: None,
+            use_vertex_colors: true,
+        }
+    }
+}
+
+impl Material {
+    /// A plain Phong material with no textures.
+    pub fn phong(diffuse: Vec3, specular: Vec3, shininess: f32) -> Self {
+        Self { diffuse, specular, shininess, ambient: diffuse, ..Self::default() }
+    }
+
+    pub fn has_specular(&self) -> bool {
+        self.specular.max_element() > 0.0 || self.specular_tinted.max_element() > 0.0
+    }
+
+    /// Whether any direct (diffuse or specular) light can reach the eye from this surface.
+    pub fn reflects_direct_light(&self) -> bool {
+        self.has_specular() || self.diffuse.max_element() > 0.0
+    }
+}
+
+/// How a light's intensity falls off with distance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Falloff {
+    /// KHR_lights_punctual: inverse square, multiplied by the spec's smooth `range` window
+    /// `clamp(1 − (d/range)⁴, 0, 1)²` when the light has a range.
+    #[default]
+    InverseSquare,
+    /// The lecture model: intensity independent of distance (`range` still cuts the light off).
+    None,
+}
+
+/// An omnidirectional point light at the entity's world position.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointLight {
+    /// Linear RGB, multiplied by `intensity`.
+    pub color: Vec3,
+    /// Candela (lm/sr): with inverse-square falloff, the irradiance at distance d facing the light is
+    /// `intensity / d²` lux.
+    pub intensity: f32,
+    /// Metres beyond which the light contributes nothing; `None`: unbounded.
+    pub range: Option<f32>,
+}
+
+/// A spot light at the entity's position, pointing down its local -Z axis. Inside `inner_cone_angle`
+/// it is a point light; between the cones it fades with the KHR_lights_punctual smooth falloff.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotLight {
+    pub color: Vec3,
+    /// Candela, as [`PointLight::intensity`].
+    pub intensity: f32,
+    pub range: Option<f32>,
+    /// Radians, `0 ≤ inner < outer ≤ π/2`.
+    pub inner_cone_angle: f32,
+    pub outer_cone_angle: f32,
+}
+
+/// A light at infinity shining down the entity's local -Z axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectionalLight {
+    pub color: Vec3,
+    /// Lux (lm/m²): the irradiance on a surface facing the light.
+    pub illuminance: f32,
+}
+
+/// Scene ambient light `l_a` (linear RGB); several entities' values add up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AmbientLight(pub Vec3);
+
+/// The projection of a [`Camera`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// Vertical field of view in radians; `aspect_ratio` (width / height) of `None` follows the image.
+    Perspective { yfov: f32, aspect_ratio: Option<f32> },
+    /// Half extents of the view volume in metres (glTF's xmag, ymag).
+    Orthographic { xmag: f32, ymag: f32 },
+}
+
+/// A camera at the entity's world transform, looking down local -Z with +Y up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub projection: Projection,
+    /// Metres: nothing nearer than this is seen.
+    pub znear: f32,
+    /// Metres; `None`: infinite.
+    pub zfar: Option<f32>,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self {
+            projection: Projection::Perspective { yfov: 45f32.to_radians(), aspect_ratio: None },
+            znear: 1e-3,
+            zfar: None,
+        }
+    }
+}
+
+/// A human-readable name (glTF node name), used in reports and bake manifests.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Name(pub String);
