@@ -1,0 +1,336 @@
+//! The two-level BVH raylit traces: one bottom-level BVH ([`Blas`]) per distinct mesh, in the mesh's
+//! local space, and a top-level BVH over the frame's [`Instance`]s in render space.
+//!
+//! Trees are built by obvhs (PLOC, `build_bvh`) and then flattened into raylit's own layout: binary
+//! nodes whose children sit at `first` and `first + 1`, and leaves whose primitives are stored
+//! contiguously in BVH order (so traversal indexes them directly, with no indirection). Traversal is
+//! raylit's own (obvhs's is neither watertight nor packet-capable, see `NOTES-obvhs.md`) and uses the
+//! robust tests of [`crate::intersect`].
+
+use std::sync::Arc;
+
+use glam::{Affine3A, Mat3A, Vec3};
+use obvhs::bvh2::Bvh2;
+
+use crate::components::{Material, MeshData};
+use crate::intersect::{intersect_box, intersect_triangle, TraversalRay};
+use crate::ray::{Hit, Ray};
+
+/// A binary BVH node: a box, and either two children (`count == 0`, children at `first`, `first + 1`)
+/// or a leaf of `count` primitives starting at `first`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct BvhNode {
+    pub lo: Vec3,
+    pub count: u32,
+    pub hi: Vec3,
+    pub first: u32,
+}
+
+impl BvhNode {
+    #[inline]
+    pub fn is_leaf(&self) -> bool {
+        self.count > 0
+    }
+}
+
+/// Flattens an obvhs tree: returns the nodes (same indices as obvhs's) and, for each primitive slot in
+/// BVH order, the original primitive index.
+pub fn flatten_bvh2(bvh: &Bvh2) -> (Vec<BvhNode>, Vec<u32>, usize) {
+    let mut nodes = Vec::with_capacity(bvh.nodes.len());
+    let mut order = Vec::with_capacity(bvh.primitive_indices.len());
+    for n in &bvh.nodes {
+        let (first, count) = if n.prim_count > 0 {
+            let start = order.len() as u32;
+            let range = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+            order.extend_from_slice(&bvh.primitive_indices[range]);
+            (start, n.prim_count)
+        } else {
+            (n.first_index, 0)
+        };
+        nodes.push(BvhNode { lo: n.aabb.min.into(), count, hi: n.aabb.max.into(), first });
+    }
+    let depth = tree_depth(&nodes);
+    (nodes, order, depth)
+}
+
+/// Depth of the tree rooted at node 0 (a single leaf has depth 1; an empty tree 0).
+pub fn tree_depth(nodes: &[BvhNode]) -> usize {
+    if nodes.is_empty() {
+        return 0;
+    }
+    let mut max = 0;
+    let mut stack = vec![(0usize, 1usize)];
+    while let Some((i, d)) = stack.pop() {
+        max = max.max(d);
+        let n = nodes[i];
+        if !n.is_leaf() {
+            stack.push((n.first as usize, d + 1));
+            stack.push((n.first as usize + 1, d + 1));
+        }
+    }
+    max
+}
+
+/// Per-ray traversal counters, reported by the profiler.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TraversalCounts {
+    pub nodes: u32,
+    pub leaves: u32,
+    pub triangles: u32,
+}
+
+impl std::ops::AddAssign for TraversalCounts {
+    fn add_assign(&mut self, o: Self) {
+        self.nodes += o.nodes;
+        self.leaves += o.leaves;
+        self.triangles += o.triangles;
+    }
+}
+
+/// Bottom-level BVH of one mesh, in the mesh's local space.
+#[derive(Debug, Default)]
+pub struct Blas {
+    pub nodes: Vec<BvhNode>,
+    /// Triangle vertices in BVH order.
+    pub triangles: Vec<[Vec3; 3]>,
+    /// Original triangle index of each entry of `triangles`.
+    pub triangle_ids: Vec<u32>,
+    pub depth: usize,
+}
+
+/// Stack size that needs no allocation; deeper trees use a heap stack.
+const INLINE_STACK: usize = 128;
+
+macro_rules! with_stack {
+    ($depth:expr, $stack:ident, $body:block) => {{
+        let mut inline = [0u32; INLINE_STACK];
+        let mut heap = Vec::new();
+        let $stack: &mut [u32] = if $depth < INLINE_STACK {
+            &mut inline
+        } else {
+            heap.resize($depth + 1, 0);
+            &mut heap
+        };
+        $body
+    }};
+}
+
+impl Blas {
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        self.nodes.first().map(|n| (n.lo, n.hi))
+    }
+
+    /// Closest hit along `ray` (local space) among this mesh's triangles, updating `best` when a
+    /// hit wins under [`Hit::is_closer_than`]. Returns whether `best` changed.
+    #[inline]
+    pub fn intersect_closest(&self, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        let mut found = false;
+        with_stack!(self.depth, stack, {
+            let mut sp = 0usize;
+            let mut index = 0usize;
+            loop {
+                let node = &self.nodes[index];
+                counts.nodes += 1;
+                if node.is_leaf() {
+                    counts.leaves += 1;
+                    for slot in node.first as usize..(node.first + node.count) as usize {
+                        counts.triangles += 1;
+                        let [p0, p1, p2] = self.triangles[slot];
+                        if let Some(h) = intersect_triangle(ray, p0, p1, p2, best.t.next_up()) {
+                            let id = self.triangle_ids[slot];
+                            if Hit::is_closer_than(h.t, instance, id, best) {
+                                *best = Hit { t: h.t, instance, triangle: id, u: h.u, v: h.v };
+                                found = true;
+                            }
+                        }
+                    }
+                } else {
+                    let (l, r) = (node.first as usize, node.first as usize + 1);
+                    let tl = self.child_entry(l, ray, best.t);
+                    let tr = self.child_entry(r, ray, best.t);
+                    match (tl, tr) {
+                        (Some(a), Some(b)) => {
+                            let (near, far) = if b < a { (r, l) } else { (l, r) };
+                            stack[sp] = far as u32;
+                            sp += 1;
+                            index = near;
+                            continue;
+                        }
+                        (Some(_), None) => {
+                            index = l;
+                            continue;
+                        }
+                        (None, Some(_)) => {
+                            index = r;
+                            continue;
+                        }
+                        (None, None) => {}
+                    }
+                }
+                if sp == 0 {
+                    return found;
+                }
+                sp -= 1;
+                index = stack[sp] as usize;
+            }
+        })
+    }
+
+    #[inline(always)]
+    fn child_entry(&self, i: usize, ray: &TraversalRay, t_max: f32) -> Option<f32> {
+        let n = &self.nodes[i];
+        intersect_box(n.lo, n.hi, ray.origin, ray.inv_direction, ray.t_min, t_max)
+    }
+
+    /// Whether any triangle blocks `ray` for `t` in `(t_min, t_max)`; stops at the first one found.
+    #[inline]
+    pub fn occluded(&self, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        with_stack!(self.depth, stack, {
+            let mut sp = 0usize;
+            stack[sp] = 0;
+            sp += 1;
+            while sp > 0 {
+                sp -= 1;
+                let node = &self.nodes[stack[sp] as usize];
+                counts.nodes += 1;
+                if intersect_box(node.lo, node.hi, ray.origin, ray.inv_direction, ray.t_min, ray.t_max).is_none() {
+                    continue;
+                }
+                if node.is_leaf() {
+                    counts.leaves += 1;
+                    for slot in node.first as usize..(node.first + node.count) as usize {
+                        counts.triangles += 1;
+                        let [p0, p1, p2] = self.triangles[slot];
+                        if intersect_triangle(ray, p0, p1, p2, ray.t_max).is_some() {
+                            return true;
+                        }
+                    }
+                } else {
+                    stack[sp] = node.first + 1;
+                    stack[sp + 1] = node.first;
+                    sp += 2;
+                }
+            }
+            false
+        })
+    }
+}
+
+/// One mesh placed in the scene for this frame.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub entity: hecs::Entity,
+    pub mesh: Arc<MeshData>,
+    pub blas: Arc<Blas>,
+    /// Camera-relative: render space is world space translated so the camera sits at the origin.
+    pub render_from_local: Affine3A,
+    pub local_from_render: Affine3A,
+    /// Inverse transpose of `render_from_local`'s linear part: maps local normals to render space.
+    pub render_from_local_normal: Mat3A,
+    /// Index into [`SceneBvh::materials`].
+    pub material: u32,
+}
+
+/// The frame's acceleration structure: instances, their materials and the top-level BVH over them.
+#[derive(Debug, Default)]
+pub struct SceneBvh {
+    pub instances: Vec<Instance>,
+    pub materials: Vec<Material>,
+    pub tlas: Vec<BvhNode>,
+    /// Instance index of each top-level leaf slot, in BVH order.
+    pub tlas_instances: Vec<u32>,
+    pub tlas_depth: usize,
+}
+
+impl SceneBvh {
+    /// The closest hit of `ray` (render space) in the scene.
+    pub fn intersect(&self, ray: &Ray, counts: &mut TraversalCounts) -> Hit {
+        let mut best = Hit::MISS;
+        if self.tlas.is_empty() || !ray.is_traceable() {
+            return best;
+        }
+        let top = TraversalRay::new(ray);
+        best.t = ray.t_max;
+        with_stack!(self.tlas_depth, stack, {
+            let mut sp = 1usize;
+            stack[0] = 0;
+            while sp > 0 {
+                sp -= 1;
+                let node = &self.tlas[stack[sp] as usize];
+                counts.nodes += 1;
+                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, best.t).is_none() {
+                    continue;
+                }
+                if node.is_leaf() {
+                    for slot in node.first..node.first + node.count {
+                        let id = self.tlas_instances[slot as usize];
+                        let inst = &self.instances[id as usize];
+                        let local = self.local_ray(inst, ray, best.t);
+                        inst.blas.intersect_closest(&local, id, &mut best, counts);
+                    }
+                } else {
+                    stack[sp] = node.first + 1;
+                    stack[sp + 1] = node.first;
+                    sp += 2;
+                }
+            }
+        });
+        if !best.is_hit() {
+            best.t = f32::INFINITY;
+        }
+        best
+    }
+
+    /// Whether anything blocks `ray` in `(t_min, t_max)`.
+    pub fn occluded(&self, ray: &Ray, counts: &mut TraversalCounts) -> bool {
+        if self.tlas.is_empty() || !ray.is_traceable() {
+            return false;
+        }
+        let top = TraversalRay::new(ray);
+        with_stack!(self.tlas_depth, stack, {
+            let mut sp = 1usize;
+            stack[0] = 0;
+            while sp > 0 {
+                sp -= 1;
+                let node = &self.tlas[stack[sp] as usize];
+                counts.nodes += 1;
+                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, top.t_max).is_none() {
+                    continue;
+                }
+                if node.is_leaf() {
+                    for slot in node.first..node.first + node.count {
+                        let inst = &self.instances[self.tlas_instances[slot as usize] as usize];
+                        let local = self.local_ray(inst, ray, ray.t_max);
+                        if inst.blas.occluded(&local, counts) {
+                            return true;
+                        }
+                    }
+                } else {
+                    stack[sp] = node.first + 1;
+                    stack[sp + 1] = node.first;
+                    sp += 2;
+                }
+            }
+            false
+        })
+    }
+
+    /// `ray` in an instance's local space (same `t` parametrisation: the direction is not renormalised).
+    #[inline]
+    pub fn local_ray(&self, inst: &Instance, ray: &Ray, t_max: f32) -> TraversalRay {
+        let o = inst.local_from_render.transform_point3(ray.origin);
+        let d = inst.local_from_render.transform_vector3(ray.direction);
+        TraversalRay::new(&Ray::new(o, d, ray.t_min, t_max))
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.instances.iter().map(|i| i.blas.triangles.len()).sum()
+    }
+}

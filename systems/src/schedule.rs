@@ -1,0 +1,176 @@
+//! The frame schedule: the one place that knows the order of the systems.
+//!
+//! ```text
+//! propagate_transforms → find the camera (or frame one) → gather_lights → build_bvh
+//!   └─ per screen tile, in parallel, for each sample:
+//!        generate_camera_rays → trace_rays → shade_hits → trace_shadow_rays
+//! → resolve_film
+//! ```
+
+use std::time::Instant;
+
+use glam::{DVec3, Vec3};
+use hecs::World;
+use rayon::prelude::*;
+
+use crate::build_bvh::{build_bvh, BvhCache};
+use crate::bvh::SceneBvh;
+use crate::components::{Mesh, WorldTransform};
+use crate::frame::{tiles, Film, FrameStats, RayBatch, RenderSettings, ShadowRays, Tile, TileResult};
+use crate::gather_lights::gather_lights;
+use crate::generate_camera_rays::generate_camera_rays;
+use crate::lights::LightSet;
+use crate::propagate_transforms::propagate_transforms;
+use crate::ray::Hit;
+use crate::resolve_film::resolve_film;
+use crate::shade_hits::shade_hits;
+use crate::trace_rays::trace_rays;
+use crate::trace_shadow_rays::trace_shadow_rays;
+use crate::view::{auto_frame, find_camera, View};
+
+/// Why a frame could not be rendered.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RenderError {
+    /// The entity given as the camera has no `Camera` component.
+    NotACamera,
+    /// Width or height is zero.
+    EmptyImage,
+}
+
+impl std::fmt::Display for RenderError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RenderError::NotACamera => write!(f, "the chosen camera entity has no Camera component"),
+            RenderError::EmptyImage => write!(f, "the image has zero width or height"),
+        }
+    }
+}
+
+impl std::error::Error for RenderError {}
+
+/// A rendered frame.
+#[derive(Clone, Debug)]
+pub struct FrameOutput {
+    pub film: Film,
+    pub stats: FrameStats,
+    /// Nodes visited per pixel (primary + shadow rays, all samples), when `record_pixel_counts`.
+    pub pixel_nodes: Option<Vec<u32>>,
+    /// Closest hit of each pixel's first sample, row by row.
+    pub first_hits: Vec<Hit>,
+    pub view: View,
+}
+
+/// World-space bounds of every mesh instance.
+pub fn world_bounds(world: &World) -> Option<(DVec3, DVec3)> {
+    let mut out: Option<(DVec3, DVec3)> = None;
+    for (mesh, w) in world.query::<(&Mesh, &WorldTransform)>().iter() {
+        let Some((lo, hi)) = mesh.0.bounds() else { continue };
+        for i in 0..8 {
+            let c = DVec3::new(
+                if i & 1 == 0 { lo.x } else { hi.x } as f64,
+                if i & 2 == 0 { lo.y } else { hi.y } as f64,
+                if i & 4 == 0 { lo.z } else { hi.z } as f64,
+            );
+            let p = w.0.transform_point3(c);
+            if !p.is_finite() {
+                continue;
+            }
+            out = Some(match out {
+                None => (p, p),
+                Some((a, b)) => (a.min(p), b.max(p)),
+            });
+        }
+    }
+    out
+}
+
+/// Resolves the frame's camera into a [`View`]: the chosen one, the first one, or an automatic framing.
+pub fn resolve_view(world: &World, settings: &RenderSettings) -> Result<View, RenderError> {
+    let found = find_camera(world, settings.camera).map_err(|_| RenderError::NotACamera)?;
+    let (camera, world_from_camera) = match found {
+        Some(c) => c,
+        None => {
+            let (lo, hi) = world_bounds(world).unwrap_or((DVec3::splat(-1.0), DVec3::splat(1.0)));
+            auto_frame(lo, hi, settings.width as f64 / settings.height.max(1) as f64)
+        }
+    };
+    Ok(View::new(camera, &world_from_camera, settings.width, settings.height))
+}
+
+/// Renders one frame of `world`. `cache` keeps the BVH between frames: pass the same one each frame.
+pub fn render_frame(world: &mut World, cache: &mut BvhCache, settings: &RenderSettings) -> Result<FrameOutput, RenderError> {
+    if settings.width == 0 || settings.height == 0 {
+        return Err(RenderError::EmptyImage);
+    }
+    propagate_transforms(world);
+    let view = resolve_view(world, settings)?;
+    let lights = gather_lights(world, view.world_origin);
+    cache.preset = settings.build_preset;
+    build_bvh(world, view.world_origin, cache);
+    let build_time = cache.last_build_time;
+    let mut out = render_tiles(&cache.scene, &lights, &view, settings);
+    out.stats.times.bvh_build = build_time;
+    Ok(out)
+}
+
+/// Traces and shades every tile against a built scene (the part of the frame that leaves the World alone).
+pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings) -> FrameOutput {
+    let all = tiles(settings.width, settings.height, settings.tile_size);
+    let results: Vec<TileResult> = all.par_iter().map(|t| render_tile(scene, lights, view, settings, t)).collect();
+    let start = Instant::now();
+    let film = resolve_film(settings.width, settings.height, settings.spp, &results);
+    let mut stats = FrameStats::default();
+    let mut first_hits = vec![Hit::MISS; (settings.width * settings.height) as usize];
+    let mut pixel_nodes = settings.record_pixel_counts.then(|| vec![0u32; first_hits.len()]);
+    for r in &results {
+        stats += r.stats.clone();
+        let w = r.tile.width();
+        for (i, h) in r.first_hits.iter().enumerate() {
+            let (x, y) = (r.tile.x0 + i as u32 % w, r.tile.y0 + i as u32 / w);
+            let idx = (y * settings.width + x) as usize;
+            first_hits[idx] = *h;
+            if let Some(p) = pixel_nodes.as_mut() {
+                p[idx] = r.pixel_nodes[i];
+            }
+        }
+    }
+    stats.times.resolve = start.elapsed();
+    FrameOutput { film, stats, pixel_nodes, first_hits, view: *view }
+}
+
+fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, tile: &Tile) -> TileResult {
+    let n = tile.pixel_count();
+    let mut radiance = vec![Vec3::ZERO; n];
+    let mut pixel_nodes = if settings.record_pixel_counts { vec![0u32; n] } else { Vec::new() };
+    let mut stats = FrameStats::default();
+    let mut batch = RayBatch::default();
+    let mut hits = Vec::with_capacity(n);
+    let mut shadow = ShadowRays::default();
+    let mut first_hits = Vec::new();
+    let spp = settings.spp.max(1);
+    for sample in 0..spp {
+        let t0 = Instant::now();
+        generate_camera_rays(view, tile, sample, spp, &mut batch);
+        let t1 = Instant::now();
+        let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
+        trace_rays(scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts);
+        let t2 = Instant::now();
+        shadow.clear();
+        shade_hits(scene, lights, settings.falloff, settings.background, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
+        let t3 = Instant::now();
+        let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
+        stats.shadow_occluded += trace_shadow_rays(scene, &mut shadow, settings.shadow_order, &mut radiance, counts, &mut stats.shadow_counts);
+        let t4 = Instant::now();
+        stats.primary_rays += batch.rays.len() as u64;
+        stats.primary_hits += hits.iter().filter(|h| h.is_hit()).count() as u64;
+        stats.shadow_rays += shadow.len() as u64;
+        stats.times.ray_generation += t1 - t0;
+        stats.times.primary += t2 - t1;
+        stats.times.shading += t3 - t2;
+        stats.times.shadow += t4 - t3;
+        if sample == 0 {
+            first_hits = hits.clone();
+        }
+    }
+    TileResult { tile: *tile, radiance, pixel_nodes, first_hits, stats }
+}

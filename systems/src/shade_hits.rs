@@ -1,0 +1,130 @@
+//! System: shade a tile's hits with the Phong lighting model, emitting one shadow ray per light that
+//! can contribute.
+//!
+//! Reads: the [`SceneBvh`] (instances, materials), the [`LightSet`], the tile's rays and hits.
+//! Writes: ambient + emitted light (and the background for misses) straight into the tile's radiance,
+//! and the shadow-ray stream: for light `j`, the term `l·(r_d·(n·l) + r_s·(n·h)^ns)` that reaches the
+//! pixel if the ray to the light is unblocked. Runs after `trace_rays`, before `trace_shadow_rays`.
+//!
+//! Per RGB channel, with `n` the shading normal, `l` the unit direction to the light, `v` the unit
+//! direction to the eye and `h = normalize(l + v)`:
+//! `I = Σ_lights visible·[n·l > 0]·(l_s·r_s·max(n·h, 0)^ns + l_d·r_d·(n·l)) + l_a·r_a + k_e`,
+//! with `l_d = l_s` given by [`crate::lights`] and the material terms by [`Material`]'s doc.
+
+use glam::{Vec3, Vec4Swizzles};
+
+use crate::bvh::SceneBvh;
+use crate::components::{Falloff, Material};
+use crate::frame::{RayBatch, ShadowRays, SkipCounters};
+use crate::lights::LightSet;
+use crate::ray::Hit;
+use crate::surface::{offset_ray_origin, surface_point, SurfacePoint};
+
+/// Shadow rays toward point and spot lights stop this fraction short of the light.
+pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
+
+/// The reflectances of a material at a surface point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reflectances {
+    pub diffuse: Vec3,
+    pub specular: Vec3,
+    pub shininess: f32,
+    pub ambient: Vec3,
+    pub emitted: Vec3,
+}
+
+/// Evaluates `material`'s textures and vertex colour at `s`.
+#[inline]
+pub fn reflectances(material: &Material, s: &SurfacePoint) -> Reflectances {
+    let mut t = Vec3::ONE;
+    if let Some(tex) = &material.base_color_texture {
+        t *= tex.sample(s.uv).xyz();
+    }
+    if material.use_vertex_colors {
+        t *= s.color.xyz();
+    }
+    let mut emitted = material.emissive;
+    if let Some(tex) = &material.emissive_texture {
+        if emitted != Vec3::ZERO {
+            emitted *= tex.sample(s.uv).xyz();
+        }
+    }
+    Reflectances {
+        diffuse: material.diffuse * t,
+        specular: material.specular + material.specular_tinted * t,
+        shininess: material.shininess,
+        ambient: material.ambient * t,
+        emitted,
+    }
+}
+
+/// The direct term `l·(r_d·(n·l) + r_s·max(n·h,0)^ns)` for one light, or `None` when `n·l ≤ 0`.
+#[inline]
+pub fn direct_term(r: &Reflectances, n: Vec3, to_light: Vec3, to_eye: Vec3, l: Vec3, has_specular: bool) -> Option<Vec3> {
+    let n_dot_l = n.dot(to_light);
+    if !(n_dot_l > 0.0) {
+        return None;
+    }
+    let mut term = r.diffuse * n_dot_l;
+    if has_specular {
+        let h = (to_light + to_eye).normalize_or_zero();
+        term += r.specular * n.dot(h).max(0.0).powf(r.shininess);
+    }
+    Some(l * term)
+}
+
+/// Shades every hit of the batch; `weight` is the sample's share of its pixel (1/spp).
+#[allow(clippy::too_many_arguments)]
+pub fn shade_hits(
+    scene: &SceneBvh,
+    lights: &LightSet,
+    falloff: Falloff,
+    background: Vec3,
+    batch: &RayBatch,
+    hits: &[Hit],
+    weight: f32,
+    radiance: &mut [Vec3],
+    shadow: &mut ShadowRays,
+    skipped: &mut SkipCounters,
+) {
+    for (i, hit) in hits.iter().enumerate() {
+        let pixel = batch.pixel[i];
+        if !hit.is_hit() {
+            radiance[pixel as usize] += background * weight;
+            continue;
+        }
+        let ray = &batch.rays[i];
+        let inst = &scene.instances[hit.instance as usize];
+        let material = &scene.materials[inst.material as usize];
+        let to_eye = -ray.direction.normalize_or_zero();
+        let s = surface_point(inst, hit.triangle, hit.u, hit.v, to_eye);
+        let r = reflectances(material, &s);
+        radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
+        if !material.reflects_direct_light() {
+            skipped.no_direct_term += lights.lights.len() as u64;
+            continue;
+        }
+        let has_specular = material.has_specular();
+        for (j, light) in lights.lights.iter().enumerate() {
+            let Some(inc) = light.incident(s.p, falloff) else {
+                skipped.out_of_range += 1;
+                continue;
+            };
+            let Some(term) = direct_term(&r, s.ns, inc.to_light, to_eye, inc.radiance, has_specular) else {
+                skipped.facing_away += 1;
+                continue;
+            };
+            if !has_specular {
+                skipped.specular_skipped += 1;
+            }
+            let contribution = term * weight;
+            if !(contribution.max_element() > 0.0) || !contribution.is_finite() {
+                skipped.zero_contribution += 1;
+                continue;
+            }
+            let origin = offset_ray_origin(&s, inc.to_light);
+            let t_max = if inc.distance.is_finite() { inc.distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
+            shadow.push(origin, inc.to_light, t_max, pixel, contribution, j as u32);
+        }
+    }
+}
