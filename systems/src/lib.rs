@@ -36,6 +36,7 @@ pub mod propagate_transforms;
 pub mod ray;
 pub mod resolve_film;
 pub mod schedule;
+pub mod shapes;
 pub mod shade_hits;
 pub mod surface;
 pub mod texture;

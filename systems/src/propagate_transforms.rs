@@ -13,14 +13,18 @@ use hecs::{Entity, World};
 use crate::components::{Parent, Transform, WorldTransform};
 
 pub fn propagate_transforms(world: &mut World) -> usize {
+    // Visit entities in query order (never HashMap order): inserting the missing `WorldTransform`s in a
+    // fixed order keeps archetype layout, and so instance order, the same from run to run.
+    let mut order = Vec::new();
     let mut local: HashMap<Entity, (DAffine3, Option<Entity>)> = HashMap::new();
     for (e, t, p) in world.query::<(Entity, &Transform, Option<&Parent>)>().iter() {
         local.insert(e, (t.parent_from_local(), p.map(|p| p.0)));
+        order.push(e);
     }
     let mut done: HashMap<Entity, DAffine3> = HashMap::with_capacity(local.len());
     let mut broken = 0;
     let mut chain = Vec::new();
-    for &start in local.keys() {
+    for &start in &order {
         if done.contains_key(&start) {
             continue;
         }
@@ -58,10 +62,11 @@ pub fn propagate_transforms(world: &mut World) -> usize {
         }
     }
     let mut missing = Vec::new();
-    for (e, w) in &done {
+    for e in &order {
+        let w = done[e];
         match world.get::<&mut WorldTransform>(*e) {
-            Ok(mut slot) => slot.0 = *w,
-            Err(_) => missing.push((*e, *w)),
+            Ok(mut slot) => slot.0 = w,
+            Err(_) => missing.push((*e, w)),
         }
     }
     for (e, w) in missing {

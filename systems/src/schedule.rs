@@ -57,6 +57,8 @@ pub struct FrameOutput {
     pub pixel_nodes: Option<Vec<u32>>,
     /// Closest hit of each pixel's first sample, row by row.
     pub first_hits: Vec<Hit>,
+    /// The entity of each instance (`Hit::instance` indexes this).
+    pub instance_entities: Vec<hecs::Entity>,
     pub view: View,
 }
 
@@ -135,7 +137,8 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
         }
     }
     stats.times.resolve = start.elapsed();
-    FrameOutput { film, stats, pixel_nodes, first_hits, view: *view }
+    let instance_entities = scene.instances.iter().map(|i| i.entity).collect();
+    FrameOutput { film, stats, pixel_nodes, first_hits, instance_entities, view: *view }
 }
 
 fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, tile: &Tile) -> TileResult {
