@@ -1,0 +1,65 @@
+//! The importer's typed error: every message starts with the file it is about.
+
+use raylit_systems::MeshError;
+
+/// Why a glTF file could not be loaded. Each message names the file and the problem; the cause is kept
+/// as the error's `source` where there is one.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    /// The file could not be read from disk.
+    #[error("{file}: cannot read the file: {source}")]
+    Io { file: String, source: std::io::Error },
+
+    /// The gltf crate rejected the file: bad JSON or GLB container, failed validation, or a buffer it
+    /// could not load.
+    #[error("{file}: {source}")]
+    Gltf { file: String, source: gltf::Error },
+
+    /// The gltf crate panicked on malformed input; the panic was caught and its message kept.
+    #[error("{file}: the glTF reader crashed on malformed input: {message}")]
+    Panicked { file: String, message: String },
+
+    /// The asset needs a glTF version newer than 2.0 (`asset.minVersion`, or a major version other than 2).
+    #[error("{file}: the asset requires glTF {version}; raylit reads glTF 2.0")]
+    UnsupportedVersion { file: String, version: String },
+
+    /// The node hierarchy has a cycle: a node is its own ancestor.
+    #[error("{file}: node {node} is its own ancestor (node loop)")]
+    NodeLoop { file: String, node: usize },
+
+    /// An accessor has the wrong type for its use or reaches outside its buffer view or buffer.
+    #[error("{file}: {context}: {problem}")]
+    InvalidAccessor { file: String, context: String, problem: String },
+
+    /// A primitive's geometry breaks the tracer's invariants (index range, attribute counts).
+    #[error("{file}: mesh '{mesh}' primitive {primitive}: {source}")]
+    InvalidMesh { file: String, mesh: String, primitive: usize, source: MeshError },
+
+    /// A texture image could not be read or decoded.
+    #[error("{file}: image {image}: {source}")]
+    Image { file: String, image: usize, source: Box<dyn std::error::Error + Send + Sync> },
+
+    /// The file has no scene to load, or the requested scene index does not exist.
+    #[error("{file}: {}", match requested {
+        Some(i) => format!("scene {i} requested but the file has {available} scene(s)"),
+        None => "the file has no scene".to_string(),
+    })]
+    NoScene { file: String, requested: Option<usize>, available: usize },
+}
+
+impl ImportError {
+    /// The file name the error is about, as given to the loader.
+    pub fn file(&self) -> &str {
+        match self {
+            ImportError::Io { file, .. }
+            | ImportError::Gltf { file, .. }
+            | ImportError::Panicked { file, .. }
+            | ImportError::UnsupportedVersion { file, .. }
+            | ImportError::NodeLoop { file, .. }
+            | ImportError::InvalidAccessor { file, .. }
+            | ImportError::InvalidMesh { file, .. }
+            | ImportError::Image { file, .. }
+            | ImportError::NoScene { file, .. } => file,
+        }
+    }
+}

@@ -1,0 +1,79 @@
+//! What an import found: counts, features and warnings, for `raylit info` and for tests.
+
+use std::collections::BTreeSet;
+
+use raylit_systems::glam::DVec3;
+
+/// Lights read from the file, by kind (the default light raylit may add is not counted).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LightCounts {
+    pub point: usize,
+    pub spot: usize,
+    pub directional: usize,
+}
+
+impl LightCounts {
+    pub fn total(&self) -> usize {
+        self.point + self.spot + self.directional
+    }
+}
+
+/// A camera of the loaded scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraInfo {
+    /// glTF node index the camera is attached to.
+    pub node: usize,
+    /// glTF camera index.
+    pub camera: usize,
+    /// The camera's name, else its node's name, else "".
+    pub name: String,
+    /// "perspective" or "orthographic".
+    pub kind: &'static str,
+}
+
+/// An animation in the file (listed only; animations are not imported yet).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnimationInfo {
+    /// The animation's name, or "animation N".
+    pub name: String,
+    /// Seconds: the largest sampler input time.
+    pub duration: f32,
+}
+
+/// Summary of one import. Counts are of what the loaded scene uses; geometry counts are per distinct
+/// mesh primitive except where `scene_` says instances are counted.
+#[derive(Clone, Debug, Default)]
+pub struct ImportReport {
+    /// Distinct glTF meshes used by the scene's nodes.
+    pub meshes: usize,
+    /// Nodes of the scene that carry a mesh.
+    pub mesh_instances: usize,
+    /// Distinct triangle primitives imported (each is one `Arc<MeshData>`).
+    pub primitives: usize,
+    /// Triangles in the distinct primitives, after degenerate triangles were dropped.
+    pub triangles: usize,
+    /// Triangles drawn by the scene, every instance counted.
+    pub scene_triangles: usize,
+    /// Triangles removed because a vertex was non-finite or the area was zero.
+    pub dropped_triangles: usize,
+    /// Primitives not imported (point and line modes, no positions); each has a warning.
+    pub skipped_primitives: usize,
+    /// Distinct materials used (the default material counts once when used).
+    pub materials: usize,
+    /// Distinct texture images decoded.
+    pub textures: usize,
+    pub lights: LightCounts,
+    /// In glTF node order.
+    pub cameras: Vec<CameraInfo>,
+    pub animations: Vec<AnimationInfo>,
+    /// World-space bounds (min, max) of every mesh instance's vertices, metres; `None`: no geometry.
+    pub bounds: Option<(DVec3, DVec3)>,
+    /// Features the file uses, e.g. "KHR_lights_punctual", "textures", "vertex colors",
+    /// "sparse accessors", "skins", "morph targets", "negative scale".
+    pub features: BTreeSet<String>,
+    /// The file's `extensionsUsed`.
+    pub extensions_used: Vec<String>,
+    /// The file has no lights, so raylit added its default directional light.
+    pub default_light_added: bool,
+    pub warnings: Vec<String>,
+}

@@ -1,0 +1,65 @@
+//! The text of `raylit info SCENE`: what an import found.
+
+use std::fmt::Write;
+
+use crate::import::LoadedScene;
+
+/// A human-readable summary of an imported scene: geometry, materials, textures, lights, cameras,
+/// animations, bounds, features and warnings.
+pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
+    let r = &scene.report;
+    let mut out = String::new();
+    // Writing to a String cannot fail.
+    let _ = writeln!(out, "{path_name}");
+    let _ = writeln!(
+        out,
+        "  meshes:      {} ({} instances, {} primitives{})",
+        r.meshes,
+        r.mesh_instances,
+        r.primitives,
+        if r.skipped_primitives > 0 { format!(", {} skipped", r.skipped_primitives) } else { String::new() }
+    );
+    let _ = writeln!(
+        out,
+        "  triangles:   {} distinct, {} in the scene ({} dropped as degenerate)",
+        r.triangles, r.scene_triangles, r.dropped_triangles
+    );
+    let _ = writeln!(out, "  materials:   {}", r.materials);
+    let _ = writeln!(out, "  textures:    {}", r.textures);
+    let l = &r.lights;
+    let _ = writeln!(out, "  lights:      {} point, {} spot, {} directional", l.point, l.spot, l.directional);
+    if r.default_light_added {
+        let _ = writeln!(out, "               no lights in file: default light added");
+    }
+    let _ = writeln!(out, "  cameras:     {}", r.cameras.len());
+    for c in &r.cameras {
+        let name = if c.name.is_empty() { "(unnamed)" } else { &c.name };
+        let _ = writeln!(out, "    camera {} '{}' {} (node {})", c.camera, name, c.kind, c.node);
+    }
+    let _ = writeln!(out, "  animations:  {}", r.animations.len());
+    for a in &r.animations {
+        let _ = writeln!(out, "    '{}' {:.3} s", a.name, a.duration);
+    }
+    match r.bounds {
+        Some((lo, hi)) => {
+            let _ = writeln!(
+                out,
+                "  bounds:      min ({:.4}, {:.4}, {:.4}) max ({:.4}, {:.4}, {:.4})",
+                lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+            );
+        }
+        None => {
+            let _ = writeln!(out, "  bounds:      (no geometry)");
+        }
+    }
+    let features: Vec<&str> = r.features.iter().map(String::as_str).collect();
+    let _ = writeln!(out, "  features:    {}", if features.is_empty() { "-".to_string() } else { features.join(", ") });
+    if !r.extensions_used.is_empty() {
+        let _ = writeln!(out, "  extensions:  {}", r.extensions_used.join(", "));
+    }
+    let _ = writeln!(out, "  warnings:    {}", r.warnings.len());
+    for w in &r.warnings {
+        let _ = writeln!(out, "    {w}");
+    }
+    out
+}
