@@ -81,7 +81,7 @@ materials = [
     {"name": "floor", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.78, 1], "metallicFactor": 0, "roughnessFactor": 0.9}},
     {"name": "red", "pbrMetallicRoughness": {"baseColorFactor": [0.85, 0.2, 0.15, 1], "metallicFactor": 0, "roughnessFactor": 0.35}},
     {"name": "blue", "pbrMetallicRoughness": {"baseColorFactor": [0.15, 0.3, 0.85, 1], "metallicFactor": 0, "roughnessFactor": 0.5}},
-    {"name": "gold", "pbrMetallicRoughness": {"baseColorFactor": [1.0, 0.78, 0.34, 1], "metallicFactor": 1, "roughnessFactor": 0.3}},
+    {"name": "green", "pbrMetallicRoughness": {"baseColorFactor": [0.2, 0.7, 0.25, 1], "metallicFactor": 0, "roughnessFactor": 0.2}},
 ]
 m_floor = mesh("floor", plane(6), 0)
 m_sphere = mesh("sphere", icosphere(3), 1)
@@ -89,9 +89,9 @@ m_cube = mesh("cube", cube(), 2)
 m_small = mesh("small sphere", icosphere(2), 3)
 
 lights = [
-    {"name": "warm", "type": "point", "color": [1.0, 0.85, 0.6], "intensity": 40},
-    {"name": "cool", "type": "point", "color": [0.5, 0.7, 1.0], "intensity": 25},
-    {"name": "magenta", "type": "point", "color": [1.0, 0.4, 0.9], "intensity": 12},
+    {"name": "warm", "type": "point", "color": [1.0, 0.85, 0.6], "intensity": 14},
+    {"name": "cool", "type": "point", "color": [0.5, 0.7, 1.0], "intensity": 8},
+    {"name": "magenta", "type": "point", "color": [1.0, 0.4, 0.9], "intensity": 6},
 ]
 
 def look_at_quat(eye, target):
