@@ -63,6 +63,10 @@ pub struct RenderArgs {
     pub threads: Option<usize>,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
+    /// Add a point light: `X,Y,Z,INTENSITY[,R,G,B]` (metres, candela, linear colour). Repeatable. When
+    /// given, the default light raylit adds to scenes without lights is left out.
+    #[arg(long = "light", value_name = "X,Y,Z,I[,R,G,B]")]
+    pub lights: Vec<String>,
     /// Print per-stage timings.
     #[arg(long)]
     pub stats: bool,

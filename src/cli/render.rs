@@ -5,7 +5,9 @@ use std::time::Instant;
 use raylit::import::LoadOptions;
 use raylit::output::write_film;
 use raylit::scene::{choose_camera, load_scene};
-use raylit::{render_frame, BvhCache, Falloff, RenderSettings};
+use raylit::glam::Vec3;
+use raylit::import::{LoadedScene, DEFAULT_LIGHT_NAME};
+use raylit::{render_frame, BvhCache, Falloff, Name, PointLight, RenderSettings, Transform};
 
 use super::{with_threads, CliError, FalloffArg, RenderArgs};
 
@@ -20,6 +22,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     let options = LoadOptions { scene: args.scene.scene_index };
     let mut scene = load_scene(args.scene.scene.as_deref(), &options).map_err(CliError::failure)?;
     let load_time = t_load.elapsed();
+    add_lights(&mut scene, &args.lights)?;
     let camera = match &args.camera {
         Some(c) => Some(choose_camera(&scene, c).map_err(CliError::usage)?),
         None => None,
@@ -50,5 +53,40 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
         eprintln!("{} primary rays ({} hits), {} shadow rays ({} occluded)", s.primary_rays, s.primary_hits, s.shadow_rays, s.shadow_occluded);
     }
     println!("wrote {}", args.output.display());
+    Ok(())
+}
+
+/// Parses `X,Y,Z,I[,R,G,B]` into a position, an intensity and a colour.
+pub fn parse_light(spec: &str) -> Result<(Vec3, f32, Vec3), CliError> {
+    let values: Result<Vec<f32>, _> = spec.split(',').map(|v| v.trim().parse::<f32>()).collect();
+    let bad = || CliError::usage(format!("--light '{spec}': expected X,Y,Z,INTENSITY[,R,G,B] (numbers)"));
+    let v = values.map_err(|_| bad())?;
+    if !(v.len() == 4 || v.len() == 7) || v.iter().any(|x| !x.is_finite()) {
+        return Err(bad());
+    }
+    let color = if v.len() == 7 { Vec3::new(v[4], v[5], v[6]) } else { Vec3::ONE };
+    Ok((Vec3::new(v[0], v[1], v[2]), v[3], color))
+}
+
+fn add_lights(scene: &mut LoadedScene, specs: &[String]) -> Result<(), CliError> {
+    if specs.is_empty() {
+        return Ok(());
+    }
+    let parsed = specs.iter().map(|s| parse_light(s)).collect::<Result<Vec<_>, _>>()?;
+    if scene.report.default_light_added {
+        let defaults: Vec<_> = scene
+            .world
+            .query::<(hecs::Entity, &Name)>()
+            .iter()
+            .filter(|(_, n)| n.0 == DEFAULT_LIGHT_NAME)
+            .map(|(e, _)| e)
+            .collect();
+        for e in defaults {
+            let _ = scene.world.despawn(e);
+        }
+    }
+    for (position, intensity, color) in parsed {
+        scene.world.spawn((Transform::from_translation(position), PointLight { color, intensity, range: None }));
+    }
     Ok(())
 }
