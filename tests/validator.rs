@@ -131,3 +131,199 @@ fn every_validator_file_loads_or_is_rejected_without_panicking() {
     }
     assert!(failures.is_empty(), "{} problem(s):\n{}", failures.len(), failures.join("\n"));
 }
+
+// ---------------------------------------------------------------------------------------------------
+// The suite's bad-data files mostly have no scene, so they are rejected before any mesh is read. The
+// tests below put the same faults inside a scene (a GLB built here) so that raylit's own checks are
+// what rejects them.
+
+/// A GLB with `json` and a BIN chunk holding `bin`.
+fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut json = json.as_bytes().to_vec();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    let mut bin = bin.to_vec();
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// Three vertices (36 bytes) then three u16 indices (6 bytes, padded to 8): 44 bytes.
+fn triangle_bin(positions: [[f32; 3]; 3], indices: [u16; 3]) -> Vec<u8> {
+    let mut bin = Vec::new();
+    for p in positions.iter().flatten() {
+        bin.extend_from_slice(&p.to_le_bytes());
+    }
+    for i in indices {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    bin.extend_from_slice(&[0, 0]);
+    bin
+}
+
+const TRIANGLE: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+/// A one-triangle scene. `views` and `accessors` are JSON arrays; accessor 0 is POSITION and accessor 1
+/// the indices unless `attributes` / `extra_nodes` say otherwise.
+fn scene_json(views: &str, accessors: &str, attributes: &str, nodes: &str, byte_length: usize) -> String {
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":{nodes},
+        "meshes":[{{"name":"Tri","primitives":[{{"attributes":{attributes},"indices":1}}]}}],
+        "buffers":[{{"byteLength":{byte_length}}}],"bufferViews":{views},"accessors":{accessors}}}"#
+    )
+}
+
+const VIEWS: &str = r#"[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":6}]"#;
+const POSITION_ACCESSOR: &str = r#"{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#;
+const INDEX_ACCESSOR: &str = r#"{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}"#;
+const ONE_NODE: &str = r#"[{"mesh":0}]"#;
+
+fn load_bytes(bytes: &[u8], name: &str) -> Result<raylit::import::LoadedScene, raylit::import::ImportError> {
+    raylit::import::load_gltf_slice(bytes, None, name, &LoadOptions::default())
+}
+
+fn expect_err(bytes: &[u8], name: &str, needle: &str) -> raylit::import::ImportError {
+    match load_bytes(bytes, name) {
+        Ok(_) => panic!("{name} must be rejected"),
+        Err(e) => {
+            let message = e.to_string();
+            assert!(message.contains(name), "message does not name the file: {message}");
+            assert!(message.contains(needle), "{name}: expected {needle:?} in {message:?}");
+            e
+        }
+    }
+}
+
+#[test]
+fn well_formed_generated_scene_loads() {
+    let json = scene_json(VIEWS, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    let scene = load_bytes(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "ok.glb").expect("loads");
+    assert_eq!(scene.report.triangles, 1);
+}
+
+#[test]
+fn index_out_of_range_in_scene_is_rejected() {
+    let json = scene_json(VIEWS, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    let e = expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 57])), "oob.glb", "index 57 is out of range for 3 vertices");
+    assert!(e.to_string().contains("mesh 'Tri' primitive 0"), "{e}");
+}
+
+#[test]
+fn accessor_too_long_in_scene_is_rejected() {
+    let long = r#"{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#;
+    let json = scene_json(VIEWS, &format!("[{long},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "too_long.glb", "do not fit in 36 bytes");
+}
+
+#[test]
+fn buffer_view_too_long_in_scene_is_rejected() {
+    let views = r#"[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":60}]"#;
+    let json = scene_json(views, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "view_too_long.glb", "reaches past the end of buffer 0");
+}
+
+#[test]
+fn wrong_accessor_type_in_scene_is_rejected() {
+    // NORMAL as VEC2: the gltf crate's reader would debug-assert (or misread); raylit rejects it first.
+    let vec2 = r#"{"bufferView":0,"componentType":5126,"count":3,"type":"VEC2"}"#;
+    let json = scene_json(
+        VIEWS,
+        &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR},{vec2}]"),
+        r#"{"POSITION":0,"NORMAL":2}"#,
+        ONE_NODE,
+        44,
+    );
+    expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "vec2.glb", "NORMAL: accessor 2 is F32 Vec2");
+}
+
+#[test]
+fn zero_count_accessor_in_scene_is_rejected() {
+    let empty = r#"{"bufferView":0,"componentType":5126,"count":0,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#;
+    let json = scene_json(VIEWS, &format!("[{empty},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "empty.glb", "no elements");
+}
+
+#[test]
+fn unequal_attribute_counts_in_scene_are_rejected() {
+    // NORMAL (accessor 2) has 2 elements for 3 positions.
+    let normal = r#"{"bufferView":0,"componentType":5126,"count":2,"type":"VEC3"}"#;
+    let json = scene_json(
+        VIEWS,
+        &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR},{normal}]"),
+        r#"{"POSITION":0,"NORMAL":2}"#,
+        ONE_NODE,
+        44,
+    );
+    // The positions double as (non-unit, one zero) normals; the count mismatch is found first.
+    let bin = triangle_bin([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [0, 1, 2]);
+    expect_err(&glb(&json, &bin), "unequal.glb", "normals has 2 entries for 3 vertices");
+}
+
+#[test]
+fn sparse_index_out_of_range_in_scene_is_rejected() {
+    // Sparse substitution of element 7 of a 3-element accessor: indices in view 1 (u16 7), values in view 0.
+    let sparse = r#"{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0],
+        "sparse":{"count":1,"indices":{"bufferView":1,"componentType":5123},"values":{"bufferView":0}}}"#;
+    let json = scene_json(VIEWS, &format!("[{sparse},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    expect_err(&glb(&json, &triangle_bin(TRIANGLE, [7, 1, 2])), "sparse.glb", "sparse index 7 out of range");
+}
+
+#[test]
+fn node_loop_reachable_from_the_scene_is_rejected() {
+    let nodes = r#"[{"mesh":0,"children":[1]},{"children":[0]}]"#;
+    let json = scene_json(VIEWS, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, nodes, 44);
+    let e = expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "loop.glb", "node loop");
+    assert!(matches!(e, raylit::import::ImportError::NodeLoop { .. }));
+}
+
+#[test]
+fn node_with_two_parents_gets_one_entity() {
+    // Scene roots 0 and 1 both list node 2 as a child (invalid, but not a loop).
+    let nodes = r#"[{"children":[2]},{"children":[2]},{"mesh":0}]"#;
+    let json = scene_json(VIEWS, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, nodes, 44)
+        .replace(r#""scenes":[{"nodes":[0]}]"#, r#""scenes":[{"nodes":[0,1]}]"#);
+    let scene = load_bytes(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "two_parents.glb").expect("loads");
+    assert_eq!(scene.report.mesh_instances, 1);
+    assert!(scene.report.warnings.iter().any(|w| w.contains("node 2 is reachable twice")), "{:?}", scene.report.warnings);
+    assert_eq!(scene.world.query::<&raylit_systems::Mesh>().iter().count(), 1);
+}
+
+#[test]
+fn nan_vertex_triangle_is_dropped_not_fatal() {
+    let json = scene_json(VIEWS, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
+    let nan = [[0.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let scene = load_bytes(&glb(&json, &triangle_bin(nan, [0, 1, 2])), "nan.glb").expect("loads");
+    assert_eq!(scene.report.dropped_triangles, 1);
+    assert_eq!(scene.report.triangles, 0);
+}
+
+#[test]
+fn zero_normals_are_dropped_with_a_warning() {
+    let normal = r#"{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"}"#;
+    let json = scene_json(
+        VIEWS,
+        &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR},{normal}]"),
+        r#"{"POSITION":0,"NORMAL":2}"#,
+        ONE_NODE,
+        44,
+    );
+    // Normals share the position data: the first "normal" is (0, 0, 0).
+    let scene = load_bytes(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "zero_normal.glb").expect("loads");
+    let mut query = scene.world.query::<&raylit_systems::Mesh>();
+    let mesh = query.iter().next().expect("mesh");
+    assert!(mesh.0.normals.is_empty());
+    assert!(scene.report.warnings.iter().any(|w| w.contains("NORMAL")));
+}
