@@ -114,6 +114,7 @@ fn cameras_perspective_and_orthographic_come_through() {
 }
 
 #[test]
+#[allow(clippy::excessive_precision, reason = "literals are copied from the file's JSON")]
 fn lamp_has_five_point_lights_with_the_files_colours_and_intensities() {
     let scene = load("LightsPunctualLamp/LightsPunctualLamp.gltf");
     assert_eq!(scene.report.lights.point, 5);
@@ -154,6 +155,7 @@ fn negative_scale_is_kept_and_reported() {
 }
 
 #[test]
+#[allow(clippy::excessive_precision, clippy::approx_constant, reason = "literals are copied from the file's JSON")]
 fn texture_transforms_match_the_file() {
     let scene = load("TextureTransformTest/TextureTransformTest.gltf");
     let uv_transform = |name: &str| {
@@ -162,7 +164,7 @@ fn texture_transforms_match_the_file() {
         let binding = prims[0].1.base_color_texture.clone().expect("base colour texture");
         (binding.uv_transform, binding.texture)
     };
-    let (r, s) = (0.392_699_08f32, 1.5f32);
+    let (r, s) = (0.39269908169872414_f64 as f32, 1.5f32); // "rotation" of material "Rotation" (π/8)
     let (sin, cos) = r.sin_cos();
     let (sin3, cos3) = 0.3f32.sin_cos();
     let cases: [(&str, [[f32; 3]; 2]); 6] = [
@@ -206,7 +208,11 @@ fn emissive_is_factor_times_strength() {
         let prims = primitives_of(&scene, name);
         assert!(!prims.is_empty(), "{name}");
         for (_, material) in prims {
-            assert!((material.emissive - factor * strength).abs().max_element() < 1e-5, "{name}: {:?}", material.emissive);
+            assert!(
+                (material.emissive - factor * strength).abs().max_element() < 1e-5,
+                "{name}: {:?}",
+                material.emissive
+            );
         }
     }
     for (_, material) in primitives_of(&scene, "MeterGrid") {
@@ -239,7 +245,11 @@ fn primitive_modes_triangles_strip_fan_imported_others_skipped() {
     assert_eq!(r.primitives, 3);
     assert_eq!(r.skipped_primitives, 4);
     for mode in ["Points", "Lines", "LineLoop", "LineStrip"] {
-        assert!(r.warnings.iter().any(|w| w.contains(&format!("mode {mode} "))), "no warning for {mode}: {:?}", r.warnings);
+        assert!(
+            r.warnings.iter().any(|w| w.contains(&format!("mode {mode} "))),
+            "no warning for {mode}: {:?}",
+            r.warnings
+        );
     }
     let count = |name: &str| {
         let mut query = scene.world.query::<&Mesh>();
@@ -327,7 +337,10 @@ fn box_textured_decodes_its_texture_to_linear() {
 
 #[test]
 fn compatibility_04_and_05_are_rejected() {
-    let err = |name: &str| match load_gltf(&asset(&format!("AssetGenerator_Compatibility/{name}")), &LoadOptions::default()) {
+    let err = |name: &str| match load_gltf(
+        &asset(&format!("AssetGenerator_Compatibility/{name}")),
+        &LoadOptions::default(),
+    ) {
         Ok(_) => panic!("{name} must be rejected"),
         Err(e) => e,
     };
@@ -361,6 +374,12 @@ fn slice_loading_embedded_glb_and_external_refs() {
     // ...and can with one.
     let dir = asset("Cameras");
     assert!(load_gltf_slice(&bytes, Some(&dir), "cameras", &LoadOptions::default()).is_ok());
+}
+
+#[test]
+fn import_error_can_cross_threads() {
+    fn assert_send_sync<T: Send + Sync + std::error::Error + 'static>() {}
+    assert_send_sync::<ImportError>();
 }
 
 #[test]

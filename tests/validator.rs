@@ -81,12 +81,16 @@ fn every_validator_file_loads_or_is_rejected_without_panicking() {
     let mut per_code: BTreeMap<String, (usize, usize)> = BTreeMap::new();
     let mut failures = Vec::new();
     let mut loaded_with_must_reject = Vec::new();
+    let mut per_variant: BTreeMap<String, usize> = BTreeMap::new();
     for path in &files {
         let relative = path.strip_prefix(&dir).unwrap_or(path).to_string_lossy().replace('\\', "/");
         let codes = expected.get(&relative).cloned().unwrap_or_default();
         let result = load_gltf(path, &LoadOptions::default());
         let ok = result.is_ok();
         if let Err(error) = &result {
+            let debug = format!("{error:?}");
+            let variant = debug.split([' ', '{', '(']).next().unwrap_or("").to_string();
+            *per_variant.entry(variant).or_default() += 1;
             let message = error.to_string();
             let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             if !message.contains(&name) {
@@ -122,6 +126,10 @@ fn every_validator_file_loads_or_is_rejected_without_panicking() {
     }
 
     println!("\n{} files: {loaded} loaded, {rejected} rejected", files.len());
+    println!("rejections by ImportError variant:");
+    for (variant, n) in &per_variant {
+        println!("  {variant:20} {n:3}");
+    }
     println!("per validator code (loaded / rejected):");
     for (code, (ok, err)) in &per_code {
         println!("  {code:50} {ok:3} / {err:3}");
@@ -140,11 +148,11 @@ fn every_validator_file_loads_or_is_rejected_without_panicking() {
 /// A GLB with `json` and a BIN chunk holding `bin`.
 fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut json = json.as_bytes().to_vec();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut bin = bin.to_vec();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();
@@ -187,7 +195,8 @@ fn scene_json(views: &str, accessors: &str, attributes: &str, nodes: &str, byte_
 }
 
 const VIEWS: &str = r#"[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":6}]"#;
-const POSITION_ACCESSOR: &str = r#"{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#;
+const POSITION_ACCESSOR: &str =
+    r#"{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#;
 const INDEX_ACCESSOR: &str = r#"{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}"#;
 const ONE_NODE: &str = r#"[{"mesh":0}]"#;
 
@@ -217,7 +226,11 @@ fn well_formed_generated_scene_loads() {
 #[test]
 fn index_out_of_range_in_scene_is_rejected() {
     let json = scene_json(VIEWS, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
-    let e = expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 57])), "oob.glb", "index 57 is out of range for 3 vertices");
+    let e = expect_err(
+        &glb(&json, &triangle_bin(TRIANGLE, [0, 1, 57])),
+        "oob.glb",
+        "index 57 is out of range for 3 vertices",
+    );
     assert!(e.to_string().contains("mesh 'Tri' primitive 0"), "{e}");
 }
 
@@ -232,7 +245,11 @@ fn accessor_too_long_in_scene_is_rejected() {
 fn buffer_view_too_long_in_scene_is_rejected() {
     let views = r#"[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":60}]"#;
     let json = scene_json(views, &format!("[{POSITION_ACCESSOR},{INDEX_ACCESSOR}]"), r#"{"POSITION":0}"#, ONE_NODE, 44);
-    expect_err(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "view_too_long.glb", "reaches past the end of buffer 0");
+    expect_err(
+        &glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])),
+        "view_too_long.glb",
+        "reaches past the end of buffer 0",
+    );
 }
 
 #[test]
@@ -297,7 +314,11 @@ fn node_with_two_parents_gets_one_entity() {
         .replace(r#""scenes":[{"nodes":[0]}]"#, r#""scenes":[{"nodes":[0,1]}]"#);
     let scene = load_bytes(&glb(&json, &triangle_bin(TRIANGLE, [0, 1, 2])), "two_parents.glb").expect("loads");
     assert_eq!(scene.report.mesh_instances, 1);
-    assert!(scene.report.warnings.iter().any(|w| w.contains("node 2 is reachable twice")), "{:?}", scene.report.warnings);
+    assert!(
+        scene.report.warnings.iter().any(|w| w.contains("node 2 is reachable twice")),
+        "{:?}",
+        scene.report.warnings
+    );
     assert_eq!(scene.world.query::<&raylit_systems::Mesh>().iter().count(), 1);
 }
 

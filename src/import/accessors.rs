@@ -16,7 +16,11 @@ pub(crate) fn buffer_bytes<'s>(buffers: &'s [Data], buffer: gltf::Buffer<'_>) ->
 /// Checks that `accessor` has one of the `allowed` element types and that every element it names,
 /// dense or sparse, lies inside its buffer view and buffer. Sparse indices must be strictly increasing
 /// and below the accessor's count. Returns the problem as text.
-pub(crate) fn check(accessor: &Accessor<'_>, allowed: &[(DataType, Dimensions)], buffers: &[Data]) -> Result<(), String> {
+pub(crate) fn check(
+    accessor: &Accessor<'_>,
+    allowed: &[(DataType, Dimensions)],
+    buffers: &[Data],
+) -> Result<(), String> {
     let index = accessor.index();
     let kind = (accessor.data_type(), accessor.dimensions());
     if !allowed.contains(&kind) {

@@ -122,13 +122,18 @@ impl Importer<'_> {
         };
         if let Some(transform) = info.texture_transform() {
             self.feature("KHR_texture_transform");
-            binding.uv_transform = texture_transform_matrix(transform.offset(), transform.rotation(), transform.scale());
+            binding.uv_transform =
+                texture_transform_matrix(transform.offset(), transform.rotation(), transform.scale());
             if let Some(set) = transform.tex_coord() {
                 binding.uv_set = set;
             }
         }
         if binding.uv_set > 1 {
-            self.warn(format!("texture {} uses TEXCOORD_{}; raylit reads sets 0 and 1", texture.index(), binding.uv_set));
+            self.warn(format!(
+                "texture {} uses TEXCOORD_{}; raylit reads sets 0 and 1",
+                texture.index(),
+                binding.uv_set
+            ));
         }
         Ok(binding)
     }

@@ -46,8 +46,8 @@ pub struct LoadedScene {
     pub report: ImportReport,
     /// glTF node index → entity (`None` for nodes not in the loaded scene); animation code needs it.
     pub node_entities: Vec<Option<hecs::Entity>>,
-    /// Camera entities in glTF node order with their names ("" when unnamed); the glTF camera index of
-    /// each is in `report.cameras` (same order).
+    /// Camera entities in glTF node order with their names (the camera's name, else its node's name,
+    /// else ""); the glTF camera index of each is in `report.cameras` (same order).
     pub cameras: Vec<(hecs::Entity, String)>,
 }
 
@@ -105,7 +105,12 @@ fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     })
 }
 
-fn import(bytes: &[u8], base_dir: Option<&Path>, file: &str, options: &LoadOptions) -> Result<LoadedScene, ImportError> {
+fn import(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    file: &str,
+    options: &LoadOptions,
+) -> Result<LoadedScene, ImportError> {
     let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_error)?;
     check_version(&document, file)?;
@@ -138,7 +143,8 @@ fn import(bytes: &[u8], base_dir: Option<&Path>, file: &str, options: &LoadOptio
 /// Rejects `asset.version` with a major version other than 2 and `asset.minVersion` above 2.0.
 fn check_version(document: &gltf::Document, file: &str) -> Result<(), ImportError> {
     let asset = &document.as_json().asset;
-    let unsupported = |version: &str| ImportError::UnsupportedVersion { file: file.to_string(), version: version.to_string() };
+    let unsupported =
+        |version: &str| ImportError::UnsupportedVersion { file: file.to_string(), version: version.to_string() };
     let parse = |v: &str| -> Option<(u32, u32)> {
         let (major, minor) = v.split_once('.')?;
         Some((major.parse().ok()?, minor.parse().ok()?))
@@ -299,12 +305,12 @@ impl Importer<'_> {
                 let (component, kind) = lights::camera(&camera);
                 builder.add(component);
                 let name = camera.name().filter(|n| !n.is_empty()).unwrap_or(&node_name).to_string();
-                cameras.push((index, hecs::Entity::DANGLING, name.clone(), CameraInfo {
-                    node: index,
-                    camera: camera.index(),
-                    name,
-                    kind,
-                }));
+                cameras.push((
+                    index,
+                    hecs::Entity::DANGLING,
+                    name.clone(),
+                    CameraInfo { node: index, camera: camera.index(), name, kind },
+                ));
             }
             if let Some(light) = node.light() {
                 self.feature("KHR_lights_punctual");

@@ -44,18 +44,16 @@ fn decompose(columns: &[[f32; 4]; 4]) -> (Transform, Option<String>) {
         warnings.push("singular matrix");
     }
     let (scale, rotation, translation) = m.to_scale_rotation_translation();
-    let rotation = if rotation.is_finite() && rotation.length() > 1e-6 { rotation.normalize() } else { Default::default() };
+    let rotation =
+        if rotation.is_finite() && rotation.length() > 1e-6 { rotation.normalize() } else { Default::default() };
     let rebuilt = DMat4::from_scale_rotation_translation(scale, rotation, translation);
     let size = m.x_axis.length().max(m.y_axis.length()).max(m.z_axis.length()).max(1.0);
     let error = (0..3).map(|c| (rebuilt.col(c) - m.col(c)).length()).fold(0.0, f64::max);
     if error > 1e-4 * size {
         warnings.push("matrix has shear; decomposed into TRS approximately");
     }
-    let transform = Transform {
-        translation: translation.as_vec3(),
-        rotation: rotation.as_quat(),
-        scale: scale.as_vec3(),
-    };
+    let transform =
+        Transform { translation: translation.as_vec3(), rotation: rotation.as_quat(), scale: scale.as_vec3() };
     (transform, (!warnings.is_empty()).then(|| warnings.join(", ")))
 }
 
