@@ -20,7 +20,7 @@ pub enum ImportError {
     Panicked { file: String, message: String },
 
     /// The asset needs a glTF version newer than 2.0 (`asset.minVersion`, or a major version other than 2).
-    #[error("{file}: the asset requires glTF {version}; raylit reads glTF 2.0")]
+    #[error("{file}: unsupported glTF version {version} (asset.version or asset.minVersion); raylit reads glTF 2.0")]
     UnsupportedVersion { file: String, version: String },
 
     /// The node hierarchy has a cycle: a node is its own ancestor.
