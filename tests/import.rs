@@ -107,7 +107,7 @@ fn cameras_perspective_and_orthographic_come_through() {
     let lights: Vec<_> = lights.iter().map(|(l, n, t)| (*l, n.0.clone(), *t)).collect();
     assert_eq!(lights.len(), 1);
     assert_eq!(lights[0].1, DEFAULT_LIGHT_NAME);
-    assert_eq!(lights[0].0.illuminance, 3.0);
+    assert_eq!(lights[0].0.illuminance, raylit::import::DEFAULT_LIGHT_ILLUMINANCE);
     let forward = lights[0].2.rotation * Vec3::NEG_Z;
     assert!((forward - Vec3::new(-0.3, -1.0, -0.5).normalize()).length() < 1e-5);
     assert!(describe(&scene, "Cameras.gltf").contains("no lights in file: default light added"));

@@ -65,7 +65,7 @@ pub struct RenderArgs {
     pub falloff: FalloffArg,
     /// Add a point light: `X,Y,Z,INTENSITY[,R,G,B]` (metres, candela, linear colour). Repeatable. When
     /// given, the default light raylit adds to scenes without lights is left out.
-    #[arg(long = "light", value_name = "X,Y,Z,I[,R,G,B]")]
+    #[arg(long = "light", value_name = "X,Y,Z,I[,R,G,B]", allow_hyphen_values = true)]
     pub lights: Vec<String>,
     /// Print per-stage timings.
     #[arg(long)]

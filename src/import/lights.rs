@@ -56,7 +56,7 @@ pub const DEFAULT_LIGHT_NAME: &str = "raylit default light";
 /// Direction (world space) the default light shines along: down, and away from a viewer at +Z.
 pub const DEFAULT_LIGHT_DIRECTION: Vec3 = Vec3::new(-0.3, -1.0, -0.5);
 /// Illuminance of the default light, lux.
-pub const DEFAULT_LIGHT_ILLUMINANCE: f32 = 3.0;
+pub const DEFAULT_LIGHT_ILLUMINANCE: f32 = 1.0;
 /// The ambient light added to every imported scene (glTF has no ambient term): 3 % grey, enough to
 /// keep shadowed sides from being pitch black without washing out the direct light.
 pub const DEFAULT_AMBIENT: Vec3 = Vec3::splat(0.03);
@@ -85,6 +85,6 @@ mod tests {
         let (transform, light, _) = default_light();
         let forward = transform.rotation * Vec3::NEG_Z;
         assert!((forward - DEFAULT_LIGHT_DIRECTION.normalize()).length() < 1e-6);
-        assert_eq!(light.illuminance, 3.0);
+        assert_eq!(light.illuminance, DEFAULT_LIGHT_ILLUMINANCE);
     }
 }
