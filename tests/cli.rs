@@ -1,0 +1,136 @@
+//! The command line as a user meets it: exit codes, readable errors, files written, same bytes for any
+//! thread count.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn raylit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_raylit")).args(args).output().expect("raylit runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("raylit-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn asset(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(rel).display().to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn renders_the_default_scene_with_no_scene_argument() {
+    let dir = temp_dir("default");
+    let out = dir.join("default.png");
+    let o = raylit(&["render", "-o", out.to_str().unwrap(), "--width", "96", "--height", "54"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (96, 54));
+    // The default scene is lit: plenty of pixels are neither black nor saturated.
+    let lit = img.pixels().filter(|p| p.0.iter().any(|&c| c > 20 && c < 250)).count();
+    assert!(lit > 96 * 54 / 4, "only {lit} lit pixels");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary files left behind");
+}
+
+#[test]
+fn one_and_two_threads_write_identical_bytes() {
+    let dir = temp_dir("threads");
+    let (a, b) = (dir.join("one.png"), dir.join("two.png"));
+    for (path, threads) in [(&a, "1"), (&b, "2")] {
+        let o = raylit(&["render", "-o", path.to_str().unwrap(), "--width", "120", "--height", "80", "--spp", "2", "--threads", threads]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+#[test]
+fn exr_output_is_linear_and_png_is_srgb_of_the_same_film() {
+    let dir = temp_dir("exr");
+    let (png, exr) = (dir.join("a.png"), dir.join("a.exr"));
+    for p in [&png, &exr] {
+        let o = raylit(&["render", "-o", p.to_str().unwrap(), "--width", "40", "--height", "30"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let lin = image::open(&exr).unwrap().to_rgb32f();
+    let srgb = image::open(&png).unwrap().to_rgb8();
+    for (l, s) in lin.pixels().zip(srgb.pixels()) {
+        for c in 0..3 {
+            assert_eq!(raylit::output::srgb8(l.0[c]), s.0[c]);
+        }
+    }
+}
+
+#[test]
+fn renders_a_gltf_file_through_a_named_and_an_indexed_camera() {
+    let dir = temp_dir("cameras");
+    let scene = asset("Cameras/Cameras.gltf");
+    for cam in ["0", "1"] {
+        let out = dir.join(format!("cam{cam}.png"));
+        let o = raylit(&["render", &scene, "-o", out.to_str().unwrap(), "--width", "32", "--height", "32", "--camera", cam]);
+        assert!(o.status.success(), "camera {cam}: {}", stderr(&o));
+        assert!(out.exists());
+    }
+    let o = raylit(&["render", &scene, "-o", dir.join("x.png").to_str().unwrap(), "--camera", "no such camera"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no such camera"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_missing_file_is_a_readable_error_with_exit_code_1() {
+    let o = raylit(&["render", "/nonexistent/scene.gltf", "-o", "/tmp/never.png"]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("/nonexistent/scene.gltf"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!Path::new("/tmp/never.png").exists());
+}
+
+#[test]
+fn a_broken_file_is_a_readable_error_and_writes_nothing() {
+    let dir = temp_dir("broken");
+    let bad = dir.join("broken.gltf");
+    std::fs::write(&bad, b"{ \"asset\": { \"version\": \"2.0\" }, \"nodes\": [ { \"mesh\": 7 } ] ").unwrap();
+    let out = dir.join("out.png");
+    let o = raylit(&["render", bad.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("broken.gltf") && !e.contains("panicked"), "{e}");
+    assert!(!out.exists());
+    // An invalid file from the validator suite that the gltf crate itself panics on.
+    let o = raylit(&["info", &asset("glTF-Validator-tests/base/mesh/unresolved_positions.gltf")]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("unresolved_positions.gltf"));
+}
+
+#[test]
+fn usage_errors_exit_with_code_2() {
+    for args in [
+        &["render", "--width", "0"][..],
+        &["render", "--spp", "zero"],
+        &["render", "--light", "1,2"],
+        &["render", "--threads", "0", "-o", "/tmp/x.png"],
+        &["no-such-command"],
+    ] {
+        let o = raylit(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
+    let o = raylit(&["render", "-o", "/tmp/raylit-test.bmp"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("unsupported image format"));
+}
+
+#[test]
+fn info_lists_what_the_scene_contains() {
+    let o = raylit(&["info", &asset("LightsPunctualLamp/LightsPunctualLamp.gltf")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("5 point"), "{s}");
+    let o = raylit(&["info", &asset("TriangleWithoutIndices/TriangleWithoutIndices.gltf")]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("default light"), "{s}");
+}
