@@ -14,7 +14,7 @@ use obvhs::bvh2::Bvh2;
 
 use crate::components::{Material, MeshData};
 use crate::intersect::{intersect_box, intersect_triangle, TraversalRay};
-use crate::ray::{Hit, Ray};
+use crate::ray::{gamma, Hit, Ray};
 
 /// A binary BVH node: a box, and either two children (`count == 0`, children at `first`, `first + 1`)
 /// or a leaf of `count` primitives starting at `first`.
@@ -72,6 +72,20 @@ pub fn tree_depth(nodes: &[BvhNode]) -> usize {
     max
 }
 
+/// Relative padding of the culling distance: once a hit at `t` is known, boxes are culled only beyond
+/// `t·(1 + CULL_PAD)`. The slab entry of a box and the `t` of a triangle lying in its face are rounded
+/// differently (by a few ulps); without this margin a box could be culled or not depending on the order
+/// in which a tracer met equal-`t` hits, and the single-ray and packet tracers (which visit nodes in
+/// different orders) could disagree on ties. With it, every tracer finds the minimum of
+/// (`t`, instance, triangle) over all hits, whatever its order.
+pub const CULL_PAD: f32 = 4.0 * gamma(3);
+
+/// The box-culling distance once the best hit so far is at `t` (see [`CULL_PAD`]).
+#[inline(always)]
+pub fn cull_distance(t: f32) -> f32 {
+    t + t.abs() * CULL_PAD
+}
+
 /// Per-ray traversal counters, reported by the profiler.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct TraversalCounts {
@@ -125,13 +139,27 @@ impl Blas {
     /// hit wins under [`Hit::is_closer_than`]. Returns whether `best` changed.
     #[inline]
     pub fn intersect_closest(&self, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
+        self.intersect_closest_from(0, ray, instance, best, counts)
+    }
+
+    /// [`Blas::intersect_closest`] restricted to the subtree under node `root`, whose box the caller
+    /// has already found the ray to enter (the packet tracer's single-ray fallback starts here).
+    #[inline]
+    pub fn intersect_closest_from(
+        &self,
+        root: usize,
+        ray: &TraversalRay,
+        instance: u32,
+        best: &mut Hit,
+        counts: &mut TraversalCounts,
+    ) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
         let mut found = false;
         with_stack!(self.depth, stack, {
             let mut sp = 0usize;
-            let mut index = 0usize;
+            let mut index = root;
             loop {
                 let node = &self.nodes[index];
                 counts.nodes += 1;
@@ -150,8 +178,9 @@ impl Blas {
                     }
                 } else {
                     let (l, r) = (node.first as usize, node.first as usize + 1);
-                    let tl = self.child_entry(l, ray, best.t);
-                    let tr = self.child_entry(r, ray, best.t);
+                    let cull = cull_distance(best.t);
+                    let tl = self.child_entry(l, ray, cull);
+                    let tr = self.child_entry(r, ray, cull);
                     match (tl, tr) {
                         (Some(a), Some(b)) => {
                             let (near, far) = if b < a { (r, l) } else { (l, r) };
@@ -189,12 +218,18 @@ impl Blas {
     /// Whether any triangle blocks `ray` for `t` in `(t_min, t_max)`; stops at the first one found.
     #[inline]
     pub fn occluded(&self, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+        self.occluded_from(0, ray, counts)
+    }
+
+    /// [`Blas::occluded`] restricted to the subtree under node `root` (its box is tested again).
+    #[inline]
+    pub fn occluded_from(&self, root: usize, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
         with_stack!(self.depth, stack, {
             let mut sp = 0usize;
-            stack[sp] = 0;
+            stack[sp] = root as u32;
             sp += 1;
             while sp > 0 {
                 sp -= 1;
@@ -258,14 +293,24 @@ impl SceneBvh {
         }
         let top = TraversalRay::new(ray);
         best.t = ray.t_max;
+        self.intersect_from(0, ray, &top, &mut best, counts);
+        if !best.is_hit() {
+            best.t = f32::INFINITY;
+        }
+        best
+    }
+
+    /// The top-level part of [`SceneBvh::intersect`] for the subtree under TLAS node `root` (its box is
+    /// tested here): updates `best` (whose `t` starts at `ray.t_max`). `top` is `TraversalRay::new(ray)`.
+    pub fn intersect_from(&self, root: usize, ray: &Ray, top: &TraversalRay, best: &mut Hit, counts: &mut TraversalCounts) {
         with_stack!(self.tlas_depth, stack, {
             let mut sp = 1usize;
-            stack[0] = 0;
+            stack[0] = root as u32;
             while sp > 0 {
                 sp -= 1;
                 let node = &self.tlas[stack[sp] as usize];
                 counts.nodes += 1;
-                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, best.t).is_none() {
+                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, cull_distance(best.t)).is_none() {
                     continue;
                 }
                 if node.is_leaf() {
@@ -273,7 +318,7 @@ impl SceneBvh {
                         let id = self.tlas_instances[slot as usize];
                         let inst = &self.instances[id as usize];
                         let local = self.local_ray(inst, ray, best.t);
-                        inst.blas.intersect_closest(&local, id, &mut best, counts);
+                        inst.blas.intersect_closest(&local, id, best, counts);
                     }
                 } else {
                     stack[sp] = node.first + 1;
@@ -282,10 +327,6 @@ impl SceneBvh {
                 }
             }
         });
-        if !best.is_hit() {
-            best.t = f32::INFINITY;
-        }
-        best
     }
 
     /// Whether anything blocks `ray` in `(t_min, t_max)`.
@@ -294,9 +335,14 @@ impl SceneBvh {
             return false;
         }
         let top = TraversalRay::new(ray);
+        self.occluded_from(0, ray, &top, counts)
+    }
+
+    /// The top-level part of [`SceneBvh::occluded`] for the subtree under TLAS node `root`.
+    pub fn occluded_from(&self, root: usize, ray: &Ray, top: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         with_stack!(self.tlas_depth, stack, {
             let mut sp = 1usize;
-            stack[0] = 0;
+            stack[0] = root as u32;
             while sp > 0 {
                 sp -= 1;
                 let node = &self.tlas[stack[sp] as usize];

@@ -16,6 +16,23 @@ pub enum TracePath {
     /// One ray at a time.
     #[default]
     Single,
+    /// Packets of K rays on the widest instruction set this CPU has ([`crate::packet::Isa::detect`]),
+    /// dropping to single rays when a packet loses coherence.
+    Packet,
+    /// Packets on a chosen instruction set (the detected one if this CPU lacks it): for benchmarks
+    /// and tests.
+    PacketIsa(crate::packet::Isa),
+}
+
+impl TracePath {
+    /// The packet instruction set this path uses, or `None` for single rays.
+    pub fn isa(self) -> Option<crate::packet::Isa> {
+        match self {
+            TracePath::Single => None,
+            TracePath::Packet => Some(crate::packet::Isa::detect()),
+            TracePath::PacketIsa(isa) => Some(isa.or_detected()),
+        }
+    }
 }
 
 /// Order in which a tile's shadow rays are traced (the image does not depend on it).
@@ -116,6 +133,8 @@ pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Tile> {
 pub struct RayBatch {
     pub rays: Vec<Ray>,
     pub pixel: Vec<u32>,
+    /// Index in `rays` where each screen block starts (the packet tracer's packets); empty: no blocks.
+    pub blocks: Vec<u32>,
 }
 
 /// The shadow-ray stream of a tile, SoA: one entry per (surface point, light) pair that shading found
@@ -219,8 +238,10 @@ pub struct FrameStats {
     pub shadow_counts: TraversalCounts64,
     pub skipped: SkipCounters,
     pub times: StageTimes,
-    /// Packet statistics (zero on the single-ray path).
+    /// Packet statistics of the primary rays (zero on the single-ray path).
     pub packets: PacketStats,
+    /// Packet statistics of the shadow rays (zero on the single-ray path).
+    pub shadow_packets: PacketStats,
 }
 
 /// [`TraversalCounts`] summed over many rays.
@@ -284,6 +305,7 @@ impl std::ops::AddAssign for FrameStats {
         self.skipped += o.skipped;
         self.times += o.times;
         self.packets += o.packets;
+        self.shadow_packets += o.shadow_packets;
     }
 }
 

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use crate::build_bvh::{build_bvh, BvhCache};
 use crate::bvh::SceneBvh;
 use crate::components::{Mesh, WorldTransform};
-use crate::frame::{tiles, Film, FrameStats, RayBatch, RenderSettings, ShadowRays, Tile, TileResult};
+use crate::frame::{tiles, TracePath, Film, FrameStats, RayBatch, RenderSettings, ShadowRays, Tile, TileResult};
 use crate::gather_lights::gather_lights;
 use crate::generate_camera_rays::generate_camera_rays;
 use crate::lights::LightSet;
@@ -138,6 +138,12 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
     FrameOutput { film, stats, pixel_nodes, first_hits, view: *view }
 }
 
+/// The pixel block camera rays are emitted in: the packet shape of the instruction set the packet path
+/// would use, on both paths, so that single rays and packets trace the same rays in the same order.
+pub fn camera_block(_path: TracePath) -> (u32, u32) {
+    crate::packet::Isa::detect().block()
+}
+
 fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, tile: &Tile) -> TileResult {
     let n = tile.pixel_count();
     let mut radiance = vec![Vec3::ZERO; n];
@@ -150,16 +156,25 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
     let spp = settings.spp.max(1);
     for sample in 0..spp {
         let t0 = Instant::now();
-        generate_camera_rays(view, tile, sample, spp, &mut batch);
+        generate_camera_rays(view, tile, sample, spp, camera_block(settings.path), &mut batch);
         let t1 = Instant::now();
         let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
-        trace_rays(scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts);
+        trace_rays(scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts, &mut stats.packets);
         let t2 = Instant::now();
         shadow.clear();
         shade_hits(scene, lights, settings.falloff, settings.background, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
         let t3 = Instant::now();
         let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
-        stats.shadow_occluded += trace_shadow_rays(scene, &mut shadow, settings.shadow_order, &mut radiance, counts, &mut stats.shadow_counts);
+        stats.shadow_occluded += trace_shadow_rays(
+            scene,
+            &mut shadow,
+            settings.shadow_order,
+            settings.path,
+            &mut radiance,
+            counts,
+            &mut stats.shadow_counts,
+            &mut stats.shadow_packets,
+        );
         let t4 = Instant::now();
         stats.primary_rays += batch.rays.len() as u64;
         stats.primary_hits += hits.iter().filter(|h| h.is_hit()).count() as u64;

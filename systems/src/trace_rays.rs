@@ -1,10 +1,13 @@
 //! System: closest hits of a tile's camera rays.
 //!
-//! Reads: the [`SceneBvh`], the tile's [`RayBatch`]. Writes: one [`Hit`] per ray (misses included) and
-//! the traversal counters (per pixel when asked).
+//! Reads: the [`SceneBvh`], the tile's [`RayBatch`]. Writes: one [`Hit`] per ray (misses included), the
+//! traversal counters (per pixel when asked) and, on the packet path, the packet statistics.
+//! [`TracePath::Single`] traces one ray at a time; [`TracePath::Packet`] traces each screen block of
+//! the batch as one packet ([`crate::packet`]); both find the same hits, bit for bit.
 
 use crate::bvh::{SceneBvh, TraversalCounts};
-use crate::frame::{RayBatch, TracePath, TraversalCounts64};
+use crate::frame::{PacketStats, RayBatch, TracePath, TraversalCounts64};
+use crate::packet::{intersect_rays, FALLBACK_LANES};
 use crate::ray::Hit;
 
 pub fn trace_rays(
@@ -14,10 +17,11 @@ pub fn trace_rays(
     hits: &mut Vec<Hit>,
     pixel_nodes: Option<&mut [u32]>,
     totals: &mut TraversalCounts64,
+    packets: &mut PacketStats,
 ) {
     hits.clear();
-    match path {
-        TracePath::Single => {
+    match path.isa() {
+        None => {
             let mut per_pixel = pixel_nodes;
             for (i, ray) in batch.rays.iter().enumerate() {
                 let mut c = TraversalCounts::default();
@@ -26,6 +30,19 @@ pub fn trace_rays(
                 if let Some(p) = per_pixel.as_deref_mut() {
                     p[batch.pixel[i] as usize] += c.nodes;
                 }
+            }
+        }
+        Some(isa) => {
+            hits.resize(batch.rays.len(), Hit::MISS);
+            match pixel_nodes {
+                Some(p) => {
+                    let mut counts = vec![TraversalCounts::default(); batch.rays.len()];
+                    intersect_rays(isa, scene, &batch.rays, &batch.blocks, hits, Some(&mut counts), packets, totals, FALLBACK_LANES);
+                    for (i, c) in counts.iter().enumerate() {
+                        p[batch.pixel[i] as usize] += c.nodes;
+                    }
+                }
+                None => intersect_rays(isa, scene, &batch.rays, &batch.blocks, hits, None, packets, totals, FALLBACK_LANES),
             }
         }
     }

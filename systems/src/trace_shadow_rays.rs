@@ -7,15 +7,22 @@
 use glam::Vec3;
 
 use crate::bvh::{SceneBvh, TraversalCounts};
-use crate::frame::{ShadowOrder, ShadowRays, TraversalCounts64};
+use crate::frame::{PacketStats, ShadowOrder, ShadowRays, TracePath, TraversalCounts64};
+use crate::packet::{occluded_rays, FALLBACK_LANES};
 
+/// Traces the tile's shadow rays in `order` (one at a time, or in packets of K consecutive rays of
+/// that order on the packet path) and accumulates the light of the unblocked ones. Returns how many
+/// were blocked.
+#[allow(clippy::too_many_arguments)]
 pub fn trace_shadow_rays(
     scene: &SceneBvh,
     rays: &mut ShadowRays,
     order: ShadowOrder,
+    path: TracePath,
     radiance: &mut [Vec3],
     mut pixel_nodes: Option<&mut [u32]>,
     totals: &mut TraversalCounts64,
+    packets: &mut PacketStats,
 ) -> u64 {
     let n = rays.len();
     rays.visible.clear();
@@ -24,13 +31,31 @@ pub fn trace_shadow_rays(
         ShadowOrder::Pixel => (0..n as u32).collect(),
         ShadowOrder::Grouped => grouped_order(rays),
     };
-    for &i in &sequence {
-        let i = i as usize;
-        let mut c = TraversalCounts::default();
-        rays.visible[i] = !scene.occluded(&rays.ray(i), &mut c);
-        *totals += c;
-        if let Some(p) = pixel_nodes.as_deref_mut() {
-            p[rays.pixel[i] as usize] += c.nodes;
+    match path.isa() {
+        None => {
+            for &i in &sequence {
+                let i = i as usize;
+                let mut c = TraversalCounts::default();
+                rays.visible[i] = !scene.occluded(&rays.ray(i), &mut c);
+                *totals += c;
+                if let Some(p) = pixel_nodes.as_deref_mut() {
+                    p[rays.pixel[i] as usize] += c.nodes;
+                }
+            }
+        }
+        Some(isa) => {
+            let mut visible = std::mem::take(&mut rays.visible);
+            match pixel_nodes {
+                Some(p) => {
+                    let mut counts = vec![TraversalCounts::default(); n];
+                    occluded_rays(isa, scene, rays, &sequence, &mut visible, Some(&mut counts), packets, totals, FALLBACK_LANES);
+                    for (i, c) in counts.iter().enumerate() {
+                        p[rays.pixel[i] as usize] += c.nodes;
+                    }
+                }
+                None => occluded_rays(isa, scene, rays, &sequence, &mut visible, None, packets, totals, FALLBACK_LANES),
+            }
+            rays.visible = visible;
         }
     }
     let mut occluded = 0;

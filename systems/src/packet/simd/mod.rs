@@ -1,0 +1,543 @@
+//! The lane backends of the packet tracer and the two kernels written once over them: the slab test of
+//! one box against K rays ([`intersect_box_lanes`]) and the watertight triangle test of one triangle
+//! against K rays ([`intersect_triangle_lanes`]).
+//!
+//! | backend | K | built on | chosen when |
+//! |---|---|---|---|
+//! | [`scalar::Scalar`] | any | plain `[f32; K]` loops | always built: the oracle in tests, the fallback on other CPUs |
+//! | [`sse::Sse`] | 4 | SSE2 (`x86_64` baseline) | x86-64 without AVX2 |
+//! | [`avx2::Avx2`] | 8 | AVX + AVX2 | detected at run time |
+//! | [`avx512::Avx512`] | 16 | AVX-512F | detected at run time |
+//! | [`neon::Neon`] | 4 | NEON (`aarch64` baseline) | every aarch64 CPU |
+//!
+//! **Why run-time dispatch.** A release binary of raylit must run on any x86-64 CPU, so it cannot be
+//! compiled with `-C target-cpu=native` or `target-feature=+avx2`. Instead the AVX2 and AVX-512 entry
+//! points are `#[target_feature(enable = ...)]` functions, chosen once per process with
+//! `is_x86_feature_detected!` ([`super::Isa::detect`]). Every backend method and every kernel here is
+//! `#[inline(always)]`, so that the whole traversal is inlined into that entry point and compiled with
+//! its instruction set (an intrinsic that is not inlined would be a function call per operation).
+//!
+//! **Exactness.** The kernels perform exactly the f32 operations of [`crate::intersect`], in the same
+//! order: no FMA, true IEEE division (never `rcp`), the f64 re-evaluation of the edge functions done per
+//! lane in scalar code. `min`/`max` follow the x86 rule (`a < b ? a : b`), which equals `f32::min`/`max`
+//! for non-NaN inputs; the traversal only feeds lanes whose rays are finite, which keeps NaN out of the
+//! box test, and in the triangle test a NaN always ends in a NaN `t` that both versions reject.
+
+use glam::Vec3;
+
+use crate::intersect::BOX_FAR_PAD;
+use crate::ray::gamma;
+
+pub mod scalar;
+#[cfg(target_arch = "x86_64")]
+pub mod sse;
+#[cfg(target_arch = "x86_64")]
+pub mod avx2;
+#[cfg(target_arch = "x86_64")]
+pub mod avx512;
+#[cfg(target_arch = "aarch64")]
+pub mod neon;
+
+/// K lanes of f32 arithmetic. All methods are `unsafe` because the x86 backends may only run on CPUs
+/// that have their instruction set (checked once by [`super::Isa::detect`]); they have no other
+/// precondition. `M` is a lane mask in the backend's own form; [`Backend::bits`] turns it into the
+/// packet's bitmask (bit `i` = lane `i`).
+pub trait Backend<const K: usize>: Copy + Default + 'static {
+    type F: Copy;
+    type M: Copy;
+    /// Instruction set, as reported by benchmarks and the profiler.
+    const NAME: &'static str;
+
+    unsafe fn splat(x: f32) -> Self::F;
+    unsafe fn load(a: &[f32; K]) -> Self::F;
+    unsafe fn store(a: &mut [f32; K], v: Self::F);
+    unsafe fn add(a: Self::F, b: Self::F) -> Self::F;
+    unsafe fn sub(a: Self::F, b: Self::F) -> Self::F;
+    unsafe fn mul(a: Self::F, b: Self::F) -> Self::F;
+    /// IEEE division, correctly rounded.
+    unsafe fn div(a: Self::F, b: Self::F) -> Self::F;
+    /// `a < b ? a : b` per lane.
+    unsafe fn min(a: Self::F, b: Self::F) -> Self::F;
+    /// `a > b ? a : b` per lane.
+    unsafe fn max(a: Self::F, b: Self::F) -> Self::F;
+    unsafe fn abs(a: Self::F) -> Self::F;
+    /// `mag`'s magnitude with `sign`'s sign bit (`f32::copysign`).
+    unsafe fn copysign(mag: Self::F, sign: Self::F) -> Self::F;
+    /// Ordered comparisons (false when either side is NaN).
+    unsafe fn lt(a: Self::F, b: Self::F) -> Self::M;
+    unsafe fn le(a: Self::F, b: Self::F) -> Self::M;
+    unsafe fn gt(a: Self::F, b: Self::F) -> Self::M;
+    unsafe fn eq(a: Self::F, b: Self::F) -> Self::M;
+    unsafe fn or(a: Self::M, b: Self::M) -> Self::M;
+    unsafe fn and(a: Self::M, b: Self::M) -> Self::M;
+    unsafe fn bits(m: Self::M) -> u32;
+    unsafe fn from_bits(bits: u32) -> Self::M;
+    /// `m ? a : b` per lane.
+    unsafe fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
+}
+
+/// The lanes selected by `mask` get `new`, the others keep what `dst` holds.
+#[inline(always)]
+pub unsafe fn store_masked<B: Backend<K>, const K: usize>(dst: &mut [f32; K], new: B::F, mask: u32) {
+    let old = B::load(dst);
+    B::store(dst, B::select(B::from_bits(mask), new, old));
+}
+
+/// The per-lane ray data the box test reads, held in registers for a whole traversal.
+#[derive(Clone, Copy)]
+pub struct BoxRays<F> {
+    pub ox: F,
+    pub oy: F,
+    pub oz: F,
+    pub ix: F,
+    pub iy: F,
+    pub iz: F,
+    pub t_min: F,
+}
+
+/// Slab test of the box `[lo, hi]` against the lanes in `mask`, with the far distance capped per lane by
+/// `t_max`: [`crate::intersect::intersect_box`], operation for operation. Returns the lanes that hit
+/// (a subset of `mask`) and every lane's entry distance (meaningful in the hit lanes only).
+#[inline(always)]
+pub unsafe fn intersect_box_lanes<B: Backend<K>, const K: usize>(
+    r: &BoxRays<B::F>,
+    lo: Vec3,
+    hi: Vec3,
+    t_max: B::F,
+    mask: u32,
+) -> (u32, B::F) {
+    let t0x = B::mul(B::sub(B::splat(lo.x), r.ox), r.ix);
+    let t0y = B::mul(B::sub(B::splat(lo.y), r.oy), r.iy);
+    let t0z = B::mul(B::sub(B::splat(lo.z), r.oz), r.iz);
+    let t1x = B::mul(B::sub(B::splat(hi.x), r.ox), r.ix);
+    let t1y = B::mul(B::sub(B::splat(hi.y), r.oy), r.iy);
+    let t1z = B::mul(B::sub(B::splat(hi.z), r.oz), r.iz);
+    let near = (B::min(t0x, t1x), B::min(t0y, t1y), B::min(t0z, t1z));
+    let far = (B::max(t0x, t1x), B::max(t0y, t1y), B::max(t0z, t1z));
+    let t_near = B::max(B::max(B::max(near.0, near.1), near.2), r.t_min);
+    let t_far = B::min(B::mul(B::min(B::min(far.0, far.1), far.2), B::splat(BOX_FAR_PAD)), t_max);
+    (B::bits(B::le(t_near, t_far)) & mask, t_near)
+}
+
+/// The per-lane ray data the triangle test reads: the origin permuted by each lane's shear axes
+/// (`okx = origin[kx]`, ...), the shear constants, `t_min`, and the axis choice itself.
+#[derive(Clone, Copy)]
+pub struct TriangleRays<B: Backend<K>, const K: usize> {
+    pub okx: B::F,
+    pub oky: B::F,
+    pub okz: B::F,
+    pub sx: B::F,
+    pub sy: B::F,
+    pub sz: B::F,
+    pub t_min: B::F,
+    pub axes: Axes<B, K>,
+}
+
+/// Which vertex coordinate each lane reads as its sheared x, y and z.
+#[derive(Clone, Copy)]
+pub enum Axes<B: Backend<K>, const K: usize> {
+    /// Every lane has the same permutation `[kx, ky, kz]` (the common case for coherent rays).
+    Uniform([usize; 3]),
+    /// Lane masks `(axis == 0, axis == 1)` for kx, ky and kz.
+    PerLane([(B::M, B::M); 3]),
+}
+
+impl<B: Backend<K>, const K: usize> Axes<B, K> {
+    /// The coordinates `(p[kx], p[ky], p[kz])` of a vertex, per lane.
+    #[inline(always)]
+    unsafe fn permute(&self, p: Vec3) -> (B::F, B::F, B::F) {
+        match self {
+            Axes::Uniform([kx, ky, kz]) => (B::splat(p[*kx]), B::splat(p[*ky]), B::splat(p[*kz])),
+            Axes::PerLane(m) => {
+                let (x, y, z) = (B::splat(p.x), B::splat(p.y), B::splat(p.z));
+                let pick = |(is0, is1): (B::M, B::M)| B::select(is0, x, B::select(is1, y, z));
+                (pick(m[0]), pick(m[1]), pick(m[2]))
+            }
+        }
+    }
+}
+
+/// Per-lane results of [`intersect_triangle_lanes`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct TriangleHitLanes<const K: usize> {
+    pub t: [f32; K],
+    pub u: [f32; K],
+    pub v: [f32; K],
+}
+
+impl<const K: usize> Default for TriangleHitLanes<K> {
+    fn default() -> Self {
+        Self { t: [0.0; K], u: [0.0; K], v: [0.0; K] }
+    }
+}
+
+/// Watertight test of the triangle `(p0, p1, p2)` against the lanes in `mask`, each with its own upper
+/// limit `t_max`: [`crate::intersect::intersect_triangle`], operation for operation. Returns the lanes
+/// that hit; only those lanes of `out` are written.
+#[inline(always)]
+pub unsafe fn intersect_triangle_lanes<B: Backend<K>, const K: usize>(
+    r: &TriangleRays<B, K>,
+    p0: Vec3,
+    p1: Vec3,
+    p2: Vec3,
+    t_max: B::F,
+    out: &mut TriangleHitLanes<K>,
+    mask: u32,
+) -> u32 {
+    // a = p0 - origin, per coordinate, then picked by the lane's axes: the same values as a[kx], ...
+    let (p0x, p0y, p0z) = r.axes.permute(p0);
+    let (p1x, p1y, p1z) = r.axes.permute(p1);
+    let (p2x, p2y, p2z) = r.axes.permute(p2);
+    let (akx, aky, akz) = (B::sub(p0x, r.okx), B::sub(p0y, r.oky), B::sub(p0z, r.okz));
+    let (bkx, bky, bkz) = (B::sub(p1x, r.okx), B::sub(p1y, r.oky), B::sub(p1z, r.okz));
+    let (ckx, cky, ckz) = (B::sub(p2x, r.okx), B::sub(p2y, r.oky), B::sub(p2z, r.okz));
+    let ax = B::sub(akx, B::mul(r.sx, akz));
+    let ay = B::sub(aky, B::mul(r.sy, akz));
+    let bx = B::sub(bkx, B::mul(r.sx, bkz));
+    let by = B::sub(bky, B::mul(r.sy, bkz));
+    let cx = B::sub(ckx, B::mul(r.sx, ckz));
+    let cy = B::sub(cky, B::mul(r.sy, ckz));
+    let mut e0 = B::sub(B::mul(cx, by), B::mul(cy, bx));
+    let mut e1 = B::sub(B::mul(ax, cy), B::mul(ay, cx));
+    let mut e2 = B::sub(B::mul(bx, ay), B::mul(by, ax));
+    let zero = B::splat(0.0);
+    let exact_zero = B::bits(B::or(B::or(B::eq(e0, zero), B::eq(e1, zero)), B::eq(e2, zero))) & mask;
+    if exact_zero != 0 {
+        // An edge function is exactly zero in some lane: redo those lanes in f64, like the scalar test.
+        let mut v = [[0f32; K]; 9];
+        for (dst, src) in v.iter_mut().zip([ax, ay, bx, by, cx, cy, e0, e1, e2]) {
+            B::store(dst, src);
+        }
+        let mut bits = exact_zero;
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let [ax, ay, bx, by, cx, cy] = [v[0][i], v[1][i], v[2][i], v[3][i], v[4][i], v[5][i]].map(|x| x as f64);
+            v[6][i] = (cx * by - cy * bx) as f32;
+            v[7][i] = (ax * cy - ay * cx) as f32;
+            v[8][i] = (bx * ay - by * ax) as f32;
+        }
+        e0 = B::load(&v[6]);
+        e1 = B::load(&v[7]);
+        e2 = B::load(&v[8]);
+    }
+    let neg = B::or(B::or(B::lt(e0, zero), B::lt(e1, zero)), B::lt(e2, zero));
+    let pos = B::or(B::or(B::gt(e0, zero), B::gt(e1, zero)), B::gt(e2, zero));
+    let det = B::add(B::add(e0, e1), e2);
+    let mut hit = mask & !B::bits(B::and(neg, pos)) & !B::bits(B::eq(det, zero));
+    if hit == 0 {
+        return 0;
+    }
+    let az = B::mul(r.sz, akz);
+    let bz = B::mul(r.sz, bkz);
+    let cz = B::mul(r.sz, ckz);
+    let t_scaled = B::add(B::add(B::mul(e0, az), B::mul(e1, bz)), B::mul(e2, cz));
+    let inv_det = B::div(B::splat(1.0), det);
+    let t = B::mul(t_scaled, inv_det);
+    hit &= B::bits(B::and(B::gt(t, r.t_min), B::lt(t, t_max)));
+    if hit == 0 {
+        return 0;
+    }
+    // The error bound of t (pbrt-v4 §6.8.7), as in the scalar test.
+    let max_zt = B::max(B::max(B::abs(az), B::abs(bz)), B::abs(cz));
+    let max_xt = B::max(B::max(B::abs(ax), B::abs(bx)), B::abs(cx));
+    let max_yt = B::max(B::max(B::abs(ay), B::abs(by)), B::abs(cy));
+    let delta_z = B::mul(B::splat(gamma(3)), max_zt);
+    let delta_x = B::mul(B::splat(gamma(5)), B::add(max_xt, max_zt));
+    let delta_y = B::mul(B::splat(gamma(5)), B::add(max_yt, max_zt));
+    let delta_e = B::mul(
+        B::splat(2.0),
+        B::add(B::add(B::mul(B::mul(B::splat(gamma(2)), max_xt), max_yt), B::mul(delta_y, max_xt)), B::mul(delta_x, max_yt)),
+    );
+    let max_e = B::max(B::max(B::abs(e0), B::abs(e1)), B::abs(e2));
+    let sum = B::add(
+        B::add(B::mul(B::mul(B::splat(gamma(3)), max_e), max_zt), B::mul(delta_e, max_zt)),
+        B::mul(delta_z, max_e),
+    );
+    let delta_t = B::mul(B::mul(B::splat(3.0), sum), B::abs(inv_det));
+    hit &= !B::bits(B::le(t, delta_t));
+    if hit == 0 {
+        return 0;
+    }
+    store_masked::<B, K>(&mut out.t, t, hit);
+    store_masked::<B, K>(&mut out.u, B::mul(e1, inv_det), hit);
+    store_masked::<B, K>(&mut out.v, B::mul(e2, inv_det), hit);
+    hit
+}
+
+/// Everything the kernels need about K rays: [`BoxRays`] and [`TriangleRays`].
+#[derive(Clone, Copy)]
+pub struct PreparedRays<B: Backend<K>, const K: usize> {
+    pub boxes: BoxRays<B::F>,
+    pub triangles: TriangleRays<B, K>,
+}
+
+/// [`crate::intersect::TraversalRay::new`] for K rays at once, with the same operations: shear axes,
+/// shear constants and clamped reciprocals. Returns the prepared rays and the lanes of `mask` whose
+/// precomputed values are all finite (origin, reciprocals, shear; `t_min` not NaN). Only those may be
+/// given to the kernels; the caller traces the others with the single-ray code. The axis choice is
+/// [`Axes::Uniform`] when every lane of that finite subset has the same one.
+#[inline(always)]
+pub unsafe fn prepare_rays<B: Backend<K>, const K: usize>(
+    origin: [B::F; 3],
+    direction: [B::F; 3],
+    t_min: B::F,
+    mask: u32,
+) -> (PreparedRays<B, K>, u32) {
+    let [ox, oy, oz] = origin;
+    let [dx, dy, dz] = direction;
+    let (ax, ay, az) = (B::abs(dx), B::abs(dy), B::abs(dz));
+    let full = if K >= 32 { u32::MAX } else { (1u32 << K) - 1 };
+    // kz: x when |x| >= |y| and |x| >= |z|, else y when |y| >= |z|, else z (intersect::shear_axes).
+    let z0 = B::bits(B::and(B::le(ay, ax), B::le(az, ax)));
+    let z1 = !z0 & B::bits(B::le(az, ay)) & full;
+    let z2 = !z0 & !z1 & full;
+    let (m_z0, m_z1) = (B::from_bits(z0), B::from_bits(z1));
+    let dkz = B::select(m_z0, dx, B::select(m_z1, dy, dz));
+    let n = B::bits(B::lt(dkz, B::splat(0.0)));
+    // kx = kz+1, ky = kz+2 (mod 3), swapped when d[kz] < 0.
+    let x0 = (z1 & n) | (z2 & !n);
+    let x1 = (z0 & !n) | (z2 & n);
+    let y0 = (z1 & !n) | (z2 & n);
+    let y1 = (z0 & n) | (z2 & !n);
+    let kx = (B::from_bits(x0), B::from_bits(x1));
+    let ky = (B::from_bits(y0), B::from_bits(y1));
+    let pick = |(is0, is1): (B::M, B::M), x: B::F, y: B::F, z: B::F| B::select(is0, x, B::select(is1, y, z));
+    let dkx = pick(kx, dx, dy, dz);
+    let dky = pick(ky, dx, dy, dz);
+    let one = B::splat(1.0);
+    let sx = B::div(dkx, dkz);
+    let sy = B::div(dky, dkz);
+    let sz = B::div(one, dkz);
+    let okx = pick(kx, ox, oy, oz);
+    let oky = pick(ky, ox, oy, oz);
+    let okz = B::select(m_z0, ox, B::select(m_z1, oy, oz));
+    let min_d = B::splat(crate::intersect::MIN_DIRECTION_COMPONENT);
+    let recip = |d: B::F| B::div(one, B::select(B::lt(B::abs(d), min_d), B::copysign(min_d, d), d));
+    let (ix, iy, iz) = (recip(dx), recip(dy), recip(dz));
+    let zero = B::splat(0.0);
+    let finite = |v: B::F| B::eq(B::sub(v, v), zero);
+    let mut ok = B::and(B::and(finite(ox), finite(oy)), finite(oz));
+    ok = B::and(ok, B::and(B::and(finite(ix), finite(iy)), finite(iz)));
+    ok = B::and(ok, B::and(B::and(finite(sx), finite(sy)), finite(sz)));
+    ok = B::and(ok, B::eq(t_min, t_min));
+    let good = B::bits(ok) & mask;
+    let uniform = |bits: u32| bits & good == 0 || bits & good == good;
+    let axes = if good != 0 && uniform(z0) && uniform(z1) && uniform(n) {
+        let lane = good.trailing_zeros();
+        let (iz0, iz1, ineg) = (z0 >> lane & 1 != 0, z1 >> lane & 1 != 0, n >> lane & 1 != 0);
+        let kz = if iz0 { 0 } else if iz1 { 1 } else { 2 };
+        let (mut kx, mut ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        if ineg {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        Axes::Uniform([kx, ky, kz])
+    } else {
+        Axes::PerLane([kx, ky, (m_z0, m_z1)])
+    };
+    let prepared = PreparedRays {
+        boxes: BoxRays { ox, oy, oz, ix, iy, iz, t_min },
+        triangles: TriangleRays { okx, oky, okz, sx, sy, sz, t_min, axes },
+    };
+    (prepared, good)
+}
+
+/// `local_from_render` applied to K points (`translate`) or directions, as glam's
+/// `Affine3A::transform_point3` / `transform_vector3` compute it: `((X·x + Y·y) + Z·z) + T` per
+/// coordinate, so that lane `i` equals [`crate::bvh::SceneBvh::local_ray`] bit for bit.
+#[inline(always)]
+pub unsafe fn transform_lanes<B: Backend<K>, const K: usize>(m: &glam::Affine3A, v: [B::F; 3], translate: bool) -> [B::F; 3] {
+    let (xa, ya, za, t) = (m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis, m.translation);
+    let row = |c: usize| {
+        let s = B::add(B::add(B::mul(B::splat(xa[c]), v[0]), B::mul(B::splat(ya[c]), v[1])), B::mul(B::splat(za[c]), v[2]));
+        if translate {
+            B::add(s, B::splat(t[c]))
+        } else {
+            s
+        }
+    };
+    [row(0), row(1), row(2)]
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every backend against the scalar twin and against the scalar tests of `crate::intersect`, on
+    //! random packets with partly active masks; inactive lanes must come back untouched.
+    use super::scalar::Scalar;
+    use super::*;
+    use crate::intersect::{intersect_box, intersect_triangle, TraversalRay};
+    use crate::ray::Ray;
+    use crate::scenes::Rng;
+
+    const SENTINEL: f32 = -12345.0;
+
+    fn random_ray(rng: &mut Rng) -> Ray {
+        let o = Vec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
+        let mut d = rng.unit();
+        // Some axis-aligned and near-axis directions, which exercise the clamped reciprocals.
+        match rng.next_u64() % 8 {
+            0 => d.x = 0.0,
+            1 => d = Vec3::new(0.0, 0.0, -1.0),
+            2 => d.y = 1e-20,
+            _ => {}
+        }
+        Ray::new(o, d, rng.range(0.0, 0.1), if rng.f32() < 0.5 { f32::INFINITY } else { rng.range(0.5, 6.0) })
+    }
+
+    #[inline(always)]
+    unsafe fn check<B: Backend<K>, const K: usize>(seed: u64) {
+        let mut rng = Rng(seed);
+        for round in 0..400 {
+            let rays: Vec<Ray> = (0..K).map(|_| random_ray(&mut rng)).collect();
+            let tr: Vec<TraversalRay> = rays.iter().map(TraversalRay::new).collect();
+            let mask = (rng.next_u64() as u32) & if K == 32 { u32::MAX } else { (1 << K) - 1 };
+            let arr = |f: &dyn Fn(&Ray) -> f32| -> [f32; K] { std::array::from_fn(|i| f(&rays[i])) };
+            let (ox, oy, oz) = (arr(&|r| r.origin.x), arr(&|r| r.origin.y), arr(&|r| r.origin.z));
+            let (dx, dy, dz) = (arr(&|r| r.direction.x), arr(&|r| r.direction.y), arr(&|r| r.direction.z));
+            let t_min = arr(&|r| r.t_min);
+            let t_max = arr(&|r| r.t_max);
+            let (p, good) = prepare_rays::<B, K>(
+                [B::load(&ox), B::load(&oy), B::load(&oz)],
+                [B::load(&dx), B::load(&dy), B::load(&dz)],
+                B::load(&t_min),
+                mask,
+            );
+            let (ps, good_s) = prepare_rays::<Scalar, K>([ox, oy, oz], [dx, dy, dz], t_min, mask);
+            assert_eq!(good, good_s);
+            assert_eq!(good, mask, "all random rays are finite");
+            // The precomputation equals TraversalRay::new lane by lane.
+            let mut tmp = [0f32; K];
+            for (v, pick) in [
+                (p.boxes.ix, 0usize),
+                (p.boxes.iy, 1),
+                (p.boxes.iz, 2),
+                (p.triangles.sx, 3),
+                (p.triangles.sy, 4),
+                (p.triangles.sz, 5),
+            ] {
+                B::store(&mut tmp, v);
+                for i in 0..K {
+                    let want = [tr[i].inv_direction.x, tr[i].inv_direction.y, tr[i].inv_direction.z, tr[i].shear.x, tr[i].shear.y, tr[i].shear.z][pick];
+                    assert_eq!(tmp[i].to_bits(), want.to_bits(), "lane {i} value {pick}");
+                }
+            }
+            // Boxes.
+            for _ in 0..8 {
+                let a = Vec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
+                let b = a + Vec3::new(rng.range(0.0, 2.0), rng.range(0.0, 2.0), rng.range(0.0, 2.0)) * (round % 3) as f32;
+                let (lo, hi) = (a.min(b), a.max(b));
+                let (hit, t_near) = intersect_box_lanes::<B, K>(&p.boxes, lo, hi, B::load(&t_max), mask);
+                let (hit_s, t_near_s) = intersect_box_lanes::<Scalar, K>(&ps.boxes, lo, hi, t_max, mask);
+                assert_eq!(hit, hit_s);
+                B::store(&mut tmp, t_near);
+                for i in 0..K {
+                    let want = intersect_box(lo, hi, tr[i].origin, tr[i].inv_direction, tr[i].t_min, tr[i].t_max);
+                    assert_eq!(hit >> i & 1 != 0, mask >> i & 1 != 0 && want.is_some(), "box lane {i}");
+                    if let Some(t) = want.filter(|_| mask >> i & 1 != 0) {
+                        assert_eq!(tmp[i], t, "box entry lane {i}");
+                        assert_eq!(tmp[i], t_near_s[i]);
+                    }
+                }
+            }
+            // Triangles, including ones through each ray's own origin region and shared vertices.
+            for _ in 0..16 {
+                let c = Vec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
+                let tri = [c + rng.unit() * 1.5, c + rng.unit() * 1.5, c + rng.unit() * 1.5];
+                let mut out = TriangleHitLanes::<K> { t: [SENTINEL; K], u: [SENTINEL; K], v: [SENTINEL; K] };
+                let mut out_s = out;
+                let hit = intersect_triangle_lanes::<B, K>(&p.triangles, tri[0], tri[1], tri[2], B::load(&t_max), &mut out, mask);
+                let hit_s = intersect_triangle_lanes::<Scalar, K>(&ps.triangles, tri[0], tri[1], tri[2], t_max, &mut out_s, mask);
+                assert_eq!(hit, hit_s);
+                assert_eq!(hit & !mask, 0);
+                for i in 0..K {
+                    let want = intersect_triangle(&tr[i], tri[0], tri[1], tri[2], tr[i].t_max);
+                    let active = mask >> i & 1 != 0;
+                    match want.filter(|_| active) {
+                        Some(h) => {
+                            assert!(hit >> i & 1 != 0, "lane {i} missed");
+                            assert_eq!((out.t[i].to_bits(), out.u[i].to_bits(), out.v[i].to_bits()), (h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
+                        }
+                        None => {
+                            assert_eq!(hit >> i & 1, 0, "lane {i} hit");
+                            // Untouched: lanes that did not hit keep what was there.
+                            assert_eq!((out.t[i], out.u[i], out.v[i]), (SENTINEL, SENTINEL, SENTINEL), "lane {i} written");
+                        }
+                    }
+                }
+                assert_eq!(out, out_s);
+            }
+        }
+    }
+
+    #[test]
+    fn scalar_twin_matches_the_scalar_tests_at_every_width() {
+        unsafe {
+            check::<Scalar, 1>(1);
+            check::<Scalar, 4>(2);
+            check::<Scalar, 8>(3);
+            check::<Scalar, 16>(4);
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sse2_matches_the_scalar_twin() {
+        unsafe { check::<super::sse::Sse, 4>(5) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_matches_the_scalar_twin() {
+        #[target_feature(enable = "avx,avx2")]
+        unsafe fn run() {
+            check::<super::avx2::Avx2, 8>(6)
+        }
+        if crate::packet::Isa::Avx2.is_available() {
+            unsafe { run() }
+        } else {
+            eprintln!("AVX2 not available: skipped");
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx512_matches_the_scalar_twin() {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn run() {
+            check::<super::avx512::Avx512, 16>(7)
+        }
+        if crate::packet::Isa::Avx512.is_available() {
+            unsafe { run() }
+        } else {
+            eprintln!("AVX-512 not available: skipped");
+        }
+    }
+
+    #[cfg(target_arch = "aarch64")]
+    #[test]
+    fn neon_matches_the_scalar_twin() {
+        unsafe { check::<super::neon::Neon, 4>(8) }
+    }
+
+    #[test]
+    fn transform_lanes_equals_local_ray() {
+        let m = glam::Affine3A::from_scale_rotation_translation(
+            Vec3::new(0.3, 2.0, 1.7),
+            glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, -1.1, 2.0),
+            Vec3::new(5.0, -3.0, 0.25),
+        )
+        .inverse();
+        let mut rng = Rng(9);
+        let o: [[f32; 8]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| rng.range(-10.0, 10.0)));
+        let lo = unsafe { transform_lanes::<Scalar, 8>(&m, o, true) };
+        let ld = unsafe { transform_lanes::<Scalar, 8>(&m, o, false) };
+        for i in 0..8 {
+            let v = Vec3::new(o[0][i], o[1][i], o[2][i]);
+            let p = m.transform_point3(v);
+            let d = m.transform_vector3(v);
+            assert_eq!([lo[0][i], lo[1][i], lo[2][i]].map(f32::to_bits), p.to_array().map(f32::to_bits));
+            assert_eq!([ld[0][i], ld[1][i], ld[2][i]].map(f32::to_bits), d.to_array().map(f32::to_bits));
+        }
+    }
+}

@@ -1,0 +1,596 @@
+//! The packet traversal of the two-level BVH, written once over a [`Backend`] and instantiated per
+//! instruction set in [`super`] (Embree's split of algorithm and instantiation).
+//!
+//! A packet walks the tree together: each node's box is tested against all active lanes at once, and
+//! the lanes whose test passes form the mask the node's subtree is traversed with; a leaf's triangles
+//! are tested across those lanes. When fewer than `fallback_below` lanes remain active at a node, the
+//! packet hands them to the single-ray traversal for that subtree ("hybrid" traversal, as Embree's
+//! `bvh_intersector_hybrid`). Lanes whose rays cannot be fed to the kernels (see
+//! [`simd::prepare_rays`]) are traced by the single-ray code from the start.
+//!
+//! Order of visits: the top level pops left before right, like [`SceneBvh::intersect`]; a bottom-level
+//! inner node descends first into the child that is nearer for most of the lanes that enter both. The
+//! result never depends on that order (see [`crate::bvh::CULL_PAD`]): packet hits equal single-ray hits.
+
+use crate::bvh::{cull_distance, Blas, SceneBvh, TraversalCounts};
+use crate::frame::{PacketStats, TraversalCounts64};
+use crate::intersect::TraversalRay;
+use crate::ray::Hit;
+
+use super::simd::{
+    self, intersect_box_lanes, intersect_triangle_lanes, Backend, PreparedRays, TriangleHitLanes,
+};
+use super::{HitPacket, Mask, RayPacket};
+
+/// Iterates over the set bits of a mask, lowest first.
+#[inline(always)]
+pub fn lanes(mut mask: Mask) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        if mask == 0 {
+            return None;
+        }
+        let i = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        Some(i)
+    })
+}
+
+/// Scratch space and counters of one thread's packet tracing (reused across packets).
+pub struct Traversal<const K: usize> {
+    pub stats: PacketStats,
+    /// Node visits, leaves and triangle tests summed over all lanes (single-ray fallbacks included).
+    pub totals: TraversalCounts64,
+    /// Per-lane counters of the current packet (filled when counting is on).
+    pub lane_counts: [TraversalCounts; K],
+    /// Lanes below which a packet drops to single rays.
+    pub fallback_below: u32,
+    fell_back: bool,
+    tlas_stack: Vec<(u32, Mask)>,
+    blas_stack: Vec<(u32, Mask)>,
+    blas_t_near: Vec<[f32; K]>,
+    triangle_hits: TriangleHitLanes<K>,
+}
+
+impl<const K: usize> Traversal<K> {
+    pub fn new(scene: &SceneBvh, fallback_below: u32) -> Self {
+        let blas_depth = scene.instances.iter().map(|i| i.blas.depth).max().unwrap_or(0);
+        Self {
+            stats: PacketStats { lanes: K as u32, ..Default::default() },
+            totals: TraversalCounts64::default(),
+            lane_counts: [TraversalCounts::default(); K],
+            fallback_below,
+            fell_back: false,
+            tlas_stack: Vec::with_capacity(2 * scene.tlas_depth + 2),
+            blas_stack: vec![(0, 0); blas_depth + 2],
+            blas_t_near: vec![[0.0; K]; blas_depth + 2],
+            triangle_hits: TriangleHitLanes::default(),
+        }
+    }
+
+    #[inline(always)]
+    fn count_nodes<const COUNT: bool>(&mut self, mask: Mask) {
+        self.stats.node_visits += 1;
+        self.stats.node_active_lanes += mask.count_ones() as u64;
+        self.totals.nodes += mask.count_ones() as u64;
+        if COUNT {
+            for i in lanes(mask) {
+                self.lane_counts[i].nodes += 1;
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn count_leaf<const COUNT: bool>(&mut self, mask: Mask) {
+        self.totals.leaves += mask.count_ones() as u64;
+        if COUNT {
+            for i in lanes(mask) {
+                self.lane_counts[i].leaves += 1;
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn count_triangle<const COUNT: bool>(&mut self, mask: Mask) {
+        self.stats.triangle_tests += 1;
+        self.stats.triangle_active_lanes += mask.count_ones() as u64;
+        self.totals.triangles += mask.count_ones() as u64;
+        if COUNT {
+            for i in lanes(mask) {
+                self.lane_counts[i].triangles += 1;
+            }
+        }
+    }
+
+    /// Counters of lane `i`'s single-ray work.
+    #[inline(always)]
+    fn add_single<const COUNT: bool>(&mut self, i: usize, c: TraversalCounts) {
+        self.totals += c;
+        if COUNT {
+            self.lane_counts[i] += c;
+        }
+    }
+
+    #[inline(always)]
+    fn below_threshold(&self, mask: Mask) -> bool {
+        mask.count_ones() < self.fallback_below
+    }
+}
+
+/// The best hit of each lane so far, with the two limits derived from it.
+struct Closest<const K: usize> {
+    hits: HitPacket<K>,
+    /// `t.next_up()`: a triangle is accepted when its `t` is below (ties go to the tie rule).
+    t_limit: [f32; K],
+    /// [`cull_distance`]`(t)`: boxes entered beyond it are culled.
+    t_cull: [f32; K],
+}
+
+impl<const K: usize> Closest<K> {
+    fn new() -> Self {
+        let mut s = Self { hits: HitPacket::default(), t_limit: [0.0; K], t_cull: [0.0; K] };
+        for i in 0..K {
+            s.set(i, Hit::MISS);
+        }
+        s
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Hit {
+        self.hits.get(i)
+    }
+
+    #[inline(always)]
+    fn set(&mut self, i: usize, h: Hit) {
+        self.hits.set(i, h);
+        self.t_limit[i] = h.t.next_up();
+        self.t_cull[i] = cull_distance(h.t);
+    }
+}
+
+#[inline(always)]
+unsafe fn load3<B: Backend<K>, const K: usize>(a: &[f32; K], b: &[f32; K], c: &[f32; K]) -> [B::F; 3] {
+    [B::load(a), B::load(b), B::load(c)]
+}
+
+/// Closest hits of the lanes of `mask`: writes those lanes of `out` (misses as [`Hit::MISS`]) and leaves
+/// the others untouched. Identical, lane by lane, to [`SceneBvh::intersect`].
+#[inline(always)]
+pub unsafe fn intersect_packet<B: Backend<K>, const K: usize, const COUNT: bool>(
+    scene: &SceneBvh,
+    rays: &RayPacket<K>,
+    out: &mut HitPacket<K>,
+    tr: &mut Traversal<K>,
+    mask: Mask,
+) {
+    tr.stats.packets += 1;
+    tr.fell_back = false;
+    if COUNT {
+        tr.lane_counts = [TraversalCounts::default(); K];
+    }
+    let mut best = Closest::<K>::new();
+    let mut packet = 0;
+    let mut single = 0;
+    if !scene.tlas.is_empty() {
+        for i in lanes(mask) {
+            let r = rays.ray(i);
+            if !r.is_traceable() {
+                continue;
+            }
+            best.set(i, Hit { t: r.t_max, ..Hit::MISS });
+            if r.t_max.is_nan() {
+                single |= 1 << i;
+            } else {
+                packet |= 1 << i;
+            }
+        }
+    }
+    if packet != 0 {
+        let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
+        let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
+        let (top, good) = simd::prepare_rays::<B, K>(origin, direction, B::load(&rays.t_min), packet);
+        single |= packet & !good;
+        packet &= good;
+        if packet != 0 {
+            tlas_closest::<B, K, COUNT>(scene, rays, origin, direction, &top, &mut best, tr, packet);
+        }
+    }
+    for i in lanes(single) {
+        let mut c = TraversalCounts::default();
+        let h = scene.intersect(&rays.ray(i), &mut c);
+        best.set(i, h);
+        tr.add_single::<COUNT>(i, c);
+    }
+    for i in lanes(mask) {
+        let mut h = best.get(i);
+        if !h.is_hit() {
+            h = Hit::MISS;
+        }
+        out.set(i, h);
+    }
+    if tr.fell_back {
+        tr.stats.fallbacks += 1;
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
+    scene: &SceneBvh,
+    rays: &RayPacket<K>,
+    origin: [B::F; 3],
+    direction: [B::F; 3],
+    top: &PreparedRays<B, K>,
+    best: &mut Closest<K>,
+    tr: &mut Traversal<K>,
+    mask: Mask,
+) {
+    let mut stack = std::mem::take(&mut tr.tlas_stack);
+    stack.clear();
+    stack.push((0, mask));
+    while let Some((node, m)) = stack.pop() {
+        if tr.below_threshold(m) {
+            tr.fell_back = true;
+            for i in lanes(m) {
+                let ray = rays.ray(i);
+                let mut h = best.get(i);
+                let mut c = TraversalCounts::default();
+                scene.intersect_from(node as usize, &ray, &TraversalRay::new(&ray), &mut h, &mut c);
+                best.set(i, h);
+                tr.add_single::<COUNT>(i, c);
+            }
+            continue;
+        }
+        tr.count_nodes::<COUNT>(m);
+        let n = &scene.tlas[node as usize];
+        let (hit, _) = intersect_box_lanes::<B, K>(&top.boxes, n.lo, n.hi, B::load(&best.t_cull), m);
+        if hit == 0 {
+            continue;
+        }
+        if !n.is_leaf() {
+            stack.push((n.first + 1, hit));
+            stack.push((n.first, hit));
+            continue;
+        }
+        for slot in n.first..n.first + n.count {
+            let id = scene.tlas_instances[slot as usize];
+            let inst = &scene.instances[id as usize];
+            let lo = simd::transform_lanes::<B, K>(&inst.local_from_render, origin, true);
+            let ld = simd::transform_lanes::<B, K>(&inst.local_from_render, direction, false);
+            let (local, good) = simd::prepare_rays::<B, K>(lo, ld, top.boxes.t_min, hit);
+            let mut single = hit & !good;
+            let mut packet = hit & good;
+            if packet != 0 && tr.below_threshold(packet) {
+                single |= packet;
+                packet = 0;
+                tr.fell_back = true;
+            }
+            for i in lanes(single) {
+                let ray = rays.ray(i);
+                let mut h = best.get(i);
+                let lray = scene.local_ray(inst, &ray, h.t);
+                let mut c = TraversalCounts::default();
+                inst.blas.intersect_closest(&lray, id, &mut h, &mut c);
+                best.set(i, h);
+                tr.add_single::<COUNT>(i, c);
+            }
+            if packet != 0 {
+                blas_closest::<B, K, COUNT>(scene, inst, id, rays, &local, best, tr, packet);
+            }
+        }
+    }
+    tr.tlas_stack = stack;
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
+    scene: &SceneBvh,
+    inst: &crate::bvh::Instance,
+    instance: u32,
+    rays: &RayPacket<K>,
+    local: &PreparedRays<B, K>,
+    best: &mut Closest<K>,
+    tr: &mut Traversal<K>,
+    mask: Mask,
+) {
+    let blas: &Blas = &inst.blas;
+    if blas.nodes.is_empty() {
+        return;
+    }
+    let mut sp = 0usize;
+    let mut node = 0usize;
+    let mut m = mask;
+    let mut t_cull = B::load(&best.t_cull);
+    'outer: loop {
+        if tr.below_threshold(m) {
+            tr.fell_back = true;
+            for i in lanes(m) {
+                let ray = rays.ray(i);
+                let mut h = best.get(i);
+                let lray = scene.local_ray(inst, &ray, h.t);
+                let mut c = TraversalCounts::default();
+                blas.intersect_closest_from(node, &lray, instance, &mut h, &mut c);
+                best.set(i, h);
+                tr.add_single::<COUNT>(i, c);
+            }
+            t_cull = B::load(&best.t_cull);
+        } else {
+            tr.count_nodes::<COUNT>(m);
+            let n = &blas.nodes[node];
+            if n.is_leaf() {
+                tr.count_leaf::<COUNT>(m);
+                let mut t_limit = B::load(&best.t_limit);
+                for slot in n.first as usize..(n.first + n.count) as usize {
+                    tr.count_triangle::<COUNT>(m);
+                    let [p0, p1, p2] = blas.triangles[slot];
+                    let hit = intersect_triangle_lanes::<B, K>(&local.triangles, p0, p1, p2, t_limit, &mut tr.triangle_hits, m);
+                    if hit != 0 {
+                        let id = blas.triangle_ids[slot];
+                        for i in lanes(hit) {
+                            let (t, u, v) = (tr.triangle_hits.t[i], tr.triangle_hits.u[i], tr.triangle_hits.v[i]);
+                            if Hit::is_closer_than(t, instance, id, &best.hits.get(i)) {
+                                best.set(i, Hit { t, instance, triangle: id, u, v });
+                            }
+                        }
+                        t_limit = B::load(&best.t_limit);
+                        t_cull = B::load(&best.t_cull);
+                    }
+                }
+            } else {
+                let (l, r) = (n.first as usize, n.first as usize + 1);
+                let (nl, nr) = (&blas.nodes[l], &blas.nodes[r]);
+                let (ml, tl) = intersect_box_lanes::<B, K>(&local.boxes, nl.lo, nl.hi, t_cull, m);
+                let (mr, t_r) = intersect_box_lanes::<B, K>(&local.boxes, nr.lo, nr.hi, t_cull, m);
+                if ml != 0 && mr != 0 {
+                    let both = ml & mr;
+                    let right_first = B::bits(B::lt(t_r, tl)) & both;
+                    let (near, m_near, far, m_far, t_far) = if 2 * right_first.count_ones() > both.count_ones() {
+                        (r, mr, l, ml, tl)
+                    } else {
+                        (l, ml, r, mr, t_r)
+                    };
+                    if sp == tr.blas_stack.len() {
+                        tr.blas_stack.push((0, 0));
+                        tr.blas_t_near.push([0.0; K]);
+                    }
+                    tr.blas_stack[sp] = (far as u32, m_far);
+                    B::store(&mut tr.blas_t_near[sp], t_far);
+                    sp += 1;
+                    node = near;
+                    m = m_near;
+                    continue;
+                } else if ml != 0 {
+                    node = l;
+                    m = ml;
+                    continue;
+                } else if mr != 0 {
+                    node = r;
+                    m = mr;
+                    continue;
+                }
+            }
+        }
+        // Pop the next subtree that some lane still enters before its best hit.
+        while sp > 0 {
+            sp -= 1;
+            let (n, mm) = tr.blas_stack[sp];
+            let alive = mm & B::bits(B::le(B::load(&tr.blas_t_near[sp]), t_cull));
+            if alive != 0 {
+                node = n as usize;
+                m = alive;
+                continue 'outer;
+            }
+        }
+        return;
+    }
+}
+
+/// Occlusion of the lanes of `mask`: returns the lanes that something blocks (a subset of `mask`).
+/// Any-hit: a lane stops at the first blocker it finds. Identical, lane by lane, to
+/// [`SceneBvh::occluded`].
+#[inline(always)]
+pub unsafe fn occluded_packet<B: Backend<K>, const K: usize, const COUNT: bool>(
+    scene: &SceneBvh,
+    rays: &RayPacket<K>,
+    tr: &mut Traversal<K>,
+    mask: Mask,
+) -> Mask {
+    tr.stats.packets += 1;
+    tr.fell_back = false;
+    if COUNT {
+        tr.lane_counts = [TraversalCounts::default(); K];
+    }
+    let mut packet = 0;
+    let mut single = 0;
+    let mut occluded = 0;
+    if !scene.tlas.is_empty() {
+        for i in lanes(mask) {
+            let r = rays.ray(i);
+            if !r.is_traceable() {
+                continue;
+            }
+            if r.t_max.is_nan() {
+                single |= 1 << i;
+            } else {
+                packet |= 1 << i;
+            }
+        }
+    }
+    if packet != 0 {
+        let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
+        let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
+        let (top, good) = simd::prepare_rays::<B, K>(origin, direction, B::load(&rays.t_min), packet);
+        single |= packet & !good;
+        packet &= good;
+        if packet != 0 {
+            occluded |= tlas_occluded::<B, K, COUNT>(scene, rays, origin, direction, &top, tr, packet);
+        }
+    }
+    for i in lanes(single) {
+        let mut c = TraversalCounts::default();
+        if scene.occluded(&rays.ray(i), &mut c) {
+            occluded |= 1 << i;
+        }
+        tr.add_single::<COUNT>(i, c);
+    }
+    if tr.fell_back {
+        tr.stats.fallbacks += 1;
+    }
+    occluded
+}
+
+#[inline(always)]
+unsafe fn tlas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
+    scene: &SceneBvh,
+    rays: &RayPacket<K>,
+    origin: [B::F; 3],
+    direction: [B::F; 3],
+    top: &PreparedRays<B, K>,
+    tr: &mut Traversal<K>,
+    mask: Mask,
+) -> Mask {
+    let t_max = B::load(&rays.t_max);
+    let mut alive = mask;
+    let mut stack = std::mem::take(&mut tr.tlas_stack);
+    stack.clear();
+    stack.push((0, mask));
+    while let Some((node, m)) = stack.pop() {
+        let m = m & alive;
+        if m == 0 {
+            continue;
+        }
+        if tr.below_threshold(m) {
+            tr.fell_back = true;
+            for i in lanes(m) {
+                let ray = rays.ray(i);
+                let mut c = TraversalCounts::default();
+                if scene.occluded_from(node as usize, &ray, &TraversalRay::new(&ray), &mut c) {
+                    alive &= !(1 << i);
+                }
+                tr.add_single::<COUNT>(i, c);
+            }
+            continue;
+        }
+        tr.count_nodes::<COUNT>(m);
+        let n = &scene.tlas[node as usize];
+        let (hit, _) = intersect_box_lanes::<B, K>(&top.boxes, n.lo, n.hi, t_max, m);
+        if hit == 0 {
+            continue;
+        }
+        if !n.is_leaf() {
+            stack.push((n.first + 1, hit));
+            stack.push((n.first, hit));
+            continue;
+        }
+        for slot in n.first..n.first + n.count {
+            let hit = hit & alive;
+            if hit == 0 {
+                break;
+            }
+            let inst = &scene.instances[scene.tlas_instances[slot as usize] as usize];
+            let lo = simd::transform_lanes::<B, K>(&inst.local_from_render, origin, true);
+            let ld = simd::transform_lanes::<B, K>(&inst.local_from_render, direction, false);
+            let (local, good) = simd::prepare_rays::<B, K>(lo, ld, top.boxes.t_min, hit);
+            let mut single = hit & !good;
+            let mut packet = hit & good;
+            if packet != 0 && tr.below_threshold(packet) {
+                single |= packet;
+                packet = 0;
+                tr.fell_back = true;
+            }
+            for i in lanes(single) {
+                let ray = rays.ray(i);
+                let lray = scene.local_ray(inst, &ray, ray.t_max);
+                let mut c = TraversalCounts::default();
+                if inst.blas.occluded(&lray, &mut c) {
+                    alive &= !(1 << i);
+                }
+                tr.add_single::<COUNT>(i, c);
+            }
+            if packet != 0 {
+                alive &= !blas_occluded::<B, K, COUNT>(scene, inst, rays, &local, t_max, tr, packet);
+            }
+        }
+        if alive == 0 {
+            break;
+        }
+    }
+    tr.tlas_stack = stack;
+    mask & !alive
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
+    scene: &SceneBvh,
+    inst: &crate::bvh::Instance,
+    rays: &RayPacket<K>,
+    local: &PreparedRays<B, K>,
+    t_max: B::F,
+    tr: &mut Traversal<K>,
+    mask: Mask,
+) -> Mask {
+    let blas: &Blas = &inst.blas;
+    if blas.nodes.is_empty() {
+        return 0;
+    }
+    let mut alive = mask;
+    let mut sp = 1usize;
+    tr.blas_stack[0] = (0, mask);
+    while sp > 0 {
+        sp -= 1;
+        let (node, m) = tr.blas_stack[sp];
+        let m = m & alive;
+        if m == 0 {
+            continue;
+        }
+        let node = node as usize;
+        if tr.below_threshold(m) {
+            tr.fell_back = true;
+            for i in lanes(m) {
+                let ray = rays.ray(i);
+                let lray = scene.local_ray(inst, &ray, ray.t_max);
+                let mut c = TraversalCounts::default();
+                if blas.occluded_from(node, &lray, &mut c) {
+                    alive &= !(1 << i);
+                }
+                tr.add_single::<COUNT>(i, c);
+            }
+            if alive == 0 {
+                break;
+            }
+            continue;
+        }
+        tr.count_nodes::<COUNT>(m);
+        let n = &blas.nodes[node];
+        let (hit, _) = intersect_box_lanes::<B, K>(&local.boxes, n.lo, n.hi, t_max, m);
+        if hit == 0 {
+            continue;
+        }
+        if n.is_leaf() {
+            tr.count_leaf::<COUNT>(hit);
+            let mut active = hit;
+            for slot in n.first as usize..(n.first + n.count) as usize {
+                tr.count_triangle::<COUNT>(active);
+                let [p0, p1, p2] = blas.triangles[slot];
+                let blocked = intersect_triangle_lanes::<B, K>(&local.triangles, p0, p1, p2, t_max, &mut tr.triangle_hits, active);
+                active &= !blocked;
+                alive &= !blocked;
+                if active == 0 {
+                    break;
+                }
+            }
+            if alive == 0 {
+                break;
+            }
+        } else {
+            if sp + 2 > tr.blas_stack.len() {
+                tr.blas_stack.resize(sp + 2, (0, 0));
+            }
+            tr.blas_stack[sp] = (n.first + 1, hit);
+            tr.blas_stack[sp + 1] = (n.first, hit);
+            sp += 2;
+        }
+    }
+    mask & !alive
+}
