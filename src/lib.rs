@@ -1,1 +1,5 @@
+//! raylit: glTF scenes rendered by the data-oriented ray tracer of `raylit-systems`.
 
+pub mod profile;
+
+pub use raylit_systems;

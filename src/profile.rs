@@ -1,0 +1,716 @@
+//! The profiler: renders the same frame with the single-ray and the packet tracer and reports, per
+//! path, where the time goes and how the traversal behaves.
+//!
+//! What it does, for `options.repeat` rounds (the two paths alternate inside each round, so that both
+//! see the same machine state; medians and spreads are over rounds):
+//! 1. a whole frame per path with [`render_frame`] (fresh BVH each time): time per stage (BVH build,
+//!    ray generation, primary traversal, shading, shadow traversal, output);
+//! 2. traversal alone, per path, on rays prepared once (the frame's camera rays in pixel blocks and the
+//!    shadow-ray streams shading emitted for them): wall time of the primary pass and of the shadow
+//!    pass (in both shadow orders), giving Mrays/s per ray type, and per thread from summed tile time.
+//!
+//! Then, untimed: per-ray counts of nodes visited / leaves / triangle tests for both paths
+//! (mean, p50/p90/p99/max), lane utilisation and fallback share of the packets, the shadow rays each
+//! skip rule saved, whether both paths gave identical images, hits and shadow results, and a heat map of
+//! nodes visited per pixel per path ([`ProfileReport::write_heatmaps`]).
+//!
+//! ```no_run
+//! use raylit::profile::{profile, ProfileOptions};
+//! let mut world = raylit_systems::scenes::spheres_on_ground(9, 3, false);
+//! let settings = raylit_systems::RenderSettings { width: 1024, height: 768, ..Default::default() };
+//! let report = profile(&mut world, &settings, &ProfileOptions { repeat: 5, ..Default::default() }).unwrap();
+//! println!("{report}");
+//! report.write_json("profile.json".as_ref()).unwrap();
+//! report.write_heatmaps("heatmaps".as_ref()).unwrap();
+//! ```
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use hecs::World;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use raylit_systems::build_bvh::build_bvh;
+use raylit_systems::bvh::{SceneBvh, TraversalCounts};
+use raylit_systems::frame::{tiles, PacketStats, RayBatch, ShadowRays, SkipCounters, Tile, TraversalCounts64};
+use raylit_systems::gather_lights::gather_lights;
+use raylit_systems::generate_camera_rays::generate_camera_rays;
+use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, FALLBACK_LANES};
+use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::ray::Hit;
+use raylit_systems::schedule::{camera_block, resolve_view};
+use raylit_systems::shade_hits::shade_hits;
+use raylit_systems::trace_shadow_rays::grouped_order;
+use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
+
+/// How to profile.
+#[derive(Clone, Debug)]
+pub struct ProfileOptions {
+    /// Worker threads; `None`: rayon's default (one per core).
+    pub threads: Option<usize>,
+    /// Rounds to take medians over (at least 1).
+    pub repeat: u32,
+    /// Packet instruction set; `None`: the widest this CPU has.
+    pub isa: Option<Isa>,
+    /// Lanes below which packets drop to single rays.
+    pub fallback_below: u32,
+}
+
+impl Default for ProfileOptions {
+    fn default() -> Self {
+        Self { threads: None, repeat: 3, isa: None, fallback_below: FALLBACK_LANES }
+    }
+}
+
+/// The rays of one frame, prepared once so that every timed pass traces exactly the same rays.
+pub struct FrameRays {
+    pub cache: BvhCache,
+    pub tiles: Vec<TileRays>,
+    pub build_time: Duration,
+    pub skipped: SkipCounters,
+}
+
+/// One tile's camera rays and the shadow rays shading emitted for their hits, with both orders.
+pub struct TileRays {
+    pub tile: Tile,
+    pub camera: RayBatch,
+    pub shadow: ShadowRays,
+    pub grouped: Vec<u32>,
+    pub pixel_order: Vec<u32>,
+}
+
+impl FrameRays {
+    pub fn scene(&self) -> &SceneBvh {
+        &self.cache.scene
+    }
+    pub fn primary_rays(&self) -> usize {
+        self.tiles.iter().map(|t| t.camera.rays.len()).sum()
+    }
+    pub fn shadow_rays(&self) -> usize {
+        self.tiles.iter().map(|t| t.shadow.len()).sum()
+    }
+}
+
+/// Builds the BVH and prepares sample 0's camera rays (in the packet path's pixel blocks) and shadow
+/// rays of every tile.
+pub fn prepare_frame(world: &mut World, settings: &RenderSettings) -> Result<FrameRays, RenderError> {
+    if settings.width == 0 || settings.height == 0 {
+        return Err(RenderError::EmptyImage);
+    }
+    propagate_transforms(world);
+    let view = resolve_view(world, settings)?;
+    let lights = gather_lights(world, view.world_origin);
+    let mut cache = BvhCache::new(settings.build_preset);
+    let start = Instant::now();
+    build_bvh(world, view.world_origin, &mut cache);
+    let build_time = start.elapsed();
+    let block = camera_block(TracePath::Packet);
+    let scene = &cache.scene;
+    let prepared: Vec<(TileRays, SkipCounters)> = tiles(settings.width, settings.height, settings.tile_size)
+        .par_iter()
+        .map(|tile| {
+            let mut camera = RayBatch::default();
+            generate_camera_rays(&view, tile, 0, 1, block, &mut camera);
+            let hits: Vec<Hit> = camera.rays.iter().map(|r| scene.intersect(r, &mut TraversalCounts::default())).collect();
+            let mut radiance = vec![glam::Vec3::ZERO; tile.pixel_count()];
+            let mut shadow = ShadowRays::default();
+            let mut skipped = SkipCounters::default();
+            shade_hits(scene, &lights, settings.falloff, settings.background, &camera, &hits, 1.0, &mut radiance, &mut shadow, &mut skipped);
+            let grouped = grouped_order(&shadow);
+            let pixel_order = (0..shadow.len() as u32).collect();
+            (TileRays { tile: *tile, camera, shadow, grouped, pixel_order }, skipped)
+        })
+        .collect();
+    let mut skipped = SkipCounters::default();
+    let mut out = Vec::with_capacity(prepared.len());
+    for (t, s) in prepared {
+        skipped += s;
+        out.push(t);
+    }
+    Ok(FrameRays { cache, tiles: out, build_time, skipped })
+}
+
+/// What one traversal pass over a [`FrameRays`] measured.
+#[derive(Clone, Debug, Default)]
+pub struct Pass {
+    pub wall: Duration,
+    /// Summed over tiles (thread time).
+    pub thread_time: Duration,
+    pub rays: u64,
+    pub packets: PacketStats,
+    pub totals: TraversalCounts64,
+    /// Closest hits (primary pass) per tile, or visibility (shadow pass) per tile.
+    pub hits: Vec<Vec<Hit>>,
+    pub visible: Vec<Vec<bool>>,
+    /// Per-ray counters in tile order, when asked for.
+    pub counts: Vec<TraversalCounts>,
+}
+
+impl Pass {
+    pub fn mrays_per_s(&self) -> f64 {
+        self.rays as f64 / self.wall.as_secs_f64().max(1e-12) / 1e6
+    }
+    pub fn mrays_per_s_per_thread(&self) -> f64 {
+        self.rays as f64 / self.thread_time.as_secs_f64().max(1e-12) / 1e6
+    }
+}
+
+fn collect_pass<T>(rays: u64, wall: Duration, parts: Vec<(Duration, PacketStats, TraversalCounts64, Vec<T>, Vec<TraversalCounts>)>) -> (Pass, Vec<Vec<T>>) {
+    let mut pass = Pass { wall, rays, ..Default::default() };
+    let mut out = Vec::with_capacity(parts.len());
+    for (t, p, c, r, counts) in parts {
+        pass.thread_time += t;
+        pass.packets += p;
+        pass.totals += c;
+        pass.counts.extend(counts);
+        out.push(r);
+    }
+    (pass, out)
+}
+
+/// Traces every tile's camera rays on `path` (in parallel over tiles, on the current rayon pool).
+pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, fallback_below: u32, count: bool) -> Pass {
+    let scene = frame.scene();
+    let start = Instant::now();
+    let parts: Vec<_> = frame
+        .tiles
+        .par_iter()
+        .map(|t| {
+            let t0 = Instant::now();
+            let rays = &t.camera.rays;
+            let mut hits = vec![Hit::MISS; rays.len()];
+            let mut stats = PacketStats::default();
+            let mut totals = TraversalCounts64::default();
+            let mut counts = if count { vec![TraversalCounts::default(); rays.len()] } else { Vec::new() };
+            match path.isa() {
+                None => {
+                    for (i, r) in rays.iter().enumerate() {
+                        let mut c = TraversalCounts::default();
+                        hits[i] = scene.intersect(r, &mut c);
+                        totals += c;
+                        if count {
+                            counts[i] = c;
+                        }
+                    }
+                }
+                Some(isa) => {
+                    let c = count.then_some(&mut counts[..]);
+                    intersect_rays(isa, scene, rays, &t.camera.blocks, &mut hits, c, &mut stats, &mut totals, fallback_below);
+                }
+            }
+            (t0.elapsed(), stats, totals, hits, counts)
+        })
+        .collect();
+    let wall = start.elapsed();
+    let (mut pass, hits) = collect_pass(frame.primary_rays() as u64, wall, parts);
+    pass.hits = hits;
+    pass
+}
+
+/// Traces every tile's shadow-ray stream on `path` in `order`.
+pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder, fallback_below: u32, count: bool) -> Pass {
+    let scene = frame.scene();
+    let start = Instant::now();
+    let parts: Vec<_> = frame
+        .tiles
+        .par_iter()
+        .map(|t| {
+            let t0 = Instant::now();
+            let rays = &t.shadow;
+            let sequence = match order {
+                ShadowOrder::Pixel => &t.pixel_order,
+                ShadowOrder::Grouped => &t.grouped,
+            };
+            let mut visible = vec![false; rays.len()];
+            let mut stats = PacketStats::default();
+            let mut totals = TraversalCounts64::default();
+            let mut counts = if count { vec![TraversalCounts::default(); rays.len()] } else { Vec::new() };
+            match path.isa() {
+                None => {
+                    for &i in sequence {
+                        let i = i as usize;
+                        let mut c = TraversalCounts::default();
+                        visible[i] = !scene.occluded(&rays.ray(i), &mut c);
+                        totals += c;
+                        if count {
+                            counts[i] = c;
+                        }
+                    }
+                }
+                Some(isa) => {
+                    let c = count.then_some(&mut counts[..]);
+                    occluded_rays(isa, scene, rays, sequence, &mut visible, c, &mut stats, &mut totals, fallback_below);
+                }
+            }
+            (t0.elapsed(), stats, totals, visible, counts)
+        })
+        .collect();
+    let wall = start.elapsed();
+    let (mut pass, visible) = collect_pass(frame.shadow_rays() as u64, wall, parts);
+    pass.visible = visible;
+    pass
+}
+
+/// Median, extremes and spread ((max − min) / median) of repeated measurements.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Stat {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+    pub spread: f64,
+}
+
+impl Stat {
+    pub fn of(values: &[f64]) -> Stat {
+        if values.is_empty() {
+            return Stat::default();
+        }
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let median = if v.len() % 2 == 1 { v[v.len() / 2] } else { 0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2]) };
+        let (min, max) = (v[0], v[v.len() - 1]);
+        Stat { median, min, max, spread: if median > 0.0 { (max - min) / median } else { 0.0 } }
+    }
+}
+
+/// Distribution of a per-ray count.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Dist {
+    pub mean: f64,
+    pub p50: u32,
+    pub p90: u32,
+    pub p99: u32,
+    pub max: u32,
+}
+
+impl Dist {
+    pub fn of(mut v: Vec<u32>) -> Dist {
+        if v.is_empty() {
+            return Dist::default();
+        }
+        v.sort_unstable();
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        let mean = v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+        Dist { mean, p50: at(0.5), p90: at(0.9), p99: at(0.99), max: v[v.len() - 1] }
+    }
+}
+
+/// Per-ray traversal work.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct CountsReport {
+    pub nodes: Dist,
+    pub leaves: Dist,
+    pub triangles: Dist,
+}
+
+impl CountsReport {
+    fn of(counts: &[TraversalCounts]) -> Self {
+        CountsReport {
+            nodes: Dist::of(counts.iter().map(|c| c.nodes).collect()),
+            leaves: Dist::of(counts.iter().map(|c| c.leaves).collect()),
+            triangles: Dist::of(counts.iter().map(|c| c.triangles).collect()),
+        }
+    }
+}
+
+/// How well the packets used their lanes.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct PacketReport {
+    pub packets: u64,
+    pub lanes: u32,
+    /// Active lanes / K, averaged over packet node visits.
+    pub node_lane_utilisation: f64,
+    /// Active lanes / K, averaged over packet triangle tests.
+    pub triangle_lane_utilisation: f64,
+    /// Share of packets that dropped to single rays for part of their traversal.
+    pub fallback_share: f64,
+}
+
+impl PacketReport {
+    fn of(s: &PacketStats) -> Self {
+        let k = s.lanes.max(1) as f64;
+        let ratio = |a: u64, b: u64| if b > 0 { a as f64 / b as f64 } else { 0.0 };
+        PacketReport {
+            packets: s.packets,
+            lanes: s.lanes,
+            node_lane_utilisation: ratio(s.node_active_lanes, s.node_visits) / k,
+            triangle_lane_utilisation: ratio(s.triangle_active_lanes, s.triangle_tests) / k,
+            fallback_share: ratio(s.fallbacks, s.packets),
+        }
+    }
+}
+
+/// Whole-frame time per stage in milliseconds. Stages inside tiles are thread time summed over tiles
+/// (divide by the thread count for wall time); `frame_wall` is the frame's wall-clock time.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct StagesReport {
+    pub bvh_build: Stat,
+    pub ray_generation: Stat,
+    pub primary: Stat,
+    pub shading: Stat,
+    pub shadow: Stat,
+    pub output: Stat,
+    pub frame_wall: Stat,
+}
+
+/// Everything measured for one path.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PathReport {
+    pub path: String,
+    pub stages_ms: StagesReport,
+    /// Primary traversal alone, wall clock, all threads (median over rounds).
+    pub primary_mrays_per_s: f64,
+    pub primary_mrays_per_s_stat: Stat,
+    /// Primary traversal per thread (rays / summed tile time).
+    pub primary_mrays_per_s_per_thread: f64,
+    /// Shadow traversal alone in the default order ([`ShadowOrder::default`]).
+    pub shadow_mrays_per_s: f64,
+    pub shadow_mrays_per_s_stat: Stat,
+    pub shadow_mrays_per_s_per_thread: f64,
+    /// Shadow traversal per order: `pixel` and `grouped` (median Mrays/s).
+    pub shadow_pixel_order_mrays_per_s: f64,
+    pub shadow_grouped_order_mrays_per_s: f64,
+    pub primary_counts: CountsReport,
+    pub shadow_counts: CountsReport,
+    pub primary_packets: Option<PacketReport>,
+    pub shadow_packets: Option<PacketReport>,
+}
+
+/// Shadow rays saved by each skip rule of shading (`SkipCounters`).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct SkipReport {
+    pub facing_away: u64,
+    pub out_of_range: u64,
+    pub zero_contribution: u64,
+    pub no_direct_term: u64,
+    pub specular_skipped: u64,
+}
+
+/// What [`profile`] found. [`ProfileReport::to_json`] gives it as JSON; `Display` as text.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProfileReport {
+    pub width: u32,
+    pub height: u32,
+    pub triangles: usize,
+    pub instances: usize,
+    pub primary_rays: usize,
+    pub shadow_rays: usize,
+    pub threads: usize,
+    pub repeat: u32,
+    /// Packet instruction set and width.
+    pub isa: String,
+    pub lanes: usize,
+    pub fallback_below: u32,
+    pub single: PathReport,
+    pub packet: PathReport,
+    /// Packet / single, traversal alone.
+    pub primary_speedup: f64,
+    pub shadow_speedup: f64,
+    pub frame_speedup: f64,
+    /// The two paths' films are identical bit for bit.
+    pub images_identical: bool,
+    /// Closest hits identical (instance, triangle, t, u, v bits) and shadow results identical.
+    pub hits_identical: bool,
+    pub shadows_identical: bool,
+    pub skipped: SkipReport,
+    #[serde(skip)]
+    pub heatmaps: Vec<(String, Vec<u32>)>,
+}
+
+/// Profiles the frame `settings` describes on the single-ray and packet paths (see the module doc).
+pub fn profile(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<ProfileReport, RenderError> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = options.threads {
+        builder = builder.num_threads(n.max(1));
+    }
+    match builder.build() {
+        Ok(pool) => pool.install(|| profile_here(world, settings, options)),
+        Err(_) => profile_here(world, settings, options),
+    }
+}
+
+fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<ProfileReport, RenderError> {
+    let isa = options.isa.unwrap_or_else(Isa::detect).or_detected();
+    let packet_path = TracePath::PacketIsa(isa);
+    let paths = [TracePath::Single, packet_path];
+    let fallback = options.fallback_below;
+    let frame_rays = prepare_frame(world, settings)?;
+    let default_order = ShadowOrder::default();
+
+    #[derive(Default)]
+    struct Samples {
+        stages: [Vec<f64>; 7],
+        primary: Vec<f64>,
+        primary_thread: Vec<f64>,
+        shadow: [Vec<f64>; 2],
+        shadow_thread: [Vec<f64>; 2],
+    }
+    let mut samples: [Samples; 2] = Default::default();
+    let mut films = [None, None];
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    for _ in 0..options.repeat.max(1) {
+        for (p, &path) in paths.iter().enumerate() {
+            let s = &mut samples[p];
+            let frame_settings = RenderSettings { path, record_pixel_counts: false, ..settings.clone() };
+            let start = Instant::now();
+            let frame = render_frame(world, &mut BvhCache::default(), &frame_settings)?;
+            let wall = start.elapsed();
+            let t = frame.stats.times;
+            for (i, d) in [t.bvh_build, t.ray_generation, t.primary, t.shading, t.shadow, t.resolve, wall].into_iter().enumerate() {
+                s.stages[i].push(ms(d));
+            }
+            films[p] = Some(frame.film);
+            let primary = trace_primary_pass(&frame_rays, path, fallback, false);
+            s.primary.push(primary.mrays_per_s());
+            s.primary_thread.push(primary.mrays_per_s_per_thread());
+            for (o, order) in [ShadowOrder::Pixel, ShadowOrder::Grouped].into_iter().enumerate() {
+                let shadow = trace_shadow_pass(&frame_rays, path, order, fallback, false);
+                s.shadow[o].push(shadow.mrays_per_s());
+                s.shadow_thread[o].push(shadow.mrays_per_s_per_thread());
+            }
+        }
+    }
+
+    // Untimed: per-ray counts, identity of results, heat maps.
+    let counted: Vec<(Pass, Pass)> = paths
+        .iter()
+        .map(|&path| (trace_primary_pass(&frame_rays, path, fallback, true), trace_shadow_pass(&frame_rays, path, default_order, fallback, true)))
+        .collect();
+    let key = |h: &Hit| (h.instance, h.triangle, h.t.to_bits(), h.u.to_bits(), h.v.to_bits());
+    let hits_identical = counted[0].0.hits.iter().flatten().map(key).eq(counted[1].0.hits.iter().flatten().map(key));
+    let shadows_identical = counted[0].1.visible == counted[1].1.visible;
+    let bits = |f: &Option<raylit_systems::Film>| f.as_ref().map(|f| f.pixels.iter().flat_map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>());
+    let images_identical = bits(&films[0]) == bits(&films[1]);
+    let mut heatmaps = Vec::new();
+    for (p, &path) in paths.iter().enumerate() {
+        let s = RenderSettings { path, record_pixel_counts: true, ..settings.clone() };
+        let frame = render_frame(world, &mut BvhCache::default(), &s)?;
+        heatmaps.push((["single", "packet"][p].to_string(), frame.pixel_nodes.unwrap_or_default()));
+    }
+
+    let order_index = if default_order == ShadowOrder::Pixel { 0 } else { 1 };
+    let reports: Vec<PathReport> = (0..2)
+        .map(|p| {
+            let s = &samples[p];
+            let st = |i: usize| Stat::of(&s.stages[i]);
+            let (primary, shadow) = &counted[p];
+            PathReport {
+                path: if p == 0 { "single".into() } else { format!("packet ({isa})") },
+                stages_ms: StagesReport {
+                    bvh_build: st(0),
+                    ray_generation: st(1),
+                    primary: st(2),
+                    shading: st(3),
+                    shadow: st(4),
+                    output: st(5),
+                    frame_wall: st(6),
+                },
+                primary_mrays_per_s: Stat::of(&s.primary).median,
+                primary_mrays_per_s_stat: Stat::of(&s.primary),
+                primary_mrays_per_s_per_thread: Stat::of(&s.primary_thread).median,
+                shadow_mrays_per_s: Stat::of(&s.shadow[order_index]).median,
+                shadow_mrays_per_s_stat: Stat::of(&s.shadow[order_index]),
+                shadow_mrays_per_s_per_thread: Stat::of(&s.shadow_thread[order_index]).median,
+                shadow_pixel_order_mrays_per_s: Stat::of(&s.shadow[0]).median,
+                shadow_grouped_order_mrays_per_s: Stat::of(&s.shadow[1]).median,
+                primary_counts: CountsReport::of(&primary.counts),
+                shadow_counts: CountsReport::of(&shadow.counts),
+                primary_packets: (p == 1).then(|| PacketReport::of(&primary.packets)),
+                shadow_packets: (p == 1).then(|| PacketReport::of(&shadow.packets)),
+            }
+        })
+        .collect();
+    let [single, packet]: [PathReport; 2] = reports.try_into().expect("two paths");
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
+    let k = frame_rays.skipped;
+    Ok(ProfileReport {
+        width: settings.width,
+        height: settings.height,
+        triangles: frame_rays.scene().triangle_count(),
+        instances: frame_rays.scene().instances.len(),
+        primary_rays: frame_rays.primary_rays(),
+        shadow_rays: frame_rays.shadow_rays(),
+        threads: rayon::current_num_threads(),
+        repeat: options.repeat.max(1),
+        isa: isa.name().into(),
+        lanes: isa.lanes(),
+        fallback_below: fallback,
+        primary_speedup: ratio(packet.primary_mrays_per_s, single.primary_mrays_per_s),
+        shadow_speedup: ratio(packet.shadow_mrays_per_s, single.shadow_mrays_per_s),
+        frame_speedup: ratio(single.stages_ms.frame_wall.median, packet.stages_ms.frame_wall.median),
+        single,
+        packet,
+        images_identical,
+        hits_identical,
+        shadows_identical,
+        skipped: SkipReport {
+            facing_away: k.facing_away,
+            out_of_range: k.out_of_range,
+            zero_contribution: k.zero_contribution,
+            no_direct_term: k.no_direct_term,
+            specular_skipped: k.specular_skipped,
+        },
+        heatmaps,
+    })
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a reader
+/// never sees a half-written file.
+fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> std::io::Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    match write(&tmp) {
+        Ok(()) => std::fs::rename(&tmp, path),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// A perceptually ordered ramp (black → blue → magenta → orange → yellow → white), `x` in `[0, 1]`.
+fn heat_colour(x: f32) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 6] =
+        [[0.0, 0.0, 0.0], [0.1, 0.1, 0.6], [0.7, 0.1, 0.6], [1.0, 0.45, 0.1], [1.0, 0.9, 0.2], [1.0, 1.0, 1.0]];
+    let x = x.clamp(0.0, 1.0) * (STOPS.len() - 1) as f32;
+    let i = (x as usize).min(STOPS.len() - 2);
+    let f = x - i as f32;
+    let c = |k: usize| ((STOPS[i][k] * (1.0 - f) + STOPS[i + 1][k] * f) * 255.0).round() as u8;
+    [c(0), c(1), c(2)]
+}
+
+impl ProfileReport {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("the report serialises")
+    }
+
+    /// Writes [`ProfileReport::to_json`] to `path` (atomically).
+    pub fn write_json(&self, path: &Path) -> std::io::Result<()> {
+        let json = self.to_json();
+        write_atomically(path, |tmp| std::fs::write(tmp, json.as_bytes()))
+    }
+
+    /// Writes `heatmap_single.png` and `heatmap_packet.png` into `dir` (created if missing): nodes
+    /// visited per pixel (primary + shadow rays), on one scale for both, the maximum white. Returns
+    /// the paths written.
+    pub fn write_heatmaps(&self, dir: &Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+        std::fs::create_dir_all(dir)?;
+        let max = self.heatmaps.iter().flat_map(|(_, v)| v.iter().copied()).max().unwrap_or(1).max(1);
+        let mut written = Vec::new();
+        for (name, counts) in &self.heatmaps {
+            if counts.len() != (self.width * self.height) as usize {
+                continue;
+            }
+            let mut img = image::RgbImage::new(self.width, self.height);
+            for (i, px) in img.pixels_mut().enumerate() {
+                *px = image::Rgb(heat_colour(counts[i] as f32 / max as f32));
+            }
+            let path = dir.join(format!("heatmap_{name}.png"));
+            write_atomically(&path, |tmp| {
+                img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other)
+            })?;
+            written.push(path);
+        }
+        Ok(written)
+    }
+}
+
+impl std::fmt::Display for ProfileReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{}×{}: {} triangles in {} instances; {} primary + {} shadow rays; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes",
+            self.width, self.height, self.triangles, self.instances, self.primary_rays, self.shadow_rays, self.threads, self.repeat, self.isa, self.lanes, self.fallback_below
+        )?;
+        writeln!(f, "\n{:<32}{:>14}{:>14}", "", "single", "packet")?;
+        let row = |f: &mut std::fmt::Formatter<'_>, name: &str, a: String, b: String| writeln!(f, "{name:<32}{a:>14}{b:>14}");
+        let (s, p) = (&self.single, &self.packet);
+        let stat = |x: &Stat| format!("{:.2} ±{:.0}%", x.median, 50.0 * x.spread);
+        row(f, "primary Mrays/s (all threads)", stat(&s.primary_mrays_per_s_stat), stat(&p.primary_mrays_per_s_stat))?;
+        row(f, "primary Mrays/s per thread", format!("{:.2}", s.primary_mrays_per_s_per_thread), format!("{:.2}", p.primary_mrays_per_s_per_thread))?;
+        row(f, "shadow Mrays/s (all threads)", stat(&s.shadow_mrays_per_s_stat), stat(&p.shadow_mrays_per_s_stat))?;
+        row(f, "shadow Mrays/s per thread", format!("{:.2}", s.shadow_mrays_per_s_per_thread), format!("{:.2}", p.shadow_mrays_per_s_per_thread))?;
+        row(f, "shadow Mrays/s, pixel order", format!("{:.2}", s.shadow_pixel_order_mrays_per_s), format!("{:.2}", p.shadow_pixel_order_mrays_per_s))?;
+        row(f, "shadow Mrays/s, grouped order", format!("{:.2}", s.shadow_grouped_order_mrays_per_s), format!("{:.2}", p.shadow_grouped_order_mrays_per_s))?;
+        writeln!(f, "frame stages, ms (median; in-tile stages are thread time summed over tiles)")?;
+        for (name, a, b) in [
+            ("  BVH build", s.stages_ms.bvh_build, p.stages_ms.bvh_build),
+            ("  ray generation", s.stages_ms.ray_generation, p.stages_ms.ray_generation),
+            ("  primary traversal", s.stages_ms.primary, p.stages_ms.primary),
+            ("  shading", s.stages_ms.shading, p.stages_ms.shading),
+            ("  shadow traversal", s.stages_ms.shadow, p.stages_ms.shadow),
+            ("  output", s.stages_ms.output, p.stages_ms.output),
+            ("  whole frame (wall)", s.stages_ms.frame_wall, p.stages_ms.frame_wall),
+        ] {
+            row(f, name, format!("{:.1}", a.median), format!("{:.1}", b.median))?;
+        }
+        writeln!(f, "per ray (mean / p50 / p90 / p99 / max)")?;
+        let d = |x: &Dist| format!("{:.1}/{}/{}/{}/{}", x.mean, x.p50, x.p90, x.p99, x.max);
+        for (name, a, b) in [
+            ("  primary nodes", &s.primary_counts.nodes, &p.primary_counts.nodes),
+            ("  primary leaves", &s.primary_counts.leaves, &p.primary_counts.leaves),
+            ("  primary triangle tests", &s.primary_counts.triangles, &p.primary_counts.triangles),
+            ("  shadow nodes", &s.shadow_counts.nodes, &p.shadow_counts.nodes),
+            ("  shadow leaves", &s.shadow_counts.leaves, &p.shadow_counts.leaves),
+            ("  shadow triangle tests", &s.shadow_counts.triangles, &p.shadow_counts.triangles),
+        ] {
+            writeln!(f, "{name:<32}{:>22}{:>22}", d(a), d(b))?;
+        }
+        for (name, r) in [("primary packets", &p.primary_packets), ("shadow packets", &p.shadow_packets)] {
+            if let Some(r) = r {
+                writeln!(
+                    f,
+                    "{name}: {} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays",
+                    r.packets,
+                    100.0 * r.node_lane_utilisation,
+                    100.0 * r.triangle_lane_utilisation,
+                    100.0 * r.fallback_share
+                )?;
+            }
+        }
+        writeln!(
+            f,
+            "speed-up packet/single: primary {:.2}×, shadow {:.2}×, whole frame {:.2}×",
+            self.primary_speedup, self.shadow_speedup, self.frame_speedup
+        )?;
+        let k = &self.skipped;
+        writeln!(
+            f,
+            "shadow rays saved by shading: facing away {}, out of range {}, zero contribution {}, no direct term {} (specular evaluations skipped: {})",
+            k.facing_away, k.out_of_range, k.zero_contribution, k.no_direct_term, k.specular_skipped
+        )?;
+        write!(
+            f,
+            "images identical: {}, hits identical: {}, shadows identical: {}",
+            self.images_identical, self.hits_identical, self.shadows_identical
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn profiles_a_small_scene_and_writes_its_outputs() {
+        let mut world = raylit_systems::scenes::spheres_on_ground(2, 1, true);
+        let settings = RenderSettings { width: 40, height: 30, ..Default::default() };
+        let report = profile(&mut world, &settings, &ProfileOptions { threads: Some(1), repeat: 1, ..Default::default() }).unwrap();
+        assert!(report.images_identical && report.hits_identical && report.shadows_identical);
+        assert_eq!(report.threads, 1);
+        let json: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap();
+        for path in ["single", "packet"] {
+            assert!(json[path]["primary_mrays_per_s"].as_f64().unwrap() > 0.0);
+            assert!(json[path]["shadow_mrays_per_s"].as_f64().unwrap() > 0.0);
+        }
+        assert_eq!(json["images_identical"], serde_json::Value::Bool(true));
+        let dir = std::env::temp_dir().join(format!("raylit-profile-test-{}", std::process::id()));
+        let written = report.write_heatmaps(&dir).unwrap();
+        assert_eq!(written.len(), 2);
+        report.write_json(&dir.join("report.json")).unwrap();
+        assert!(dir.join("report.json").exists());
+        assert!(!format!("{report}").is_empty());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
