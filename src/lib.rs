@@ -17,6 +17,7 @@
 pub mod import;
 pub mod info;
 pub mod output;
+pub mod profile;
 pub mod scene;
 
 pub use raylit_systems::*;
