@@ -18,7 +18,7 @@ use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
 use crate::bvh::{flatten_bvh2, Blas, Instance, SceneBvh};
-use crate::components::{Material, Mesh, MeshData, WorldTransform};
+use crate::components::{is_degenerate_triangle, Material, Mesh, MeshData, WorldTransform};
 
 /// obvhs build presets (quality against build time). None of them changes what a ray hits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -52,12 +52,22 @@ impl BuildPreset {
     }
 }
 
-/// Builds the bottom-level BVH of one mesh.
+/// Builds the bottom-level BVH of one mesh. Degenerate triangles ([`is_degenerate_triangle`]: a
+/// non-finite vertex or zero area) are left out of the tree: they can never be hit, and a NaN vertex
+/// makes obvhs's builder panic. `mesh.triangle_count() - blas.triangles.len()` says how many went.
+/// A mesh with no other triangle gives an empty `Blas` (its instance is then left out of the frame).
+/// The mesh must pass [`MeshData::validate`] (`build_bvh` checks).
 pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
+    let mut ids = Vec::with_capacity(mesh.triangle_count());
     let tris: Vec<Triangle> = (0..mesh.triangle_count())
-        .map(|t| {
-            let [a, b, c] = mesh.triangle(t).map(|i| Vec3A::from(mesh.positions[i as usize]));
-            Triangle { v0: a, v1: b, v2: c }
+        .filter_map(|t| {
+            let p = mesh.triangle(t).map(|i| mesh.positions[i as usize]);
+            if is_degenerate_triangle(p) {
+                return None;
+            }
+            ids.push(t as u32);
+            let [a, b, c] = p.map(Vec3A::from);
+            Some(Triangle { v0: a, v1: b, v2: c })
         })
         .collect();
     if tris.is_empty() {
@@ -69,7 +79,8 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
         let t = &tris[i as usize];
         [t.v0.into(), t.v1.into(), t.v2.into()]
     });
-    Blas { nodes, triangles: triangles.collect(), triangle_ids: order, depth }
+    let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
+    Blas { nodes, triangles: triangles.collect(), triangle_ids, depth }
 }
 
 /// Counters a caller can check to see that unchanged work was skipped.
@@ -80,6 +91,11 @@ pub struct BuildCounters {
     pub frames: u64,
     /// Instances left out because their transform is singular or not finite.
     pub skipped_instances: u64,
+    /// Instances left out this frame because their mesh fails [`MeshData::validate`] or has no
+    /// triangle that can be hit.
+    pub invalid_meshes: u64,
+    /// Degenerate triangles left out of the bottom-level trees built so far (see [`build_blas`]).
+    pub dropped_triangles: u64,
 }
 
 /// The BVH state kept between frames.
@@ -125,10 +141,17 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     let mut materials = Vec::new();
     let mut key = Vec::new();
     let mut skipped = 0;
+    let mut invalid = 0;
     for (entity, mesh, world_from_local, material) in
         world.query::<(hecs::Entity, &Mesh, &WorldTransform, Option<&Material>)>().iter()
     {
         if mesh.0.triangle_count() == 0 {
+            continue;
+        }
+        // Validated once, when its tree is first built (a cached tree means it passed).
+        let cached = cache.blas.get(&(Arc::as_ptr(&mesh.0) as usize)).is_some_and(|(w, _)| w.strong_count() > 0);
+        if !cached && mesh.0.validate().is_err() {
+            invalid += 1;
             continue;
         }
         let Some((render_from_local, local_from_render, normal)) = instance_matrices(&world_from_local.0, world_origin)
@@ -138,8 +161,8 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
         };
         let ptr = Arc::as_ptr(&mesh.0) as usize;
         key.push((entity, ptr, render_from_local.to_cols_array()));
+        instances.push((entity, mesh.0.clone(), render_from_local, local_from_render, normal, materials.len() as u32));
         materials.push(material.unwrap_or(&default_material).clone());
-        instances.push((entity, mesh.0.clone(), render_from_local, local_from_render, normal));
     }
     cache.counters.skipped_instances = skipped;
 
@@ -158,10 +181,19 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
         (m, b)
     }).collect();
     cache.counters.blas_builds += built.len() as u64;
+    for (m, b) in &built {
+        cache.counters.dropped_triangles += (m.triangle_count() - b.triangles.len()) as u64;
+    }
     for (m, b) in built {
         cache.blas.insert(Arc::as_ptr(&m) as usize, (Arc::downgrade(&m), Arc::new(b)));
     }
 
+    // Instances whose mesh has nothing that can be hit are left out (their material slot stays).
+    let before = instances.len();
+    instances.retain(|(_, mesh, ..)| !cache.blas[&(Arc::as_ptr(mesh) as usize)].1.nodes.is_empty());
+    invalid += (before - instances.len()) as u64;
+    key.retain(|(_, ptr, _)| !cache.blas[ptr].1.nodes.is_empty());
+    cache.counters.invalid_meshes = invalid;
     cache.scene.materials = materials;
     if key == cache.key && !cache.scene.tlas.is_empty() {
         cache.last_build_time = start.elapsed();
@@ -170,8 +202,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     // Top level: rebuilt from the instances' render-space boxes.
     let instances: Vec<Instance> = instances
         .into_iter()
-        .enumerate()
-        .map(|(i, (entity, mesh, render_from_local, local_from_render, normal))| {
+        .map(|(entity, mesh, render_from_local, local_from_render, normal, material)| {
             let blas = cache.blas[&(Arc::as_ptr(&mesh) as usize)].1.clone();
             Instance {
                 entity,
@@ -180,7 +211,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
                 render_from_local,
                 local_from_render,
                 render_from_local_normal: normal,
-                material: i as u32,
+                material,
             }
         })
         .collect();

@@ -152,15 +152,18 @@ impl MeshData {
     }
 
     /// Removes triangles with a non-finite vertex or zero area (they can never be hit, and obvhs's
-    /// builder panics on NaN). Returns how many were removed.
+    /// builder panics on NaN). Returns how many were removed. Indices out of range are left for
+    /// [`MeshData::validate`] to report (they are never dereferenced here).
     pub fn drop_degenerate_triangles(&mut self) -> usize {
         let before = self.triangle_count();
         let positions = &self.positions;
         let mut kept = Vec::with_capacity(self.indices.len());
         for tri in self.indices.chunks_exact(3) {
-            let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| positions[i as usize]);
-            let finite = a.is_finite() && b.is_finite() && c.is_finite();
-            if finite && (b - a).cross(c - a).length_squared() > 0.0 {
+            if tri.iter().any(|&i| i as usize >= positions.len()) {
+                kept.extend_from_slice(tri);
+                continue;
+            }
+            if !is_degenerate_triangle([tri[0], tri[1], tri[2]].map(|i| positions[i as usize])) {
                 kept.extend_from_slice(tri);
             }
         }
@@ -174,6 +177,18 @@ impl MeshData {
         let first = it.next()?;
         Some(it.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
     }
+}
+
+/// Whether a triangle can never be hit: a non-finite vertex, or zero area. The area test is exact:
+/// in f64, differences and products of f32 coordinates are exact (for coordinates within ~2^±60 of each
+/// other), so collinear vertices give exactly zero and any other triangle does not; f32 arithmetic
+/// would let rounding call some collinear triangles non-degenerate.
+pub fn is_degenerate_triangle([a, b, c]: [Vec3; 3]) -> bool {
+    if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+        return true;
+    }
+    let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());
+    (b - a).cross(c - a) == DVec3::ZERO
 }
 
 /// How a texture coordinate outside [0, 1] is mapped (glTF sampler wrap modes).

@@ -7,7 +7,7 @@ use glam::{Vec2, Vec3};
 
 use crate::build_bvh::BuildPreset;
 use crate::bvh::TraversalCounts;
-use crate::components::Falloff;
+use crate::components::{Falloff, Filter};
 use crate::ray::{Hit, Ray};
 
 /// Which tracer the frame uses. Both find the same hits, bit for bit.
@@ -47,6 +47,35 @@ pub struct RenderSettings {
     pub build_preset: BuildPreset,
     /// Record nodes visited per pixel (for the profiler's heat maps).
     pub record_pixel_counts: bool,
+    /// Filter every texture lookup with this instead of each binding's own filter (`None`: as bound).
+    pub texture_filter: Option<Filter>,
+    /// Light culling, **changes the image**: a light whose unshadowed contribution at a surface point
+    /// (largest RGB channel of `l·(r_d·(n·l) + r_s·(n·h)^ns)`, linear radiance) is below this gets no
+    /// shadow ray and adds nothing there. 0 (the default): off.
+    pub light_cull_threshold: f32,
+    /// Work that `analyse_scene` found unnecessary is skipped (exact: never changes a pixel).
+    pub skips: FeatureSkips,
+}
+
+/// Which of `analyse_scene`'s exact skips are enabled. Each leaves the image bit-identical; they
+/// exist as switches only so that tests and the accuracy report can compare and time them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FeatureSkips {
+    /// Interpolate only the vertex attributes (UV sets, colours) an instance's material reads.
+    pub attributes: bool,
+    /// Leave out lights that cannot reach any instance (range or cone misses the scene bounds).
+    pub unreachable_lights: bool,
+}
+
+impl FeatureSkips {
+    pub const ALL: Self = Self { attributes: true, unreachable_lights: true };
+    pub const NONE: Self = Self { attributes: false, unreachable_lights: false };
+}
+
+impl Default for FeatureSkips {
+    fn default() -> Self {
+        Self::ALL
+    }
 }
 
 impl Default for RenderSettings {
@@ -63,6 +92,9 @@ impl Default for RenderSettings {
             shadow_order: ShadowOrder::default(),
             build_preset: BuildPreset::default(),
             record_pixel_counts: false,
+            texture_filter: None,
+            light_cull_threshold: 0.0,
+            skips: FeatureSkips::ALL,
         }
     }
 }
@@ -174,6 +206,8 @@ pub struct SkipCounters {
     pub no_direct_term: u64,
     /// Specular evaluations skipped because the material has none.
     pub specular_skipped: u64,
+    /// Below [`RenderSettings::light_cull_threshold`] (not emitted, not added: changes the image).
+    pub culled: u64,
 }
 
 impl std::ops::AddAssign for SkipCounters {
@@ -183,6 +217,7 @@ impl std::ops::AddAssign for SkipCounters {
         self.zero_contribution += o.zero_contribution;
         self.no_direct_term += o.no_direct_term;
         self.specular_skipped += o.specular_skipped;
+        self.culled += o.culled;
     }
 }
 

@@ -24,6 +24,7 @@
 //! let frame = render_frame(&mut world, &mut cache, &settings).unwrap();
 //! assert!(frame.film.pixels.iter().any(|p| p.x > 0.0));
 //! ```
+pub mod analyse_scene;
 pub mod build_bvh;
 pub mod bvh;
 pub mod components;
@@ -34,6 +35,7 @@ pub mod intersect;
 pub mod lights;
 pub mod propagate_transforms;
 pub mod ray;
+pub mod reference;
 pub mod resolve_film;
 pub mod schedule;
 pub mod shade_hits;
@@ -45,7 +47,9 @@ pub mod view;
 
 pub use build_bvh::{BuildPreset, BvhCache};
 pub use components::*;
-pub use frame::{Film, FrameStats, RenderSettings, ShadowOrder, TracePath};
+pub use analyse_scene::SceneFeatures;
+pub use frame::{FeatureSkips, Film, FrameStats, RenderSettings, ShadowOrder, TracePath};
+pub use reference::{render_reference, ReferenceFilm, ReferenceFrame, ReferenceOptions};
 pub use schedule::{render_frame, FrameOutput, RenderError};
 pub use glam;
 pub use hecs;

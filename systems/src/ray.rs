@@ -28,15 +28,18 @@ impl Ray {
         Self { origin, direction, t_min, t_max }
     }
 
-    /// A ray the tracers can use: finite origin and direction, a non-zero direction and a non-empty
-    /// `t` range. Anything else misses without touching the BVH.
+    /// A ray the tracers can use: finite origin and direction, a direction whose largest component is
+    /// at least `f32::MIN_POSITIVE` (a zero or subnormal-only direction would make the watertight
+    /// shear `1/d[kz]` infinite, and the test NaN), and a non-empty, non-NaN `t` range. Anything else
+    /// misses without touching the BVH (zero nodes visited; tested in `tests/stress_degenerate.rs`).
     #[inline]
     pub fn is_traceable(&self) -> bool {
         self.origin.is_finite()
             && self.direction.is_finite()
-            && self.direction != Vec3::ZERO
+            && self.direction.abs().max_element() >= f32::MIN_POSITIVE
             && !(self.t_min > self.t_max)
             && !self.t_min.is_nan()
+            && !self.t_max.is_nan()
     }
 }
 

@@ -23,7 +23,8 @@ use crate::lights::LightSet;
 use crate::propagate_transforms::propagate_transforms;
 use crate::ray::Hit;
 use crate::resolve_film::resolve_film;
-use crate::shade_hits::shade_hits;
+use crate::analyse_scene::{analyse_scene, SceneFeatures};
+use crate::shade_hits::{shade_hits_with, ShadeOptions};
 use crate::trace_rays::trace_rays;
 use crate::trace_shadow_rays::trace_shadow_rays;
 use crate::view::{auto_frame, find_camera, View};
@@ -58,6 +59,8 @@ pub struct FrameOutput {
     /// Closest hit of each pixel's first sample, row by row.
     pub first_hits: Vec<Hit>,
     pub view: View,
+    /// What `analyse_scene` found (and so what shading skipped, when `settings.skips` allows).
+    pub features: SceneFeatures,
 }
 
 /// World-space bounds of every mesh instance.
@@ -106,17 +109,36 @@ pub fn render_frame(world: &mut World, cache: &mut BvhCache, settings: &RenderSe
     let view = resolve_view(world, settings)?;
     let lights = gather_lights(world, view.world_origin);
     cache.preset = settings.build_preset;
+    let tlas_builds = cache.counters.tlas_builds;
     build_bvh(world, view.world_origin, cache);
     let build_time = cache.last_build_time;
     let mut out = render_tiles(&cache.scene, &lights, &view, settings);
+    out.features.unchanged = cache.counters.tlas_builds == tlas_builds;
     out.stats.times.bvh_build = build_time;
     Ok(out)
 }
 
 /// Traces and shades every tile against a built scene (the part of the frame that leaves the World alone).
+/// Runs `analyse_scene` first and applies the exact skips `settings.skips` enables.
 pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings) -> FrameOutput {
+    let features = analyse_scene(scene, lights);
+    let reaching;
+    let lights = if settings.skips.unreachable_lights {
+        reaching = features.reaching(lights);
+        &reaching
+    } else {
+        lights
+    };
+    let needs: &[crate::surface::AttributeNeeds] = if settings.skips.attributes { &features.instance_needs } else { &[] };
+    let opts = ShadeOptions {
+        falloff: settings.falloff,
+        background: settings.background,
+        texture_filter: settings.texture_filter,
+        light_cull_threshold: settings.light_cull_threshold,
+        needs,
+    };
     let all = tiles(settings.width, settings.height, settings.tile_size);
-    let results: Vec<TileResult> = all.par_iter().map(|t| render_tile(scene, lights, view, settings, t)).collect();
+    let results: Vec<TileResult> = all.par_iter().map(|t| render_tile(scene, lights, view, settings, &opts, t)).collect();
     let start = Instant::now();
     let film = resolve_film(settings.width, settings.height, settings.spp, &results);
     let mut stats = FrameStats::default();
@@ -135,10 +157,10 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
         }
     }
     stats.times.resolve = start.elapsed();
-    FrameOutput { film, stats, pixel_nodes, first_hits, view: *view }
+    FrameOutput { film, stats, pixel_nodes, first_hits, view: *view, features }
 }
 
-fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, tile: &Tile) -> TileResult {
+fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, opts: &ShadeOptions, tile: &Tile) -> TileResult {
     let n = tile.pixel_count();
     let mut radiance = vec![Vec3::ZERO; n];
     let mut pixel_nodes = if settings.record_pixel_counts { vec![0u32; n] } else { Vec::new() };
@@ -156,7 +178,7 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
         trace_rays(scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts);
         let t2 = Instant::now();
         shadow.clear();
-        shade_hits(scene, lights, settings.falloff, settings.background, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
+        shade_hits_with(scene, lights, opts, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
         let t3 = Instant::now();
         let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
         stats.shadow_occluded += trace_shadow_rays(scene, &mut shadow, settings.shadow_order, &mut radiance, counts, &mut stats.shadow_counts);

@@ -14,11 +14,11 @@
 use glam::{Vec3, Vec4Swizzles};
 
 use crate::bvh::SceneBvh;
-use crate::components::{Falloff, Material};
+use crate::components::{Falloff, Filter, Material};
 use crate::frame::{RayBatch, ShadowRays, SkipCounters};
 use crate::lights::LightSet;
 use crate::ray::Hit;
-use crate::surface::{offset_ray_origin, surface_point, SurfacePoint};
+use crate::surface::{offset_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
@@ -36,9 +36,16 @@ pub struct Reflectances {
 /// Evaluates `material`'s textures and vertex colour at `s`.
 #[inline]
 pub fn reflectances(material: &Material, s: &SurfacePoint) -> Reflectances {
+    reflectances_filtered(material, s, None)
+}
+
+/// [`reflectances`] with every texture filtered by `filter` when given (instead of its binding's).
+#[inline]
+pub fn reflectances_filtered(material: &Material, s: &SurfacePoint, filter: Option<Filter>) -> Reflectances {
+    let sample = |b: &crate::components::TextureBinding| b.sample_filtered(s.uv, filter.unwrap_or(b.filter));
     let mut t = Vec3::ONE;
     if let Some(tex) = &material.base_color_texture {
-        t *= tex.sample(s.uv).xyz();
+        t *= sample(tex).xyz();
     }
     if material.use_vertex_colors {
         t *= s.color.xyz();
@@ -46,7 +53,7 @@ pub fn reflectances(material: &Material, s: &SurfacePoint) -> Reflectances {
     let mut emitted = material.emissive;
     if let Some(tex) = &material.emissive_texture {
         if emitted != Vec3::ZERO {
-            emitted *= tex.sample(s.uv).xyz();
+            emitted *= sample(tex).xyz();
         }
     }
     Reflectances {
@@ -73,6 +80,26 @@ pub fn direct_term(r: &Reflectances, n: Vec3, to_light: Vec3, to_eye: Vec3, l: V
     Some(l * term)
 }
 
+/// The options of [`shade_hits_with`] beyond the lights and the scene.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadeOptions<'a> {
+    pub falloff: Falloff,
+    /// Radiance of rays that hit nothing.
+    pub background: Vec3,
+    /// Overrides every texture binding's filter.
+    pub texture_filter: Option<Filter>,
+    /// See `RenderSettings::light_cull_threshold` (0: off).
+    pub light_cull_threshold: f32,
+    /// Per instance, the attributes to interpolate; empty: all of them.
+    pub needs: &'a [AttributeNeeds],
+}
+
+impl ShadeOptions<'_> {
+    pub fn new(falloff: Falloff, background: Vec3) -> Self {
+        Self { falloff, background, texture_filter: None, light_cull_threshold: 0.0, needs: &[] }
+    }
+}
+
 /// Shades every hit of the batch; `weight` is the sample's share of its pixel (1/spp).
 #[allow(clippy::too_many_arguments)]
 pub fn shade_hits(
@@ -87,6 +114,32 @@ pub fn shade_hits(
     shadow: &mut ShadowRays,
     skipped: &mut SkipCounters,
 ) {
+    let opts = ShadeOptions::new(falloff, background);
+    shade_hits_with(scene, lights, &opts, batch, hits, weight, radiance, shadow, skipped);
+}
+
+/// [`shade_hits`] with the full set of options.
+///
+/// Robustness (audited): every value written is finite or left out. A hit on a degenerate surface
+/// gets the normals `surface_point` documents; a light exactly at the shaded point delivers nothing
+/// (`Light::incident`); a light lying in the surface's plane has `n·l = 0` and is skipped as facing
+/// away; a light inside closed geometry is blocked by the shadow rays; a camera inside geometry sees
+/// back faces, shaded with normals turned toward it. Contributions that overflow (a light nearly on
+/// the surface under inverse-square falloff) or are NaN (a NaN material value) are dropped and counted
+/// as `zero_contribution`; non-finite ambient/emitted sums become 0 in `resolve_film`.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_hits_with(
+    scene: &SceneBvh,
+    lights: &LightSet,
+    opts: &ShadeOptions,
+    batch: &RayBatch,
+    hits: &[Hit],
+    weight: f32,
+    radiance: &mut [Vec3],
+    shadow: &mut ShadowRays,
+    skipped: &mut SkipCounters,
+) {
+    let (falloff, background) = (opts.falloff, opts.background);
     for (i, hit) in hits.iter().enumerate() {
         let pixel = batch.pixel[i];
         if !hit.is_hit() {
@@ -97,8 +150,9 @@ pub fn shade_hits(
         let inst = &scene.instances[hit.instance as usize];
         let material = &scene.materials[inst.material as usize];
         let to_eye = -ray.direction.normalize_or_zero();
-        let s = surface_point(inst, hit.triangle, hit.u, hit.v, to_eye);
-        let r = reflectances(material, &s);
+        let needs = opts.needs.get(hit.instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
+        let s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs);
+        let r = reflectances_filtered(material, &s, opts.texture_filter);
         radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
         if !material.reflects_direct_light() {
             skipped.no_direct_term += lights.lights.len() as u64;
@@ -116,6 +170,10 @@ pub fn shade_hits(
             };
             if !has_specular {
                 skipped.specular_skipped += 1;
+            }
+            if term.max_element() < opts.light_cull_threshold {
+                skipped.culled += 1;
+                continue;
             }
             let contribution = term * weight;
             if !(contribution.max_element() > 0.0) || !contribution.is_finite() {

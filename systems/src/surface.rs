@@ -22,9 +22,33 @@ pub struct SurfacePoint {
     pub color: Vec4,
 }
 
+/// Which interpolated vertex attributes a shading kernel will read (see `analyse_scene`). An attribute
+/// left out reads as its "absent" value (UV 0, colour 1), exactly what a mesh without it gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AttributeNeeds {
+    /// `TEXCOORD_0`, `TEXCOORD_1`.
+    pub uv: [bool; 2],
+    /// `COLOR_0`.
+    pub color: bool,
+}
+
+impl AttributeNeeds {
+    pub const ALL: Self = Self { uv: [true, true], color: true };
+}
+
 /// The surface point of `instance`'s triangle `triangle` at barycentrics `(u, v)` (weights of vertices 1
 /// and 2), with normals turned toward the side `toward` points to (for a camera hit: `-ray.direction`).
+///
+/// Degenerate input gives finite output: a zero-length geometric normal (a zero-area triangle, which
+/// the watertight test never reports, or a transform that collapses it) becomes `toward` (or +Z when
+/// `toward` is zero too); a zero-length or non-finite interpolated vertex normal falls back to `ng`.
 pub fn surface_point(inst: &Instance, triangle: u32, u: f32, v: f32, toward: Vec3) -> SurfacePoint {
+    surface_point_needs(inst, triangle, u, v, toward, AttributeNeeds::ALL)
+}
+
+/// [`surface_point`], interpolating only the attributes in `needs`.
+#[inline]
+pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, toward: Vec3, needs: AttributeNeeds) -> SurfacePoint {
     let mesh = &*inst.mesh;
     let [i0, i1, i2] = mesh.triangle(triangle as usize).map(|i| i as usize);
     let w = 1.0 - u - v;
@@ -54,13 +78,13 @@ pub fn surface_point(inst: &Instance, triangle: u32, u: f32, v: f32, toward: Vec
             ns = if n.dot(ng) < 0.0 { -n } else { n };
         }
     }
-    let interp2 = |a: &Vec<Vec2>| if a.is_empty() { Vec2::ZERO } else { w * a[i0] + u * a[i1] + v * a[i2] };
-    let color = if mesh.colors.is_empty() {
+    let interp2 = |a: &Vec<Vec2>, need: bool| if a.is_empty() || !need { Vec2::ZERO } else { w * a[i0] + u * a[i1] + v * a[i2] };
+    let color = if mesh.colors.is_empty() || !needs.color {
         Vec4::ONE
     } else {
         w * mesh.colors[i0] + u * mesh.colors[i1] + v * mesh.colors[i2]
     };
-    SurfacePoint { p, p_error, ng, ns, uv: [interp2(&mesh.uv0), interp2(&mesh.uv1)], color }
+    SurfacePoint { p, p_error, ng, ns, uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])], color }
 }
 
 /// A shadow-ray origin that cannot re-hit the surface it leaves: `p` pushed along `ng` past its error

@@ -31,7 +31,9 @@ impl Texture {
 
     /// Samples at `uv` (origin at the top-left texel's corner, v downwards, as glTF defines).
     pub fn sample(&self, uv: Vec2, wrap_s: Wrap, wrap_t: Wrap, filter: Filter) -> Vec4 {
-        if self.width == 0 || self.height == 0 || !uv.is_finite() {
+        // A texture with no texels (or fewer than width × height, which validation upstream should
+        // have caught) and a non-finite UV both read as white: finite, never a panic.
+        if self.width == 0 || self.height == 0 || !uv.is_finite() || self.texels.len() < self.width as usize * self.height as usize {
             return Vec4::ONE;
         }
         let x = uv.x as f64 * self.width as f64;
@@ -60,10 +62,16 @@ impl TextureBinding {
     /// The texture at a surface point whose UV sets are `uvs[0]`, `uvs[1]`.
     #[inline]
     pub fn sample(&self, uvs: [Vec2; 2]) -> Vec4 {
+        self.sample_filtered(uvs, self.filter)
+    }
+
+    /// [`TextureBinding::sample`] with `filter` in place of the binding's own.
+    #[inline]
+    pub fn sample_filtered(&self, uvs: [Vec2; 2], filter: Filter) -> Vec4 {
         let uv = uvs[(self.uv_set as usize).min(1)];
         let [r0, r1] = self.uv_transform;
         let uv = Vec2::new(r0[0] * uv.x + r0[1] * uv.y + r0[2], r1[0] * uv.x + r1[1] * uv.y + r1[2]);
-        self.texture.sample(uv, self.wrap_s, self.wrap_t, self.filter)
+        self.texture.sample(uv, self.wrap_s, self.wrap_t, filter)
     }
 }
 
