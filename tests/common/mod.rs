@@ -141,6 +141,11 @@ pub struct SuiteScene {
 }
 
 impl SuiteScene {
+    /// A scene with only the root and a default camera (Falloff::None, 128×96).
+    pub fn new_empty(name: &'static str) -> Self {
+        Self::new(name)
+    }
+
     fn new(name: &'static str) -> Self {
         let mut world = World::new();
         let root = world.spawn((Transform::IDENTITY,));
@@ -332,4 +337,46 @@ pub fn single_mesh_bvh(mesh: MeshData) -> (World, BvhCache) {
     let mut cache = BvhCache::default();
     raylit_systems::build_bvh::build_bvh(&world, DVec3::ZERO, &mut cache);
     (world, cache)
+}
+
+impl SuiteScene {
+    /// Renders and keeps the BVH (its instances name the entities behind `first_hits`).
+    pub fn render_keep(&mut self) -> (FrameOutput, BvhCache) {
+        let mut cache = BvhCache::default();
+        let out = render_frame(&mut self.world, &mut cache, &self.settings).unwrap();
+        (out, cache)
+    }
+
+    /// Every mesh of the scene, as (entity, mesh).
+    pub fn meshes(&self) -> Vec<(Entity, Arc<MeshData>)> {
+        self.world.query::<(Entity, &Mesh)>().iter().map(|(e, m)| (e, m.0.clone())).collect()
+    }
+
+    pub fn set_mesh(&mut self, e: Entity, mesh: MeshData) {
+        self.world.get::<&mut Mesh>(e).unwrap().0 = Arc::new(mesh);
+    }
+}
+
+impl SuiteScene {
+    /// The scene with its root scaled by `k` (a power of two), the camera's near plane scaled by `k`
+    /// and point/spot intensities by `k²`, so inverse-square falloff cancels exactly.
+    pub fn clone_scaled(&mut self, k: f32) -> SuiteScene {
+        let mut s = match self.name {
+            "sphere_on_plane" => sphere_on_plane(),
+            "box_on_plane" => box_on_plane(),
+            "wall_meeting_floor" => wall_meeting_floor(),
+            "textured_floor" => textured_floor(),
+            other => panic!("unknown suite scene {other}"),
+        };
+        s.settings = self.settings.clone();
+        s.set_root(Transform { scale: Vec3::splat(k), ..Transform::IDENTITY });
+        s.world.get::<&mut Camera>(s.camera).unwrap().znear *= k;
+        for l in s.world.query_mut::<&mut PointLight>() {
+            l.intensity *= k * k;
+        }
+        for l in s.world.query_mut::<&mut SpotLight>() {
+            l.intensity *= k * k;
+        }
+        s
+    }
 }
