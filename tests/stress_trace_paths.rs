@@ -1,5 +1,6 @@
 //! Stress test 7: every trace path finds the same hits (triangle, instance and t, bit for bit) on every
-//! suite scene; so does every BVH build preset and shadow-ray order (images bit-identical too).
+//! suite scene; so does every BVH build preset and shadow-ray order, and switching `analyse_scene`'s
+//! exact skips off, and one thread against several (images bit-identical too).
 
 mod common;
 
@@ -43,6 +44,7 @@ fn every_path_preset_and_shadow_order_finds_identical_hits() {
         for order in [ShadowOrder::Pixel, ShadowOrder::Grouped] {
             configs.push((format!("{order:?}"), RenderSettings { shadow_order: order, ..s.settings.clone() }));
         }
+        configs.push(("no skips".into(), RenderSettings { skips: FeatureSkips::NONE, ..s.settings.clone() }));
         configs.push(("1 thread".into(), s.settings.clone()));
         for (name, settings) in configs {
             let saved = std::mem::replace(&mut s.settings, settings);

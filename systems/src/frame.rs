@@ -349,5 +349,7 @@ pub struct TileResult {
     pub pixel_nodes: Vec<u32>,
     /// Closest hit of each pixel's first sample (for comparing tracers).
     pub first_hits: Vec<Hit>,
+    /// Shadow rays of each pixel's first sample: bit 0 some reached their light, bit 1 some were blocked.
+    pub shadow_mask: Vec<u8>,
     pub stats: FrameStats,
 }

@@ -59,6 +59,9 @@ pub struct FrameOutput {
     /// Closest hit of each pixel's first sample, row by row.
     pub first_hits: Vec<Hit>,
     pub view: View,
+    /// Shadow rays of each pixel's first sample, row by row: bit 0 some reached their light, bit 1
+    /// some were blocked (the f64 reference reports the same, for counting shadow mismatches).
+    pub shadow_mask: Vec<u8>,
     /// What `analyse_scene` found (and so what shading skipped, when `settings.skips` allows).
     pub features: SceneFeatures,
 }
@@ -144,6 +147,7 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
     let mut stats = FrameStats::default();
     let mut first_hits = vec![Hit::MISS; (settings.width * settings.height) as usize];
     let mut pixel_nodes = settings.record_pixel_counts.then(|| vec![0u32; first_hits.len()]);
+    let mut shadow_mask = vec![0u8; first_hits.len()];
     for r in &results {
         stats += r.stats.clone();
         let w = r.tile.width();
@@ -151,13 +155,14 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
             let (x, y) = (r.tile.x0 + i as u32 % w, r.tile.y0 + i as u32 / w);
             let idx = (y * settings.width + x) as usize;
             first_hits[idx] = *h;
+            shadow_mask[idx] = r.shadow_mask[i];
             if let Some(p) = pixel_nodes.as_mut() {
                 p[idx] = r.pixel_nodes[i];
             }
         }
     }
     stats.times.resolve = start.elapsed();
-    FrameOutput { film, stats, pixel_nodes, first_hits, view: *view, features }
+    FrameOutput { film, stats, pixel_nodes, first_hits, shadow_mask, view: *view, features }
 }
 
 fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, opts: &ShadeOptions, tile: &Tile) -> TileResult {
@@ -169,6 +174,7 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
     let mut hits = Vec::with_capacity(n);
     let mut shadow = ShadowRays::default();
     let mut first_hits = Vec::new();
+    let mut shadow_mask = vec![0u8; n];
     let spp = settings.spp.max(1);
     for sample in 0..spp {
         let t0 = Instant::now();
@@ -192,7 +198,10 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
         stats.times.shadow += t4 - t3;
         if sample == 0 {
             first_hits = hits.clone();
+            for (k, &visible) in shadow.visible.iter().enumerate() {
+                shadow_mask[shadow.pixel[k] as usize] |= if visible { 1 } else { 2 };
+            }
         }
     }
-    TileResult { tile: *tile, radiance, pixel_nodes, first_hits, stats }
+    TileResult { tile: *tile, radiance, pixel_nodes, first_hits, shadow_mask, stats }
 }

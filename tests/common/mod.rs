@@ -262,6 +262,8 @@ pub fn textured_floor() -> SuiteScene {
         SpotLight { color: Vec3::ONE, intensity: 1.0, range: None, inner_cone_angle: 0.35, outer_cone_angle: 0.6 },
     ));
     s.add_light(Vec3::new(-3.0, 2.0, 2.5), PointLight { color: Vec3::new(0.5, 0.6, 1.0), intensity: 0.3, range: None });
+    // Out of reach of everything (range 2, 20 m away): `analyse_scene` leaves it out.
+    s.add_light(Vec3::new(20.0, 2.0, 0.0), PointLight { color: Vec3::ONE, intensity: 5.0, range: Some(2.0) });
     s.ambient(Vec3::splat(0.1));
     s.look_at(Vec3::new(0.0, 3.2, 4.2), Vec3::new(0.0, 0.0, -0.3));
     s
