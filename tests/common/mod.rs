@@ -360,8 +360,8 @@ impl SuiteScene {
 }
 
 impl SuiteScene {
-    /// The scene with its root scaled by `k` (a power of two), the camera's near plane scaled by `k`
-    /// and point/spot intensities by `k²`, so inverse-square falloff cancels exactly.
+    /// The scene with its root scaled by `k` (a power of two), the camera's near plane and light
+    /// ranges scaled by `k` and point/spot intensities by `k²`, so inverse-square falloff cancels exactly.
     pub fn clone_scaled(&mut self, k: f32) -> SuiteScene {
         let mut s = match self.name {
             "sphere_on_plane" => sphere_on_plane(),
@@ -375,9 +375,11 @@ impl SuiteScene {
         s.world.get::<&mut Camera>(s.camera).unwrap().znear *= k;
         for l in s.world.query_mut::<&mut PointLight>() {
             l.intensity *= k * k;
+            l.range = l.range.map(|r| r * k);
         }
         for l in s.world.query_mut::<&mut SpotLight>() {
             l.intensity *= k * k;
+            l.range = l.range.map(|r| r * k);
         }
         s
     }
