@@ -13,6 +13,24 @@ use hecs::{Entity, World};
 use crate::components::{Parent, Transform, WorldTransform};
 
 pub fn propagate_transforms(world: &mut World) -> usize {
+    let (done, broken) = compute_world_transforms(world);
+    let mut missing = Vec::new();
+    for (e, w) in &done {
+        match world.get::<&mut WorldTransform>(*e) {
+            Ok(mut slot) => slot.0 = *w,
+            Err(_) => missing.push((*e, *w)),
+        }
+    }
+    for (e, w) in missing {
+        world.insert_one(e, WorldTransform(w)).expect("entity exists");
+    }
+    broken
+}
+
+/// What [`propagate_transforms`] would write, without touching the World: `world_from_local` of every
+/// entity with a [`Transform`], and the number of entities whose parent chain was broken. For callers
+/// that hold the World only by `&` (the baker).
+pub fn compute_world_transforms(world: &World) -> (HashMap<Entity, DAffine3>, usize) {
     let mut local: HashMap<Entity, (DAffine3, Option<Entity>)> = HashMap::new();
     for (e, t, p) in world.query::<(Entity, &Transform, Option<&Parent>)>().iter() {
         local.insert(e, (t.parent_from_local(), p.map(|p| p.0)));
@@ -57,17 +75,7 @@ pub fn propagate_transforms(world: &mut World) -> usize {
             done.insert(e, base);
         }
     }
-    let mut missing = Vec::new();
-    for (e, w) in &done {
-        match world.get::<&mut WorldTransform>(*e) {
-            Ok(mut slot) => slot.0 = *w,
-            Err(_) => missing.push((*e, *w)),
-        }
-    }
-    for (e, w) in missing {
-        world.insert_one(e, WorldTransform(w)).expect("entity exists");
-    }
-    broken
+    (done, broken)
 }
 
 #[cfg(test)]

@@ -16,7 +16,7 @@ use glam::{Vec3, Vec4Swizzles};
 use crate::bvh::SceneBvh;
 use crate::components::{Falloff, Material};
 use crate::frame::{RayBatch, ShadowRays, SkipCounters};
-use crate::lights::LightSet;
+use crate::lights::{Incident, LightSet};
 use crate::ray::Hit;
 use crate::surface::{offset_ray_origin, surface_point, SurfacePoint};
 
@@ -105,26 +105,55 @@ pub fn shade_hits(
             continue;
         }
         let has_specular = material.has_specular();
-        for (j, light) in lights.lights.iter().enumerate() {
-            let Some(inc) = light.incident(s.p, falloff) else {
-                skipped.out_of_range += 1;
-                continue;
-            };
-            let Some(term) = direct_term(&r, s.ns, inc.to_light, to_eye, inc.radiance, has_specular) else {
-                skipped.facing_away += 1;
-                continue;
-            };
-            if !has_specular {
-                skipped.specular_skipped += 1;
-            }
-            let contribution = term * weight;
-            if !(contribution.max_element() > 0.0) || !contribution.is_finite() {
-                skipped.zero_contribution += 1;
-                continue;
-            }
-            let origin = offset_ray_origin(&s, inc.to_light);
-            let t_max = if inc.distance.is_finite() { inc.distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
-            shadow.push(origin, inc.to_light, t_max, pixel, contribution, j as u32);
+        emit_light_rays(lights, falloff, &s, &r, to_eye, has_specular, weight, pixel, shadow, skipped);
+    }
+}
+
+/// The shadow-ray segment from surface point `s` toward a light that delivers `inc` there: the origin
+/// offset past `p`'s error bound ([`offset_ray_origin`]) and the `t_max` that stops
+/// [`SHADOW_RAY_SHORTENING`] short of a point or spot light (infinite for directional lights).
+#[inline]
+pub fn shadow_ray_segment(s: &SurfacePoint, inc: &Incident) -> (Vec3, f32) {
+    let origin = offset_ray_origin(s, inc.to_light);
+    let t_max = if inc.distance.is_finite() { inc.distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
+    (origin, t_max)
+}
+
+/// The per-light half of shading one surface point: for each light that reaches `s` and faces it,
+/// pushes a shadow ray carrying `weight · direct_term` (see [`direct_term`]) for `pixel`. Shared by
+/// [`shade_hits`] and the lightmap baker, so both see the same lights through the same shadow rays.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn emit_light_rays(
+    lights: &LightSet,
+    falloff: Falloff,
+    s: &SurfacePoint,
+    r: &Reflectances,
+    to_eye: Vec3,
+    has_specular: bool,
+    weight: f32,
+    pixel: u32,
+    shadow: &mut ShadowRays,
+    skipped: &mut SkipCounters,
+) {
+    for (j, light) in lights.lights.iter().enumerate() {
+        let Some(inc) = light.incident(s.p, falloff) else {
+            skipped.out_of_range += 1;
+            continue;
+        };
+        let Some(term) = direct_term(r, s.ns, inc.to_light, to_eye, inc.radiance, has_specular) else {
+            skipped.facing_away += 1;
+            continue;
+        };
+        if !has_specular {
+            skipped.specular_skipped += 1;
         }
+        let contribution = term * weight;
+        if !(contribution.max_element() > 0.0) || !contribution.is_finite() {
+            skipped.zero_contribution += 1;
+            continue;
+        }
+        let (origin, t_max) = shadow_ray_segment(s, &inc);
+        shadow.push(origin, inc.to_light, t_max, pixel, contribution, j as u32);
     }
 }
