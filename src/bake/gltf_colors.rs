@@ -1,0 +1,233 @@
+//! A copy of the source glTF whose baked primitives carry the per-vertex bake as `COLOR_0` (linear
+//! float RGB, values may exceed 1), edited as JSON so everything else in the file is kept.
+//!
+//! Which primitive an entity came from: its [`SourcePrimitive`] component when it has one; otherwise by
+//! name, following the importer's conventions: the entity's (or its parent's) `Name` is the glTF node
+//! name, which must be unique in the file, and `MeshData::name` is the glTF mesh name, suffixed `/p`
+//! for primitive `p` when the mesh has several. Entities that cannot be matched are listed in the
+//! report and left out. A mesh used by several nodes is duplicated for each baked node (each instance
+//! has its own light). The colours live in one new embedded buffer (base64 data URI); relative URIs of
+//! the source are rewritten so they still resolve from the output's folder. `.glb` is not supported.
+
+use std::collections::HashMap;
+use std::path::{Component, Path, PathBuf};
+
+use glam::Vec3;
+use serde_json::{json, Value};
+
+use super::output::temp_path;
+use super::*;
+
+/// What [`write_vertex_colors_gltf`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VertexGltfReport {
+    /// Names of the entities whose colours were written.
+    pub written: Vec<String>,
+    /// Entities left out, with the reason.
+    pub skipped: Vec<(String, String)>,
+}
+
+/// Writes a copy of `source` (a `.gltf`) to `out` with the vertex-baked entities of `bake` as
+/// `COLOR_0` (see the module doc). Written to a temporary name, then renamed.
+pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path) -> Result<VertexGltfReport, BakeError> {
+    let out_dir = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let (bytes, report) = vertex_colors_gltf(source, bake, &out_dir)?;
+    let temp = temp_path(out);
+    std::fs::write(&temp, &bytes).map_err(|source| BakeError::Io { path: temp.clone(), source })?;
+    std::fs::rename(&temp, out).map_err(|source| {
+        let _ = std::fs::remove_file(&temp);
+        BakeError::Io { path: out.to_path_buf(), source }
+    })?;
+    Ok(report)
+}
+
+/// The edited glTF JSON, for a file that will live in `out_dir`.
+pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Path) -> Result<(Vec<u8>, VertexGltfReport), BakeError> {
+    let fail = |message: String| BakeError::Gltf { path: source.to_path_buf(), message };
+    let bytes = std::fs::read(source).map_err(|e| BakeError::Io { path: source.to_path_buf(), source: e })?;
+    if bytes.starts_with(b"glTF") {
+        return Err(fail("binary glTF (.glb) is not supported for vertex-colour output; use a .gltf".into()));
+    }
+    let mut doc: Value = serde_json::from_slice(&bytes).map_err(|e| BakeError::Json { path: source.to_path_buf(), source: e })?;
+    if !doc.is_object() {
+        return Err(fail("not a glTF JSON object".into()));
+    }
+    let mut report = VertexGltfReport::default();
+
+    // Resolve every vertex-baked entity to (node, primitive).
+    let mut by_node: HashMap<usize, Vec<(usize, &[Vec3], &str)>> = HashMap::new();
+    for e in &bake.entities {
+        let Baked::Vertex(colors) = &e.result else { continue };
+        match resolve(&doc, e) {
+            Ok((node, primitive)) => match check(&doc, node, primitive, colors.len()) {
+                Ok(()) => by_node.entry(node).or_default().push((primitive, colors, &e.name)),
+                Err(why) => report.skipped.push((e.name.clone(), why)),
+            },
+            Err(why) => report.skipped.push((e.name.clone(), why)),
+        }
+    }
+    let mut nodes: Vec<usize> = by_node.keys().copied().collect();
+    nodes.sort_unstable();
+
+    let mut blob: Vec<u8> = Vec::new();
+    let buffer_index = doc.get("buffers").and_then(Value::as_array).map_or(0, Vec::len);
+    for node in nodes {
+        let mesh = doc["nodes"][node]["mesh"].as_u64().unwrap_or(0) as usize;
+        let users = doc["nodes"].as_array().map_or(0, |n| n.iter().filter(|n| n["mesh"].as_u64() == Some(mesh as u64)).count());
+        let target_mesh = if users > 1 {
+            let copy = doc["meshes"][mesh].clone();
+            let meshes = doc["meshes"].as_array_mut().expect("checked: meshes is an array");
+            meshes.push(copy);
+            let index = meshes.len() - 1;
+            doc["nodes"][node]["mesh"] = json!(index);
+            index
+        } else {
+            mesh
+        };
+        for &(primitive, colors, name) in &by_node[&node] {
+            while blob.len() % 4 != 0 {
+                blob.push(0);
+            }
+            let offset = blob.len();
+            for c in colors {
+                for v in c.to_array() {
+                    blob.extend_from_slice(&(if v.is_finite() { v } else { 0.0 }).to_le_bytes());
+                }
+            }
+            let view = push(&mut doc, "bufferViews", json!({
+                "buffer": buffer_index, "byteOffset": offset, "byteLength": colors.len() * 12
+            }));
+            let accessor = push(&mut doc, "accessors", json!({
+                "bufferView": view, "componentType": 5126, "count": colors.len(), "type": "VEC3",
+                "name": format!("raylit baked light: {name}")
+            }));
+            doc["meshes"][target_mesh]["primitives"][primitive]["attributes"]["COLOR_0"] = json!(accessor);
+            report.written.push(name.to_string());
+        }
+    }
+    if !blob.is_empty() {
+        let uri = format!("data:application/octet-stream;base64,{}", base64(&blob));
+        push(&mut doc, "buffers", json!({ "byteLength": blob.len(), "uri": uri, "name": "raylit baked vertex colours" }));
+    }
+    rebase_uris(&mut doc, source, out_dir);
+    let out = serde_json::to_vec_pretty(&doc).map_err(|e| BakeError::Json { path: source.to_path_buf(), source: e })?;
+    Ok((out, report))
+}
+
+/// Appends `value` to the top-level array `key` (created if missing) and returns its index.
+fn push(doc: &mut Value, key: &str, value: Value) -> usize {
+    if !doc[key].is_array() {
+        doc[key] = json!([]);
+    }
+    let a = doc[key].as_array_mut().expect("just made an array");
+    a.push(value);
+    a.len() - 1
+}
+
+fn resolve(doc: &Value, e: &BakedEntity) -> Result<(usize, usize), String> {
+    if let Some(s) = e.source {
+        return Ok((s.node, s.primitive));
+    }
+    let Some(node_name) = &e.node_name else {
+        return Err("no SourcePrimitive component and no node Name to match".into());
+    };
+    let nodes = doc["nodes"].as_array().ok_or("the file has no nodes")?;
+    let matches: Vec<usize> = (0..nodes.len()).filter(|&i| nodes[i]["name"].as_str() == Some(node_name)).collect();
+    let node = match matches[..] {
+        [one] => one,
+        [] => return Err(format!("no node named '{node_name}'")),
+        _ => return Err(format!("{} nodes are named '{node_name}'", matches.len())),
+    };
+    let mesh = nodes[node]["mesh"].as_u64().ok_or(format!("node '{node_name}' has no mesh"))? as usize;
+    let primitives = doc["meshes"][mesh]["primitives"].as_array().map_or(0, Vec::len);
+    if primitives == 1 {
+        return Ok((node, 0));
+    }
+    let p = e.mesh_name.rsplit_once('/').and_then(|(_, p)| p.parse::<usize>().ok());
+    p.map(|p| (node, p)).ok_or(format!("mesh of node '{node_name}' has {primitives} primitives and '{}' names none", e.mesh_name))
+}
+
+fn check(doc: &Value, node: usize, primitive: usize, vertices: usize) -> Result<(), String> {
+    let mesh = doc["nodes"][node]["mesh"].as_u64().ok_or(format!("node {node} has no mesh"))? as usize;
+    let prim = &doc["meshes"][mesh]["primitives"][primitive];
+    let position = prim["attributes"]["POSITION"].as_u64().ok_or(format!("node {node} has no primitive {primitive} with POSITION"))?;
+    let count = doc["accessors"][position as usize]["count"].as_u64().unwrap_or(0) as usize;
+    if count != vertices {
+        return Err(format!("primitive has {count} vertices in the file but {vertices} were baked"));
+    }
+    Ok(())
+}
+
+/// Rewrites relative buffer and image URIs of a file moved from `source`'s folder to `out_dir`.
+fn rebase_uris(doc: &mut Value, source: &Path, out_dir: &Path) {
+    let src_dir = source.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let (Ok(src_dir), Ok(out_dir)) = (src_dir.canonicalize(), out_dir.canonicalize()) else { return };
+    if src_dir == out_dir {
+        return;
+    }
+    for key in ["buffers", "images"] {
+        let Some(list) = doc[key].as_array_mut() else { continue };
+        for item in list {
+            let Some(uri) = item["uri"].as_str() else { continue };
+            if uri.starts_with("data:") || uri.contains("://") || Path::new(uri).is_absolute() {
+                continue;
+            }
+            let target = src_dir.join(uri);
+            let rebased = relative_path(&out_dir, &target).unwrap_or(target);
+            item["uri"] = json!(rebased.to_string_lossy().replace('\\', "/"));
+        }
+    }
+}
+
+/// `target` relative to the folder `from` (both absolute), or `None` when they share no root.
+fn relative_path(from: &Path, target: &Path) -> Option<PathBuf> {
+    let a: Vec<Component> = from.components().collect();
+    let b: Vec<Component> = target.components().collect();
+    if a.first() != b.first() {
+        return None;
+    }
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..a.len() {
+        out.push("..");
+    }
+    for c in &b[common..] {
+        out.push(c.as_os_str());
+    }
+    Some(out)
+}
+
+/// Standard base64 with padding (RFC 4648 §4).
+fn base64(bytes: &[u8]) -> String {
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        s.push(T[(n >> 18) as usize & 63] as char);
+        s.push(T[(n >> 12) as usize & 63] as char);
+        s.push(if c.len() > 1 { T[(n >> 6) as usize & 63] as char } else { '=' });
+        s.push(if c.len() > 2 { T[n as usize & 63] as char } else { '=' });
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_matches_rfc_4648_vectors() {
+        for (i, o) in [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("foobar", "Zm9vYmFy")] {
+            assert_eq!(base64(i.as_bytes()), o);
+        }
+    }
+
+    #[test]
+    fn relative_paths() {
+        assert_eq!(relative_path(Path::new("/a/b/out"), Path::new("/a/b/scene.bin")), Some(PathBuf::from("../scene.bin")));
+        assert_eq!(relative_path(Path::new("/a"), Path::new("/a/x/y.png")), Some(PathBuf::from("x/y.png")));
+    }
+}

@@ -1,0 +1,104 @@
+//! Lights a batch of surface points exactly as the renderer shades a hit, minus the view-dependent
+//! specular term: `emit_light_rays` (the renderer's per-light loop) pushes one shadow ray per light into
+//! a [`ShadowRays`] stream, ambient-occlusion rays join the same stream, and `trace_shadow_rays` (the
+//! renderer's shadow tracer, grouped by light / octant / Morton order of the origins) adds every
+//! unblocked contribution in stream order.
+//!
+//! Per point, with the reflectances `r` of the module doc of [`super`]:
+//! `out = l_a · r_a + k_e` (or `k_e` plus `samples` AO rays of `l_a · r_a / samples` each), then
+//! `+= l_j · r_d · (n·l_j)` for every light whose shadow ray is unblocked. For
+//! [`BakeKind::Irradiance`], `r_d = r_a = 1` and `k_e = 0`.
+
+use glam::Vec3;
+use raylit_systems::bvh::SceneBvh;
+use raylit_systems::frame::{ShadowRays, SkipCounters, TraversalCounts64};
+use raylit_systems::lights::LightSet;
+use raylit_systems::shade_hits::{emit_light_rays, reflectances, Reflectances};
+use raylit_systems::surface::{offset_ray_origin, SurfacePoint};
+use raylit_systems::trace_shadow_rays::trace_shadow_rays;
+use raylit_systems::{Falloff, ShadowOrder};
+
+use super::ao::{cosine_hemisphere, uniform2};
+use super::scene::Prepared;
+use super::{AmbientOcclusion, BakeKind, BakeSettings, BakeStats};
+
+/// Reflectances of the irradiance bake: unit diffuse and ambient, nothing else.
+const UNIT: Reflectances =
+    Reflectances { diffuse: Vec3::ONE, specular: Vec3::ZERO, shininess: 0.0, ambient: Vec3::ONE, emitted: Vec3::ZERO };
+
+/// What every job reads.
+pub(crate) struct Context<'a> {
+    pub scene: &'a SceneBvh,
+    pub lights: &'a LightSet,
+    pub falloff: Falloff,
+    pub kind: BakeKind,
+    pub ao: Option<AmbientOcclusion>,
+    pub leak_rays: u32,
+}
+
+impl<'a> Context<'a> {
+    pub fn new(p: &'a Prepared<'_>, s: &BakeSettings) -> Self {
+        Self {
+            scene: p.scene(),
+            lights: &p.lights,
+            falloff: s.falloff,
+            kind: s.kind,
+            ao: s.ambient_occlusion,
+            leak_rays: s.leak_rays,
+        }
+    }
+}
+
+/// A surface point to light: the point, the instance it lies on, and its hash seed.
+pub(crate) struct Point {
+    pub s: SurfacePoint,
+    pub instance: u32,
+    pub seed: u32,
+}
+
+impl Context<'_> {
+    /// Lights `points` into `out` (one value each).
+    pub fn light(&self, points: &[Point], out: &mut Vec<Vec3>, stats: &mut BakeStats) {
+        out.clear();
+        out.resize(points.len(), Vec3::ZERO);
+        let mut shadow = ShadowRays::default();
+        let mut skipped = SkipCounters::default();
+        let ao_light = self.lights.lights.len() as u32;
+        for (i, p) in points.iter().enumerate() {
+            let (r, direct) = match self.kind {
+                BakeKind::Irradiance => (UNIT, true),
+                BakeKind::Radiance => {
+                    let inst = &self.scene.instances[p.instance as usize];
+                    let r = reflectances(&self.scene.materials[inst.material as usize], &p.s);
+                    (r, r.diffuse.max_element() > 0.0)
+                }
+            };
+            let ambient = self.lights.ambient * r.ambient;
+            match self.ao {
+                None => out[i] = ambient + r.emitted,
+                Some(ao) => {
+                    out[i] = r.emitted;
+                    if ambient.max_element() > 0.0 {
+                        let share = ambient / ao.samples as f32;
+                        for k in 0..ao.samples {
+                            let (u1, u2) = uniform2(p.seed, k);
+                            let d = cosine_hemisphere(p.s.ng, u1, u2);
+                            shadow.push(offset_ray_origin(&p.s, d), d, ao.max_distance, i as u32, share, ao_light);
+                        }
+                    }
+                }
+            }
+            if direct {
+                // No specular: the bake is view-independent (`to_eye` is not read).
+                emit_light_rays(self.lights, self.falloff, &p.s, &r, Vec3::ZERO, false, 1.0, i as u32, &mut shadow, &mut skipped);
+            }
+        }
+        let mut counts = TraversalCounts64::default();
+        let occluded = trace_shadow_rays(self.scene, &mut shadow, ShadowOrder::Grouped, out, None, &mut counts);
+        let ao_rays = shadow.light.iter().filter(|&&l| l == ao_light).count() as u64;
+        let ao_blocked = shadow.light.iter().zip(&shadow.visible).filter(|(&l, &v)| l == ao_light && !v).count() as u64;
+        stats.ao_rays += ao_rays;
+        stats.shadow_rays += shadow.len() as u64 - ao_rays;
+        stats.shadow_occluded += occluded - ao_blocked;
+    }
+}

@@ -1,0 +1,195 @@
+//! Lightmap baking of one entity: texel tiles are rasterised over the `TEXCOORD_1` triangles, each
+//! sub-sample becomes a surface point (the same barycentrics on the 3D triangle, reconstructed by the
+//! renderer's `surface_point`), points inside geometry are dropped, the rest are lit, and each texel is
+//! the mean of its valid points. The whole map is then completed by [`super::dilate`].
+//!
+//! Sub-sample `(i, j)` of texel `(x, y)` sits at `(x + (i + ½)/n, y + (j + ½)/n)` texels (a fixed
+//! `n × n` grid; with `n = 1`, the texel centre). The lightmap is baked for the triangles' front side
+//! (counter-clockwise in glTF, whatever the sign of the transform's determinant).
+
+use glam::{DVec2, Vec3};
+use raylit_systems::bvh::Instance;
+use raylit_systems::surface::surface_point;
+
+use super::ao::sample_seed;
+use super::dilate::{dilate, fill_unresolved};
+use super::leak::inside_geometry;
+use super::light_points::{Context, Point};
+use super::raster::UvRaster;
+use super::scene::Target;
+use super::*;
+
+pub(crate) struct LightmapPlan {
+    target: Target,
+    raster: UvRaster,
+    n: u32,
+    /// Metres spanned by one texel on each mesh triangle (0 where the UV area is zero).
+    texel_metres: Vec<f32>,
+    leak_distance_texels: f32,
+}
+
+/// Unit front-face normal of an instance's triangle in render space (glTF: counter-clockwise in local
+/// space; the normal matrix keeps that side under mirroring transforms).
+pub(crate) fn front_normal(inst: &Instance, triangle: u32) -> Vec3 {
+    let mesh = &inst.mesh;
+    let [a, b, c] = mesh.triangle(triangle as usize).map(|i| mesh.positions[i as usize]);
+    (inst.render_from_local_normal * (b - a).cross(c - a)).normalize_or_zero()
+}
+
+/// Render-space area of triangle `t` (m²).
+fn world_area(inst: &Instance, t: usize) -> f64 {
+    let [a, b, c] = inst.mesh.triangle(t).map(|i| inst.render_from_local.transform_point3(inst.mesh.positions[i as usize]).as_dvec3());
+    (b - a).cross(c - a).length() * 0.5
+}
+
+/// UV area of triangle `t` in units of the UV square.
+fn uv_area(inst: &Instance, t: usize) -> f64 {
+    let [a, b, c] = inst.mesh.triangle(t).map(|i| inst.mesh.uv1[i as usize].as_dvec2());
+    ((b - a).perp_dot(c - a) * 0.5).abs()
+}
+
+/// The lightmap edge for `settings.resolution` (see [`Resolution::TexelDensity`] for the formula).
+pub(crate) fn resolution_for(inst: &Instance, resolution: Resolution) -> u32 {
+    match resolution {
+        Resolution::Fixed(n) => n,
+        Resolution::TexelDensity { texels_per_metre, max } => {
+            let tris = 0..inst.mesh.triangle_count();
+            let area: f64 = tris.clone().map(|t| world_area(inst, t)).sum();
+            let covered: f64 = tris.map(|t| uv_area(inst, t)).sum();
+            if !(area > 0.0 && covered > 0.0) {
+                return 1;
+            }
+            let n = (texels_per_metre as f64 * (area / covered.min(1.0)).sqrt()).ceil();
+            if n.is_finite() { (n as u32).clamp(1, max) } else { max }
+        }
+    }
+}
+
+impl LightmapPlan {
+    pub fn new(target: Target, inst: &Instance, settings: &BakeSettings) -> Self {
+        let size = resolution_for(inst, settings.resolution);
+        let raster = UvRaster::new(&inst.mesh, size, settings.tile_size);
+        let texels_per_uv_area = size as f64 * size as f64;
+        let texel_metres = (0..inst.mesh.triangle_count())
+            .map(|t| {
+                let uv = uv_area(inst, t) * texels_per_uv_area;
+                if uv > 0.0 { (world_area(inst, t) / uv).sqrt() as f32 } else { 0.0 }
+            })
+            .collect();
+        Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels }
+    }
+
+    pub fn jobs(&self, plan: usize, _settings: &BakeSettings) -> Vec<Job> {
+        let per_texel = (self.n * self.n) as u64;
+        (0..self.raster.bins.len())
+            .filter(|&t| !self.raster.bins[t].is_empty())
+            .map(|t| {
+                let (x0, y0, x1, y1) = self.raster.tile_rect(t);
+                Job { plan, index: t, samples: ((x1 - x0) * (y1 - y0)) as u64 * per_texel }
+            })
+            .collect()
+    }
+
+    pub fn run(&self, job: &Job, ctx: &Context, _settings: &BakeSettings) -> JobResult {
+        let inst = &ctx.scene.instances[self.target.instance];
+        let (x0, y0, x1, y1) = self.raster.tile_rect(job.index);
+        let w = x1 - x0;
+        let count = (w * (y1 - y0)) as usize;
+        let bin = &self.raster.bins[job.index];
+        let (n, size) = (self.n, self.raster.size);
+        let per_texel = (n * n) as u64;
+        let entity_bits = self.target.entity.to_bits().get();
+        let mut states = vec![TEXEL_EMPTY; count];
+        let mut stats = BakeStats::default();
+        let mut points = Vec::new();
+        let mut owner = Vec::new();
+        let mut consider = |local: usize, sample: u64, l: raster::Landing, stats: &mut BakeStats| {
+            let s = surface_point(inst, l.triangle, l.u, l.v, front_normal(inst, l.triangle));
+            stats.samples += 1;
+            let length = self.leak_distance_texels * self.texel_metres[l.triangle as usize];
+            let (inside, rays) = inside_geometry(ctx.scene, &s, ctx.leak_rays, length);
+            stats.leak_rays += rays;
+            if inside {
+                stats.invalid_samples += 1;
+                return;
+            }
+            points.push(Point { s, instance: self.target.instance as u32, seed: sample_seed(entity_bits, sample) });
+            owner.push(local);
+        };
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let local = ((y - y0) * w + (x - x0)) as usize;
+                let first_sample = (y as u64 * size as u64 + x as u64) * per_texel;
+                let mut landed = false;
+                for j in 0..n {
+                    for i in 0..n {
+                        let q = DVec2::new(x as f64 + (i as f64 + 0.5) / n as f64, y as f64 + (j as f64 + 0.5) / n as f64);
+                        if let Some(l) = self.raster.locate(bin, q) {
+                            consider(local, first_sample + (j * n + i) as u64, l, &mut stats);
+                            landed = true;
+                        }
+                    }
+                }
+                if landed {
+                    states[local] = TEXEL_SAMPLED;
+                } else if let Some(l) = self.raster.nearest_overlapping(bin, x, y) {
+                    consider(local, first_sample, l, &mut stats);
+                    states[local] = TEXEL_CONSERVATIVE;
+                }
+            }
+        }
+        let mut lit = Vec::new();
+        ctx.light(&points, &mut lit, &mut stats);
+        let mut values = vec![Vec3::ZERO; count];
+        let mut valid = vec![0u32; count];
+        for (&local, v) in owner.iter().zip(&lit) {
+            values[local] += *v;
+            valid[local] += 1;
+        }
+        for i in 0..count {
+            if states[i] == TEXEL_EMPTY {
+                continue;
+            }
+            if valid[i] > 0 {
+                values[i] /= valid[i] as f32;
+            } else {
+                // Every sample inside geometry: filled from neighbours once the whole map is known.
+                states[i] = TEXEL_UNRESOLVED;
+            }
+        }
+        JobResult { plan: job.plan, index: job.index, values, states, stats }
+    }
+
+    pub fn finish(self, results: Vec<JobResult>, settings: &BakeSettings) -> BakedEntity {
+        let size = self.raster.size;
+        let mut texels = vec![Vec3::ZERO; (size * size) as usize];
+        let mut mask = vec![TEXEL_EMPTY; texels.len()];
+        let mut stats = BakeStats::default();
+        for r in results {
+            let (x0, y0, x1, _) = self.raster.tile_rect(r.index);
+            let w = (x1 - x0) as usize;
+            for (i, (v, s)) in r.values.iter().zip(&r.states).enumerate() {
+                let (x, y) = (x0 as usize + i % w, y0 as usize + i / w);
+                texels[y * size as usize + x] = *v;
+                mask[y * size as usize + x] = *s;
+            }
+            stats += r.stats;
+        }
+        let count = |m: &[u8], s: u8| m.iter().filter(|&&v| v == s).count() as u64;
+        stats.conservative_texels = count(&mask, TEXEL_CONSERVATIVE);
+        stats.filled_texels = fill_unresolved(size, size, &mut texels, &mut mask);
+        stats.unresolved_texels = count(&mask, TEXEL_UNRESOLVED);
+        stats.dilated_texels = dilate(size, size, &mut texels, &mut mask, settings.dilation);
+        stats.texels = mask.iter().filter(|&&m| m != TEXEL_EMPTY && m != TEXEL_DILATED).count() as u64;
+        let t = self.target;
+        BakedEntity {
+            entity: t.entity,
+            name: t.name,
+            node_name: t.node_name,
+            mesh_name: t.mesh_name,
+            source: t.source,
+            result: Baked::Lightmap(Lightmap { width: size, height: size, texels, mask }),
+            stats,
+        }
+    }
+}

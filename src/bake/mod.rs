@@ -1,0 +1,545 @@
+//! Lighting baker: the renderer's diffuse lighting (same lights, same shadow rays, same BVH) stored in
+//! lightmaps over the `TEXCOORD_1` UV set ([`MeshData::uv1`]) or as per-vertex colours, for a game
+//! engine to upload.
+//!
+//! ```text
+//! bake(&World) ─▶ world transforms (computed, the World is only read) ─▶ scratch World
+//!   ─▶ gather_lights + build_bvh (systems, through the caller's BvhCache)
+//!   ─▶ per entity: validate UVs (validate) ─▶ lightmap or per-vertex plan
+//!   ─▶ texel tiles / vertex chunks in parallel, batch by batch (progress + cancel between batches):
+//!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
+//!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays)
+//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ BakeOutput
+//!   ─▶ (optional) EXR / PNG / manifest / glTF with COLOR_0 (output, gltf_colors)
+//! ```
+//!
+//! What a texel holds, per RGB channel, with `V_j` the visibility of light `j` (the renderer's shadow
+//! ray), `l_j` what light `j` delivers ([`raylit_systems::lights`]), `n` the shading normal, `A` the
+//! ambient-occlusion factor (1 without AO) and `r_d, r_a, k_e` the material terms of
+//! [`raylit_systems::Material`] evaluated at the point (textures, vertex colours):
+//!
+//! - [`BakeKind::Irradiance`]: `E = Σ_j V_j · l_j · max(n·l_j, 0) + A · l_a` — light arriving, no albedo.
+//! - [`BakeKind::Radiance`]: `L = Σ_j V_j · l_j · r_d · max(n·l_j, 0) + A · l_a · r_a + k_e` — exactly
+//!   the renderer's diffuse + ambient + emitted terms (its view-dependent specular term is not baked).
+//!
+//! averaged over the texel's valid sub-samples. Note `L ≠ r_d · E` when `r_a ≠ r_d`.
+//!
+//! An engine embeds it like this (a scene built in code, no files):
+//!
+//! ```
+//! use std::ops::ControlFlow;
+//! use std::sync::Arc;
+//! use raylit::bake::{bake, Baked, BakeSettings, Resolution};
+//! use raylit_systems::glam::{Vec2, Vec3};
+//! use raylit_systems::*;
+//!
+//! let mut world = hecs::World::new();
+//! let floor = MeshData {
+//!     name: "floor".into(),
+//!     positions: vec![Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 0.0, -1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(-1.0, 0.0, 1.0)],
+//!     uv1: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)],
+//!     indices: vec![0, 2, 1, 0, 3, 2],
+//!     ..Default::default()
+//! };
+//! let floor = world.spawn((Transform::IDENTITY, Mesh(Arc::new(floor)), Material::phong(Vec3::splat(0.8), Vec3::ZERO, 1.0)));
+//! world.spawn((Transform::from_translation(Vec3::new(0.0, 2.0, 0.0)), PointLight { color: Vec3::ONE, intensity: 4.0, range: None }));
+//!
+//! let settings = BakeSettings { resolution: Resolution::Fixed(16), ..Default::default() };
+//! let out = bake(&world, &settings, &mut |_| ControlFlow::Continue(())).unwrap();
+//! let baked = &out.entities[0];
+//! assert_eq!(baked.entity, floor);
+//! let Baked::Lightmap(map) = &baked.result else { unreachable!() };
+//! // What an engine uploads: a linear RGB f32 texture, `map.width × map.height`, rows top to bottom
+//! // (row 0 is v = 0, glTF's UV origin), and the coverage mask.
+//! println!("{}: {}×{} texels, {} shadow rays", baked.name, map.width, map.height, baked.stats.shadow_rays);
+//! assert!(map.texels.iter().all(|t| t.x > 0.0));
+//! ```
+
+mod ao;
+mod dilate;
+mod gltf_colors;
+mod leak;
+mod light_points;
+mod lightmap;
+mod output;
+mod raster;
+mod scene;
+mod validate;
+mod vertex;
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use glam::Vec3;
+use hecs::{Entity, World};
+use rayon::prelude::*;
+use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError};
+
+pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport};
+pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, WriteOptions};
+pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
+
+/// How large each entity's lightmap is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Resolution {
+    /// `N × N` texels for every entity.
+    Fixed(u32),
+    /// `N = ceil(texels_per_metre · sqrt(A / f))`, clamped to `1..=max`, where `A` is the instance's
+    /// world-space surface area (m², transform applied) and `f` the fraction of the UV square its
+    /// lightmap triangles cover, so that one texel spans about `1 / texels_per_metre` metres.
+    TexelDensity { texels_per_metre: f32, max: u32 },
+}
+
+/// What the baked value means (formulas in the [module doc](self)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BakeKind {
+    /// Light arriving at the surface (no albedo, no emission).
+    #[default]
+    Irradiance,
+    /// Light leaving the surface toward any viewer: diffuse + ambient + emitted.
+    Radiance,
+}
+
+/// Ambient occlusion: `A` = fraction of `samples` cosine-distributed hemisphere rays (around the
+/// geometric normal) that travel `max_distance` metres unblocked; `A` scales the ambient term.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AmbientOcclusion {
+    pub samples: u32,
+    /// Metres.
+    pub max_distance: f32,
+}
+
+/// Lightmap or per-vertex baking.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BakeMode {
+    /// Lightmaps; an entity whose lightmap UVs are missing or invalid fails the bake
+    /// ([`BakeError::InvalidLightmapUvs`]).
+    #[default]
+    Lightmap,
+    /// Lightmaps where the UVs allow it; per-vertex colours (with a [`BakeWarning::FellBackToVertex`])
+    /// for entities whose lightmap UVs are missing or invalid.
+    LightmapOrVertex,
+    /// Per-vertex colours for every entity (UVs are not looked at).
+    Vertex,
+}
+
+/// Everything that decides what a bake produces.
+#[derive(Clone, Debug)]
+pub struct BakeSettings {
+    pub resolution: Resolution,
+    /// `n`: each texel is sampled on a fixed `n × n` grid of sub-sample points (`n ≥ 1`).
+    pub supersample: u32,
+    /// Texels the baked area is extended by after baking (Chebyshev rings; valid texels never change).
+    pub dilation: u32,
+    pub kind: BakeKind,
+    pub ambient_occlusion: Option<AmbientOcclusion>,
+    /// Entities to bake; `None`: every entity with a [`raylit_systems::Mesh`]. The whole scene still
+    /// casts shadows.
+    pub entities: Option<Vec<Entity>>,
+    pub mode: BakeMode,
+    pub falloff: Falloff,
+    /// Tangent-plane rays per sample point used to detect points inside geometry (0: no detection).
+    pub leak_rays: u32,
+    /// Length of those rays, in texels of the sampled triangle (converted to metres per triangle).
+    pub leak_distance_texels: f32,
+    /// Edge of the square texel tiles that are the unit of parallel work.
+    pub tile_size: u32,
+    pub build_preset: BuildPreset,
+}
+
+impl Default for BakeSettings {
+    fn default() -> Self {
+        Self {
+            resolution: Resolution::Fixed(256),
+            supersample: 1,
+            dilation: 2,
+            kind: BakeKind::Irradiance,
+            ambient_occlusion: None,
+            entities: None,
+            mode: BakeMode::Lightmap,
+            falloff: Falloff::InverseSquare,
+            leak_rays: 8,
+            leak_distance_texels: 1.0,
+            tile_size: 32,
+            build_preset: BuildPreset::default(),
+        }
+    }
+}
+
+/// Largest lightmap edge accepted (2¹⁴ texels).
+pub const MAX_RESOLUTION: u32 = 16384;
+
+/// Where a bake stands; passed to the progress callback before any work and after every batch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BakeProgress {
+    /// Sample points (texel sub-samples or vertices) lit so far, and in all.
+    pub samples_done: u64,
+    pub samples_total: u64,
+    /// Entities being baked.
+    pub entities: usize,
+}
+
+/// A lightmap: linear RGB, `width × height`, rows top to bottom (row `y` covers `v ∈ [y/h, (y+1)/h]`,
+/// glTF's UV origin at the top-left), and a per-texel state ([`Lightmap::mask`], `TEXEL_*`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lightmap {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec3>,
+    pub mask: Vec<u8>,
+}
+
+/// No UV triangle touches the texel (value 0).
+pub const TEXEL_EMPTY: u8 = 0;
+/// Lit from the sub-samples that fall inside UV triangles and are not inside geometry.
+pub const TEXEL_SAMPLED: u8 = 1;
+/// A triangle edge crosses the texel but no sub-sample falls inside a triangle: lit at the nearest point
+/// of the nearest overlapping triangle (conservative coverage).
+pub const TEXEL_CONSERVATIVE: u8 = 2;
+/// Covered, but every sample point lies inside geometry: value averaged from valid neighbours.
+pub const TEXEL_FILLED: u8 = 3;
+/// Outside every triangle, filled by dilation.
+pub const TEXEL_DILATED: u8 = 4;
+/// Covered, every sample inside geometry, and no valid texel to take a value from (value 0).
+pub const TEXEL_UNRESOLVED: u8 = 5;
+
+impl Lightmap {
+    pub fn get(&self, x: u32, y: u32) -> Vec3 {
+        self.texels[(y * self.width + x) as usize]
+    }
+    pub fn state(&self, x: u32, y: u32) -> u8 {
+        self.mask[(y * self.width + x) as usize]
+    }
+    /// Whether an engine should trust the texel (sampled, conservative, filled or dilated).
+    pub fn is_valid(state: u8) -> bool {
+        matches!(state, TEXEL_SAMPLED | TEXEL_CONSERVATIVE | TEXEL_FILLED | TEXEL_DILATED)
+    }
+}
+
+/// The baked light of one entity.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Baked {
+    Lightmap(Lightmap),
+    /// One linear RGB value per vertex of the mesh (`MeshData::positions` order); 0 for vertices no
+    /// triangle uses.
+    Vertex(Vec<Vec3>),
+}
+
+/// Counters of a bake (per entity, or summed).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct BakeStats {
+    /// Covered texels (sampled + conservative + filled + unresolved); vertices in vertex mode.
+    pub texels: u64,
+    /// Sample points considered, and how many of them were inside geometry.
+    pub samples: u64,
+    pub invalid_samples: u64,
+    /// Rays toward lights (the renderer's shadow rays).
+    pub shadow_rays: u64,
+    pub shadow_occluded: u64,
+    pub ao_rays: u64,
+    pub leak_rays: u64,
+    pub conservative_texels: u64,
+    pub filled_texels: u64,
+    pub unresolved_texels: u64,
+    pub dilated_texels: u64,
+    /// Thread time spent on this entity's samples (summed over threads; wall time in [`BakeOutput`]).
+    pub seconds: f64,
+}
+
+impl std::ops::AddAssign for BakeStats {
+    fn add_assign(&mut self, o: Self) {
+        self.texels += o.texels;
+        self.samples += o.samples;
+        self.invalid_samples += o.invalid_samples;
+        self.shadow_rays += o.shadow_rays;
+        self.shadow_occluded += o.shadow_occluded;
+        self.ao_rays += o.ao_rays;
+        self.leak_rays += o.leak_rays;
+        self.conservative_texels += o.conservative_texels;
+        self.filled_texels += o.filled_texels;
+        self.unresolved_texels += o.unresolved_texels;
+        self.dilated_texels += o.dilated_texels;
+        self.seconds += o.seconds;
+    }
+}
+
+/// A glTF (node, primitive) an entity was imported from; lets [`write_vertex_colors_gltf`] find the
+/// primitive to write `COLOR_0` into. An importer attaches it to each primitive entity; without it the
+/// writer matches names (see [`write_vertex_colors_gltf`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct SourcePrimitive {
+    pub node: usize,
+    pub primitive: usize,
+}
+
+/// One baked entity.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakedEntity {
+    pub entity: Entity,
+    /// For reports and file names: the entity's `Name`, else its parent's, else the mesh name, else
+    /// `entity<id>`.
+    pub name: String,
+    /// `Name` of the entity or, failing that, of its parent (the glTF node, for imported scenes).
+    pub node_name: Option<String>,
+    pub mesh_name: String,
+    pub source: Option<SourcePrimitive>,
+    pub result: Baked,
+    pub stats: BakeStats,
+}
+
+/// Something the caller should know that did not stop the bake.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BakeWarning {
+    /// The entity's lightmap UVs are unusable; it was baked per vertex instead.
+    FellBackToVertex(UvReport),
+    /// Problems that do not stop lightmap baking (zero-area UV triangles get no texels).
+    Uvs(UvReport),
+    /// An entity to bake is not in the BVH (singular or non-finite transform, or no triangles).
+    NotTraceable { entity: Entity, name: String },
+    /// Covered texels whose every sample lies inside geometry and that had no valid neighbour.
+    UnresolvedTexels { name: String, count: u64 },
+}
+
+impl std::fmt::Display for BakeWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BakeWarning::FellBackToVertex(r) => write!(f, "{r}; baked per vertex instead"),
+            BakeWarning::Uvs(r) => write!(f, "{r}"),
+            BakeWarning::NotTraceable { name, .. } => write!(f, "'{name}' cannot be traced (singular transform or no triangles); skipped"),
+            BakeWarning::UnresolvedTexels { name, count } => {
+                write!(f, "'{name}': {count} texels lie entirely inside geometry with no valid neighbour (left 0)")
+            }
+        }
+    }
+}
+
+/// A finished bake.
+#[derive(Clone, Debug)]
+pub struct BakeOutput {
+    pub kind: BakeKind,
+    pub entities: Vec<BakedEntity>,
+    pub warnings: Vec<BakeWarning>,
+    /// Summed over entities, with `seconds` the wall time of the whole bake.
+    pub stats: BakeStats,
+}
+
+/// Why a bake failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    /// The progress callback asked to stop; nothing was written.
+    #[error("bake cancelled after {samples_traced} samples")]
+    Cancelled { samples_traced: u64 },
+    /// A setting is out of range.
+    #[error("invalid bake settings: {0}")]
+    InvalidSettings(String),
+    /// An entity named in `BakeSettings::entities` does not exist or has no mesh.
+    #[error("entity {0:?} does not exist or has no Mesh")]
+    NotAMesh(Entity),
+    /// A mesh breaks the tracer's invariants.
+    #[error("mesh '{name}': {source}")]
+    InvalidMesh { name: String, source: MeshError },
+    /// Lightmap UVs are missing or invalid and the mode does not allow per-vertex fallback.
+    #[error("invalid lightmap UVs: {}", .0.iter().map(|r| r.to_string()).collect::<Vec<_>>().join("; "))]
+    InvalidLightmapUvs(Vec<UvReport>),
+    /// A file could not be written or read.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// An image could not be encoded.
+    #[error("{path}: {source}")]
+    Image { path: PathBuf, source: image::ImageError },
+    /// The manifest or a glTF file could not be (de)serialised.
+    #[error("{path}: {source}")]
+    Json { path: PathBuf, source: serde_json::Error },
+    /// The source glTF cannot take the baked vertex colours.
+    #[error("{path}: {message}")]
+    Gltf { path: PathBuf, message: String },
+}
+
+/// Bakes `world` with a fresh BVH cache. See [`bake_with_cache`].
+pub fn bake(
+    world: &World,
+    settings: &BakeSettings,
+    progress: &mut dyn FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<BakeOutput, BakeError> {
+    let mut cache = BvhCache::new(settings.build_preset);
+    bake_with_cache(world, settings, &mut cache, progress)
+}
+
+/// Bakes `world` (only read). `cache` keeps bottom-level BVHs between calls, so baking one subset of
+/// entities after another (or after rendering the same meshes) rebuilds nothing that is unchanged.
+///
+/// `progress` is called once before any sample is lit and after every batch of tiles; returning
+/// `ControlFlow::Break(())` stops the bake at once (no sample is lit after the call that cancels; a
+/// batch holds about `4 × threads` tiles) with [`BakeError::Cancelled`]. Results do not depend on the
+/// number of threads or the batch size.
+///
+/// World transforms are those `propagate_transforms` would compute: from `Transform` / `Parent` where
+/// an entity has a `Transform`, its `WorldTransform` where it has only that.
+pub fn bake_with_cache(
+    world: &World,
+    settings: &BakeSettings,
+    cache: &mut BvhCache,
+    progress: &mut dyn FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<BakeOutput, BakeError> {
+    let start = Instant::now();
+    check_settings(settings)?;
+    let prepared = scene::prepare(world, settings, cache)?;
+    let mut warnings = prepared.warnings.clone();
+    let plans = plan(&prepared, settings, &mut warnings)?;
+    let jobs: Vec<Job> = plans.iter().enumerate().flat_map(|(i, p)| p.jobs(i, settings)).collect();
+    let samples_total: u64 = jobs.iter().map(|j| j.samples).sum();
+    let mut report = BakeProgress { samples_done: 0, samples_total, entities: plans.len() };
+    if progress(report).is_break() {
+        return Err(BakeError::Cancelled { samples_traced: 0 });
+    }
+
+    let ctx = light_points::Context::new(&prepared, settings);
+    let batch = (rayon::current_num_threads() * 4).max(4);
+    let mut results: Vec<JobResult> = Vec::with_capacity(jobs.len());
+    for chunk in jobs.chunks(batch) {
+        let done: Vec<JobResult> = chunk.par_iter().map(|job| plans[job.plan].run(job, &ctx, settings)).collect();
+        report.samples_done += chunk.iter().map(|j| j.samples).sum::<u64>();
+        results.extend(done);
+        if progress(report).is_break() {
+            return Err(BakeError::Cancelled { samples_traced: report.samples_done });
+        }
+    }
+
+    let mut per_plan: Vec<Vec<JobResult>> = plans.iter().map(|_| Vec::new()).collect();
+    for r in results {
+        per_plan[r.plan].push(r);
+    }
+    let mut entities = Vec::with_capacity(plans.len());
+    let mut total = BakeStats::default();
+    for (plan, results) in plans.into_iter().zip(per_plan) {
+        let baked = plan.finish(results, settings);
+        if baked.stats.unresolved_texels > 0 {
+            warnings.push(BakeWarning::UnresolvedTexels { name: baked.name.clone(), count: baked.stats.unresolved_texels });
+        }
+        total += baked.stats;
+        entities.push(baked);
+    }
+    total.seconds = start.elapsed().as_secs_f64();
+    Ok(BakeOutput { kind: settings.kind, entities, warnings, stats: total })
+}
+
+fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
+    let bad = |m: &str| Err(BakeError::InvalidSettings(m.to_string()));
+    match s.resolution {
+        Resolution::Fixed(n) if n == 0 || n > MAX_RESOLUTION => {
+            return bad(&format!("resolution must be 1..={MAX_RESOLUTION}"))
+        }
+        Resolution::TexelDensity { texels_per_metre, max } => {
+            if !(texels_per_metre > 0.0 && texels_per_metre.is_finite()) {
+                return bad("texel density must be a positive number");
+            }
+            if max == 0 || max > MAX_RESOLUTION {
+                return bad(&format!("maximum resolution must be 1..={MAX_RESOLUTION}"));
+            }
+        }
+        _ => {}
+    }
+    if s.supersample == 0 || s.supersample > 16 {
+        return bad("supersample must be 1..=16");
+    }
+    if s.tile_size == 0 || s.tile_size > 256 {
+        return bad("tile size must be 1..=256");
+    }
+    if s.leak_rays > 64 {
+        return bad("leak_rays must be at most 64");
+    }
+    if !(s.leak_distance_texels >= 0.0 && s.leak_distance_texels.is_finite()) {
+        return bad("leak distance must be a non-negative number");
+    }
+    if let Some(ao) = s.ambient_occlusion {
+        if ao.samples == 0 || ao.samples > 4096 {
+            return bad("ambient-occlusion samples must be 1..=4096");
+        }
+        if !(ao.max_distance > 0.0) {
+            return bad("ambient-occlusion distance must be positive (may be infinite)");
+        }
+    }
+    Ok(())
+}
+
+/// What to do for one entity.
+enum Plan {
+    Lightmap(lightmap::LightmapPlan),
+    Vertex(vertex::VertexPlan),
+}
+
+/// A unit of parallel work: one texel tile or one chunk of vertices of one plan.
+pub(crate) struct Job {
+    plan: usize,
+    /// Tile index or vertex-chunk index within the plan.
+    index: usize,
+    /// Sample points the job lights (an upper bound for tiles: covered texels × n²).
+    samples: u64,
+}
+
+pub(crate) struct JobResult {
+    plan: usize,
+    index: usize,
+    values: Vec<Vec3>,
+    states: Vec<u8>,
+    stats: BakeStats,
+}
+
+impl Plan {
+    fn jobs(&self, plan: usize, settings: &BakeSettings) -> Vec<Job> {
+        match self {
+            Plan::Lightmap(p) => p.jobs(plan, settings),
+            Plan::Vertex(p) => p.jobs(plan),
+        }
+    }
+
+    fn run(&self, job: &Job, ctx: &light_points::Context, settings: &BakeSettings) -> JobResult {
+        let t0 = Instant::now();
+        let mut r = match self {
+            Plan::Lightmap(p) => p.run(job, ctx, settings),
+            Plan::Vertex(p) => p.run(job, ctx),
+        };
+        r.stats.seconds = t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn finish(self, results: Vec<JobResult>, settings: &BakeSettings) -> BakedEntity {
+        match self {
+            Plan::Lightmap(p) => p.finish(results, settings),
+            Plan::Vertex(p) => p.finish(results),
+        }
+    }
+}
+
+/// Chooses lightmap or vertex baking per target, validating UVs.
+fn plan(prepared: &scene::Prepared, settings: &BakeSettings, warnings: &mut Vec<BakeWarning>) -> Result<Vec<Plan>, BakeError> {
+    let mut plans = Vec::new();
+    let mut invalid = Vec::new();
+    for target in &prepared.targets {
+        let inst = &prepared.scene().instances[target.instance];
+        if settings.mode == BakeMode::Vertex {
+            plans.push(Plan::Vertex(vertex::VertexPlan::new(target.clone(), inst)));
+            continue;
+        }
+        let report = validate_lightmap_uvs(&inst.mesh, &target.name);
+        if report.is_fatal() {
+            if settings.mode == BakeMode::LightmapOrVertex {
+                warnings.push(BakeWarning::FellBackToVertex(report));
+                plans.push(Plan::Vertex(vertex::VertexPlan::new(target.clone(), inst)));
+            } else {
+                invalid.push(report);
+            }
+            continue;
+        }
+        if !report.problems.is_empty() {
+            warnings.push(BakeWarning::Uvs(report));
+        }
+        plans.push(Plan::Lightmap(lightmap::LightmapPlan::new(target.clone(), inst, settings)));
+    }
+    if !invalid.is_empty() {
+        return Err(BakeError::InvalidLightmapUvs(invalid));
+    }
+    Ok(plans)
+}

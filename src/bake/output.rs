@@ -1,0 +1,294 @@
+//! Writing a bake to a folder: one linear f32 RGBA EXR per lightmap (alpha = 1 on valid texels),
+//! optional sRGB PNG previews, per-vertex colours (a glTF copy with `COLOR_0`, or raw f32 RGB files),
+//! and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
+//! have been written; on any failure the temporary files (and files already renamed) are removed, so a
+//! failed or cancelled bake leaves no new file behind.
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use hecs::World;
+
+use super::gltf_colors::vertex_colors_gltf;
+use super::*;
+
+/// What [`write_bake`] writes besides the EXRs and the manifest.
+#[derive(Clone, Debug)]
+pub struct WriteOptions {
+    /// Also write `<name>.png`: `srgb(clamp(exposure · value, 0, 1))`, 8 bits.
+    pub png_previews: bool,
+    pub preview_exposure: f32,
+    /// The glTF the world was imported from: vertex-baked entities are written into
+    /// `<stem>.baked.gltf`, a copy of it with `COLOR_0` (see [`write_vertex_colors_gltf`]). `None`:
+    /// each vertex-baked entity gets `<name>.colors.bin` (little-endian f32 RGB per vertex).
+    pub source_gltf: Option<PathBuf>,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        Self { png_previews: true, preview_exposure: 1.0, source_gltf: None }
+    }
+}
+
+/// One baked entity in `manifest.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ManifestEntry {
+    /// `hecs::Entity::to_bits` of the entity.
+    pub entity: u64,
+    pub name: String,
+    pub node_name: Option<String>,
+    pub mesh: String,
+    /// `"lightmap"` or `"vertex"`.
+    pub mode: &'static str,
+    /// File name (relative to the manifest) holding the baked values.
+    pub file: String,
+    pub preview: Option<String>,
+    /// Lightmap `[width, height]`.
+    pub resolution: Option<[u32; 2]>,
+    /// `"TEXCOORD_1"` for lightmaps.
+    pub uv_set: Option<&'static str>,
+    pub vertices: Option<usize>,
+    pub stats: BakeStats,
+}
+
+/// Contents of `manifest.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Manifest {
+    pub version: u32,
+    pub kind: BakeKind,
+    /// EXR channel layout and the meaning of alpha.
+    pub layout: &'static str,
+    pub entries: Vec<ManifestEntry>,
+    pub warnings: Vec<String>,
+    /// Totals (seconds: wall time of the bake).
+    pub stats: BakeStats,
+}
+
+/// What [`bake_to_dir`] did.
+#[derive(Clone, Debug)]
+pub struct BakeSummary {
+    pub manifest_path: PathBuf,
+    /// Every file written (manifest last).
+    pub files: Vec<PathBuf>,
+    pub manifest: Manifest,
+    pub output: BakeOutput,
+}
+
+/// Bakes `world` and writes the result into `dir` (created if missing): everything the `raylit bake`
+/// command does after loading the scene. See [`bake_to_dir_with_progress`] for a cancellable version.
+pub fn bake_to_dir(world: &World, settings: &BakeSettings, dir: &Path, options: &WriteOptions) -> Result<BakeSummary, BakeError> {
+    bake_to_dir_with_progress(world, settings, dir, options, &mut |_| ControlFlow::Continue(()))
+}
+
+/// [`bake_to_dir`] with a progress callback (as [`bake`]'s). Nothing is written unless the bake finishes.
+pub fn bake_to_dir_with_progress(
+    world: &World,
+    settings: &BakeSettings,
+    dir: &Path,
+    options: &WriteOptions,
+    progress: &mut dyn FnMut(BakeProgress) -> ControlFlow<()>,
+) -> Result<BakeSummary, BakeError> {
+    let output = bake(world, settings, progress)?;
+    let (manifest, files) = write_bake(&output, dir, options)?;
+    let manifest_path = dir.join(MANIFEST);
+    Ok(BakeSummary { manifest_path, files, manifest, output })
+}
+
+/// File name of the manifest.
+pub const MANIFEST: &str = "manifest.json";
+
+/// A file to be renamed into place.
+struct Staged {
+    temp: PathBuf,
+    path: PathBuf,
+}
+
+/// Writes `output` into `dir` (see the module doc). Returns the manifest and the files written.
+pub fn write_bake(output: &BakeOutput, dir: &Path, options: &WriteOptions) -> Result<(Manifest, Vec<PathBuf>), BakeError> {
+    std::fs::create_dir_all(dir).map_err(|source| BakeError::Io { path: dir.to_path_buf(), source })?;
+    let mut staged: Vec<Staged> = Vec::new();
+    let result = stage_all(output, dir, options, &mut staged);
+    let manifest = match result {
+        Ok(m) => m,
+        Err(e) => {
+            for s in &staged {
+                let _ = std::fs::remove_file(&s.temp);
+            }
+            return Err(e);
+        }
+    };
+    for (i, s) in staged.iter().enumerate() {
+        if let Err(source) = std::fs::rename(&s.temp, &s.path) {
+            for done in &staged[..i] {
+                let _ = std::fs::remove_file(&done.path);
+            }
+            for rest in &staged[i..] {
+                let _ = std::fs::remove_file(&rest.temp);
+            }
+            return Err(BakeError::Io { path: s.path.clone(), source });
+        }
+    }
+    Ok((manifest, staged.into_iter().map(|s| s.path).collect()))
+}
+
+fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &mut Vec<Staged>) -> Result<Manifest, BakeError> {
+    let stems = unique_stems(&output.entities);
+    let mut entries = Vec::new();
+    let mut any_vertex = false;
+    let gltf_name = options.source_gltf.as_ref().map(|src| {
+        let stem = src.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scene".into());
+        format!("{}.baked.gltf", sanitize(&stem))
+    });
+    for (e, stem) in output.entities.iter().zip(&stems) {
+        let mut entry = ManifestEntry {
+            entity: e.entity.to_bits().get(),
+            name: e.name.clone(),
+            node_name: e.node_name.clone(),
+            mesh: e.mesh_name.clone(),
+            mode: "lightmap",
+            file: String::new(),
+            preview: None,
+            resolution: None,
+            uv_set: None,
+            vertices: None,
+            stats: e.stats,
+        };
+        match &e.result {
+            Baked::Lightmap(map) => {
+                entry.file = format!("{stem}.exr");
+                entry.resolution = Some([map.width, map.height]);
+                entry.uv_set = Some("TEXCOORD_1");
+                stage(dir, &entry.file, staged, |w| write_exr(map, w))?;
+                if options.png_previews {
+                    let name = format!("{stem}.png");
+                    stage(dir, &name, staged, |w| write_png(map, options.preview_exposure, w))?;
+                    entry.preview = Some(name);
+                }
+            }
+            Baked::Vertex(colors) => {
+                entry.mode = "vertex";
+                entry.vertices = Some(colors.len());
+                any_vertex = true;
+                match &gltf_name {
+                    Some(name) => entry.file = name.clone(),
+                    None => {
+                        entry.file = format!("{stem}.colors.bin");
+                        let bytes: Vec<u8> = colors.iter().flat_map(|c| c.to_array()).flat_map(f32::to_le_bytes).collect();
+                        stage(dir, &entry.file, staged, |w| w.write_all(&bytes).map_err(ImageOrIo::Io))?;
+                    }
+                }
+            }
+        }
+        entries.push(entry);
+    }
+    let mut warnings: Vec<String> = output.warnings.iter().map(|w| w.to_string()).collect();
+    if let (true, Some(src), Some(name)) = (any_vertex, &options.source_gltf, &gltf_name) {
+        let (bytes, report) = vertex_colors_gltf(src, output, dir)?;
+        for (who, why) in &report.skipped {
+            warnings.push(format!("'{who}': vertex colours not written to {name}: {why}"));
+        }
+        stage(dir, name, staged, |w| w.write_all(&bytes).map_err(ImageOrIo::Io))?;
+    }
+    let manifest = Manifest {
+        version: 1,
+        kind: output.kind,
+        layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
+        entries,
+        warnings,
+        stats: output.stats,
+    };
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|source| BakeError::Json { path: dir.join(MANIFEST), source })?;
+    stage(dir, MANIFEST, staged, |w| w.write_all(&json).map_err(ImageOrIo::Io))?;
+    Ok(manifest)
+}
+
+pub(crate) enum ImageOrIo {
+    Io(std::io::Error),
+    Image(image::ImageError),
+}
+
+/// Writes one file under a temporary name beside its final one and records it.
+fn stage(
+    dir: &Path,
+    name: &str,
+    staged: &mut Vec<Staged>,
+    write: impl FnOnce(&mut BufWriter<File>) -> Result<(), ImageOrIo>,
+) -> Result<(), BakeError> {
+    let path = dir.join(name);
+    let temp = temp_path(&path);
+    let err = |path: &Path, e: ImageOrIo| match e {
+        ImageOrIo::Io(source) => BakeError::Io { path: path.to_path_buf(), source },
+        ImageOrIo::Image(source) => BakeError::Image { path: path.to_path_buf(), source },
+    };
+    let file = File::create(&temp).map_err(|source| BakeError::Io { path: temp.clone(), source })?;
+    staged.push(Staged { temp: temp.clone(), path: path.clone() });
+    let mut w = BufWriter::new(file);
+    write(&mut w).map_err(|e| err(&path, e))?;
+    w.flush().map_err(|source| BakeError::Io { path: path.clone(), source })?;
+    Ok(())
+}
+
+/// `dir/.name.<pid>.tmp`: hidden, in the same folder (so the rename stays on one file system).
+pub(crate) fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+fn write_exr(map: &Lightmap, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
+    let data: Vec<f32> = map
+        .texels
+        .iter()
+        .zip(&map.mask)
+        .flat_map(|(t, &m)| [t.x, t.y, t.z, if Lightmap::is_valid(m) { 1.0 } else { 0.0 }])
+        .collect();
+    let img = image::Rgba32FImage::from_raw(map.width, map.height, data).expect("width × height × 4 values");
+    img.write_to(w, image::ImageFormat::OpenExr).map_err(ImageOrIo::Image)
+}
+
+/// The sRGB transfer function (IEC 61966-2-1).
+pub fn linear_to_srgb(x: f32) -> f32 {
+    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+}
+
+fn write_png(map: &Lightmap, exposure: f32, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
+    let encode = |v: f32| {
+        let v = (v * exposure).clamp(0.0, 1.0);
+        let v = if v.is_nan() { 0.0 } else { v };
+        (linear_to_srgb(v) * 255.0 + 0.5) as u8
+    };
+    let data: Vec<u8> = map.texels.iter().flat_map(|t| [encode(t.x), encode(t.y), encode(t.z)]).collect();
+    let img = image::RgbImage::from_raw(map.width, map.height, data).expect("width × height × 3 values");
+    img.write_to(w, image::ImageFormat::Png).map_err(ImageOrIo::Image)
+}
+
+/// A file-name-safe version of `name` (letters, digits, `-`, `_`, `.`; others become `_`).
+pub(crate) fn sanitize(name: &str) -> String {
+    let s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' }).collect();
+    let s = s.trim_start_matches('.').to_string();
+    if s.is_empty() { "entity".to_string() } else { s }
+}
+
+/// One distinct file stem per entity: its sanitised name, with `_<entity id>` added on a clash
+/// (compared without case, for case-insensitive file systems).
+fn unique_stems(entities: &[BakedEntity]) -> Vec<String> {
+    let base: Vec<String> = entities.iter().map(|e| sanitize(&e.name)).collect();
+    let mut seen = HashSet::new();
+    let clashes: HashSet<String> = base.iter().filter(|b| !seen.insert(b.to_lowercase())).map(|b| b.to_lowercase()).collect();
+    let mut used = HashSet::new();
+    entities
+        .iter()
+        .zip(base)
+        .map(|(e, b)| {
+            let mut stem = if clashes.contains(&b.to_lowercase()) { format!("{b}_{}", e.entity.id()) } else { b };
+            let mut k = 1;
+            while !used.insert(stem.to_lowercase()) {
+                stem = format!("{stem}_{k}");
+                k += 1;
+            }
+            stem
+        })
+        .collect()
+}
