@@ -1,1 +1,84 @@
-fn main() {}
+//! One question: how fast does the baker trace shadow rays compared with the renderer, on the same
+//! scene? A 1024×1024 lightmap of a 10 m floor with nine boxes standing on it (they cast the shadows)
+//! and four point lights, against a 1024×1024 render of the same scene through an orthographic camera
+//! looking straight down at the floor (so both shade about the same surface points); both in this one
+//! run.
+//!
+//! Prints texels/s and shadow rays/s for each; criterion's throughput is shadow rays per second. The
+//! bake is measured with its leak test on (4 tangent rays per sample, the default) and off, since
+//! those extra closest-hit rays are part of the bake's cost but not shadow rays.
+
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use raylit::bake::{bake, BakeOutput, BakeSettings, Resolution};
+use raylit_systems::glam::{Quat, Vec3};
+use raylit_systems::{render_frame, BvhCache, Camera, Projection, RenderSettings, Transform};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+fn bake_once(world: &hecs::World, s: &BakeSettings) -> BakeOutput {
+    bake(world, s, &mut |_| ControlFlow::Continue(())).expect("bake")
+}
+
+fn benches(c: &mut Criterion) {
+    let (mut world, floor) = common::benchmark_scene();
+    let threads = rayon::current_num_threads();
+    println!("bake bench: {threads} rayon threads, scalar traversal (TracePath::Single)");
+    let mut group = c.benchmark_group("bake_vs_render");
+    group.sample_size(10);
+    group.measurement_time(std::time::Duration::from_secs(20));
+
+    for leak_rays in [4u32, 0] {
+        let s = BakeSettings {
+            resolution: Resolution::Fixed(1024),
+            entities: Some(vec![floor]),
+            leak_rays,
+            ..Default::default()
+        };
+        let t = Instant::now();
+        let out = bake_once(&world, &s);
+        let secs = t.elapsed().as_secs_f64();
+        let st = out.stats;
+        println!(
+            "bake 1024² leak_rays={leak_rays}: {:.3} s, {:.2} M texels/s, {} shadow rays → {:.2} M shadow rays/s of wall time; shadow stage alone {:.2} M rays/s (thread time × threads); {} leak rays",
+            secs,
+            st.texels as f64 / secs / 1e6,
+            st.shadow_rays,
+            st.shadow_rays as f64 / secs / 1e6,
+            st.shadow_rays as f64 / st.shadow_seconds / 1e6 * threads as f64,
+            st.leak_rays
+        );
+        group.throughput(Throughput::Elements(st.shadow_rays));
+        group.bench_function(format!("bake_1024_leak{leak_rays}"), |b| b.iter(|| bake_once(&world, &s)));
+    }
+
+    let down = Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let camera = world.spawn((
+        Transform { translation: Vec3::new(0.0, 10.0, 0.0), rotation: down, scale: Vec3::ONE },
+        Camera { projection: Projection::Orthographic { xmag: 5.0, ymag: 5.0 }, znear: 0.0, zfar: None },
+    ));
+    let rs = RenderSettings { width: 1024, height: 1024, camera: Some(camera), ..Default::default() };
+    let mut cache = BvhCache::default();
+    let frame = render_frame(&mut world, &mut cache, &rs).expect("render");
+    let t = Instant::now();
+    let frame2 = render_frame(&mut world, &mut cache, &rs).expect("render");
+    let secs = t.elapsed().as_secs_f64();
+    let st = &frame2.stats;
+    println!(
+        "render 1024² top view (1 spp): {:.3} s, {} primary + {} shadow rays → {:.2} M shadow rays/s of wall time; shadow stage alone {:.2} M rays/s (thread time)",
+        secs,
+        st.primary_rays,
+        st.shadow_rays,
+        st.shadow_rays as f64 / secs / 1e6,
+        st.shadow_rays as f64 / st.times.shadow.as_secs_f64() / 1e6 * threads as f64,
+    );
+    group.throughput(Throughput::Elements(frame.stats.shadow_rays));
+    group.bench_function("render_1024_top", |b| b.iter(|| render_frame(&mut world, &mut cache, &rs).expect("render")));
+    group.finish();
+}
+
+criterion_group!(bake_benches, benches);
+criterion_main!(bake_benches);

@@ -94,7 +94,9 @@ impl Context<'_> {
             }
         }
         let mut counts = TraversalCounts64::default();
+        let start = std::time::Instant::now();
         let occluded = trace_shadow_rays(self.scene, &mut shadow, ShadowOrder::Grouped, out, None, &mut counts);
+        stats.shadow_seconds += start.elapsed().as_secs_f64();
         let ao_rays = shadow.light.iter().filter(|&&l| l == ao_light).count() as u64;
         let ao_blocked = shadow.light.iter().zip(&shadow.visible).filter(|(&l, &v)| l == ao_light && !v).count() as u64;
         stats.ao_rays += ao_rays;

@@ -141,6 +141,7 @@ pub struct BakeSettings {
     pub mode: BakeMode,
     pub falloff: Falloff,
     /// Tangent-plane rays per sample point used to detect points inside geometry (0: no detection).
+    /// Default 4 (±tangent, ±bitangent); they cost about as much as four shadow rays (NOTES-bake.md).
     pub leak_rays: u32,
     /// Length of those rays, in texels of the sampled triangle (converted to metres per triangle).
     pub leak_distance_texels: f32,
@@ -160,7 +161,7 @@ impl Default for BakeSettings {
             entities: None,
             mode: BakeMode::Lightmap,
             falloff: Falloff::InverseSquare,
-            leak_rays: 8,
+            leak_rays: 4,
             leak_distance_texels: 1.0,
             tile_size: 32,
             build_preset: BuildPreset::default(),
@@ -246,6 +247,8 @@ pub struct BakeStats {
     pub dilated_texels: u64,
     /// Thread time spent on this entity's samples (summed over threads; wall time in [`BakeOutput`]).
     pub seconds: f64,
+    /// Of which in `trace_shadow_rays` (light and AO rays), thread time.
+    pub shadow_seconds: f64,
 }
 
 impl std::ops::AddAssign for BakeStats {
@@ -262,6 +265,7 @@ impl std::ops::AddAssign for BakeStats {
         self.unresolved_texels += o.unresolved_texels;
         self.dilated_texels += o.dilated_texels;
         self.seconds += o.seconds;
+        self.shadow_seconds += o.shadow_seconds;
     }
 }
 
