@@ -29,32 +29,14 @@ fn benches(c: &mut Criterion) {
     println!("bake bench: {threads} rayon threads, scalar traversal (TracePath::Single)");
     let mut group = c.benchmark_group("bake_vs_render");
     group.sample_size(10);
-    group.measurement_time(std::time::Duration::from_secs(20));
+    group.measurement_time(std::time::Duration::from_secs(15));
 
-    for leak_rays in [4u32, 0] {
-        let s = BakeSettings {
-            resolution: Resolution::Fixed(1024),
-            entities: Some(vec![floor]),
-            leak_rays,
-            ..Default::default()
-        };
-        let t = Instant::now();
-        let out = bake_once(&world, &s);
-        let secs = t.elapsed().as_secs_f64();
-        let st = out.stats;
-        println!(
-            "bake 1024² leak_rays={leak_rays}: {:.3} s, {:.2} M texels/s, {} shadow rays → {:.2} M shadow rays/s of wall time; shadow stage alone {:.2} M rays/s (thread time × threads); {} leak rays",
-            secs,
-            st.texels as f64 / secs / 1e6,
-            st.shadow_rays,
-            st.shadow_rays as f64 / secs / 1e6,
-            st.shadow_rays as f64 / st.shadow_seconds / 1e6 * threads as f64,
-            st.leak_rays
-        );
-        group.throughput(Throughput::Elements(st.shadow_rays));
-        group.bench_function(format!("bake_1024_leak{leak_rays}"), |b| b.iter(|| bake_once(&world, &s)));
-    }
-
+    let bake_settings = |leak_rays: u32| BakeSettings {
+        resolution: Resolution::Fixed(1024),
+        entities: Some(vec![floor]),
+        leak_rays,
+        ..Default::default()
+    };
     let down = Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
     let camera = world.spawn((
         Transform { translation: Vec3::new(0.0, 10.0, 0.0), rotation: down, scale: Vec3::ONE },
@@ -62,20 +44,61 @@ fn benches(c: &mut Criterion) {
     ));
     let rs = RenderSettings { width: 1024, height: 1024, camera: Some(camera), ..Default::default() };
     let mut cache = BvhCache::default();
-    let frame = render_frame(&mut world, &mut cache, &rs).expect("render");
-    let t = Instant::now();
-    let frame2 = render_frame(&mut world, &mut cache, &rs).expect("render");
-    let secs = t.elapsed().as_secs_f64();
-    let st = &frame2.stats;
+    render_frame(&mut world, &mut cache, &rs).expect("render");
+
+    // Side by side: the machine is shared, so the three runs alternate, round after round, and the
+    // ratios are taken within a round. Rates: shadow rays / wall time, and shadow rays / time spent in
+    // trace_shadow_rays (thread time, × threads).
+    const ROUNDS: usize = 5;
+    let mut rows: Vec<[f64; 6]> = Vec::new();
+    for round in 0..ROUNDS {
+        let mut row = [0.0; 6];
+        for (k, leak) in [4u32, 0].into_iter().enumerate() {
+            let t = Instant::now();
+            let out = bake_once(&world, &bake_settings(leak));
+            let secs = t.elapsed().as_secs_f64();
+            let st = out.stats;
+            row[2 * k] = st.shadow_rays as f64 / secs / 1e6;
+            row[2 * k + 1] = st.shadow_rays as f64 / st.shadow_seconds * threads as f64 / 1e6;
+            println!(
+                "round {round} bake 1024² leak_rays={leak}: {secs:.3} s, {:.2} M texels/s, {} shadow rays ({:.2} M/s wall, {:.2} M/s in trace_shadow_rays), {} leak rays",
+                st.texels as f64 / secs / 1e6, st.shadow_rays, row[2 * k], row[2 * k + 1], st.leak_rays
+            );
+        }
+        let t = Instant::now();
+        let frame = render_frame(&mut world, &mut cache, &rs).expect("render");
+        let secs = t.elapsed().as_secs_f64();
+        let st = &frame.stats;
+        row[4] = st.shadow_rays as f64 / secs / 1e6;
+        row[5] = st.shadow_rays as f64 / st.times.shadow.as_secs_f64() * threads as f64 / 1e6;
+        println!(
+            "round {round} render 1024² top view: {secs:.3} s, {} primary + {} shadow rays ({:.2} M/s wall, {:.2} M/s in trace_shadow_rays)",
+            st.primary_rays, st.shadow_rays, row[4], row[5]
+        );
+        rows.push(row);
+    }
+    let median = |f: &dyn Fn(&[f64; 6]) -> f64| {
+        let mut v: Vec<f64> = rows.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
     println!(
-        "render 1024² top view (1 spp): {:.3} s, {} primary + {} shadow rays → {:.2} M shadow rays/s of wall time; shadow stage alone {:.2} M rays/s (thread time)",
-        secs,
-        st.primary_rays,
-        st.shadow_rays,
-        st.shadow_rays as f64 / secs / 1e6,
-        st.shadow_rays as f64 / st.times.shadow.as_secs_f64() / 1e6 * threads as f64,
+        "median over {ROUNDS} rounds: bake/render shadow rays per second of wall time: leak4 {:.2}×, leak0 {:.2}×; \
+         in trace_shadow_rays: leak4 {:.2}×, leak0 {:.2}×",
+        median(&|r| r[0] / r[4]),
+        median(&|r| r[2] / r[4]),
+        median(&|r| r[1] / r[5]),
+        median(&|r| r[3] / r[5]),
     );
-    group.throughput(Throughput::Elements(frame.stats.shadow_rays));
+
+    for leak_rays in [4u32, 0] {
+        let s = bake_settings(leak_rays);
+        let rays = bake_once(&world, &s).stats.shadow_rays;
+        group.throughput(Throughput::Elements(rays));
+        group.bench_function(format!("bake_1024_leak{leak_rays}"), |b| b.iter(|| bake_once(&world, &s)));
+    }
+    let rays = render_frame(&mut world, &mut cache, &rs).expect("render").stats.shadow_rays;
+    group.throughput(Throughput::Elements(rays));
     group.bench_function("render_1024_top", |b| b.iter(|| render_frame(&mut world, &mut cache, &rs).expect("render")));
     group.finish();
 }

@@ -13,6 +13,7 @@ use super::{TEXEL_CONSERVATIVE, TEXEL_DILATED, TEXEL_EMPTY, TEXEL_FILLED, TEXEL_
 
 /// Grows `mask == target` texels from `is_source` neighbours for at most `rings` rings; filled texels
 /// get `new_state`. Returns how many texels were filled.
+#[allow(clippy::too_many_arguments)]
 fn grow(
     width: u32,
     height: u32,

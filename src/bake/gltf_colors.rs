@@ -44,6 +44,9 @@ pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path) ->
     Ok(report)
 }
 
+/// (primitive index, colours, entity name) of one baked primitive.
+type PrimitiveColors<'a> = (usize, &'a [Vec3], &'a str);
+
 /// The edited glTF JSON, for a file that will live in `out_dir`.
 pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Path) -> Result<(Vec<u8>, VertexGltfReport), BakeError> {
     let fail = |message: String| BakeError::Gltf { path: source.to_path_buf(), message };
@@ -58,7 +61,7 @@ pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Pat
     let mut report = VertexGltfReport::default();
 
     // Resolve every vertex-baked entity to (node, primitive).
-    let mut by_node: HashMap<usize, Vec<(usize, &[Vec3], &str)>> = HashMap::new();
+    let mut by_node: HashMap<usize, Vec<PrimitiveColors>> = HashMap::new();
     for e in &bake.entities {
         let Baked::Vertex(colors) = &e.result else { continue };
         match resolve(&doc, e) {
@@ -88,7 +91,7 @@ pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Pat
             mesh
         };
         for &(primitive, colors, name) in &by_node[&node] {
-            while blob.len() % 4 != 0 {
+            while !blob.len().is_multiple_of(4) {
                 blob.push(0);
             }
             let offset = blob.len();
