@@ -15,6 +15,7 @@
 //! write_film(&frame.film, std::path::Path::new("out.png")).unwrap();
 //! ```
 pub mod accuracy;
+pub mod bake;
 pub mod flip;
 pub mod import;
 pub mod info;

@@ -13,8 +13,28 @@ use hecs::{Entity, World};
 use crate::components::{Parent, Transform, WorldTransform};
 
 pub fn propagate_transforms(world: &mut World) -> usize {
-    // Visit entities in query order (never HashMap order): inserting the missing `WorldTransform`s in a
-    // fixed order keeps archetype layout, and so instance order, the same from run to run.
+    let (done, broken) = compute_world_transforms(world);
+    // Write in query order (never HashMap order): inserting the missing `WorldTransform`s in a fixed
+    // order keeps the archetype layout, and so instance and light order, the same from run to run.
+    let order: Vec<Entity> = world.query::<(Entity, &Transform)>().iter().map(|(e, _)| e).collect();
+    let mut missing = Vec::new();
+    for e in order {
+        let w = done[&e];
+        match world.get::<&mut WorldTransform>(e) {
+            Ok(mut slot) => slot.0 = w,
+            Err(_) => missing.push((e, w)),
+        }
+    }
+    for (e, w) in missing {
+        world.insert_one(e, WorldTransform(w)).expect("entity exists");
+    }
+    broken
+}
+
+/// What [`propagate_transforms`] would write, without touching the World: `world_from_local` of every
+/// entity with a [`Transform`], and the number of entities whose parent chain was broken. For callers
+/// that hold the World only by `&` (the baker).
+pub fn compute_world_transforms(world: &World) -> (HashMap<Entity, DAffine3>, usize) {
     let mut order = Vec::new();
     let mut local: HashMap<Entity, (DAffine3, Option<Entity>)> = HashMap::new();
     for (e, t, p) in world.query::<(Entity, &Transform, Option<&Parent>)>().iter() {
@@ -24,6 +44,7 @@ pub fn propagate_transforms(world: &mut World) -> usize {
     let mut done: HashMap<Entity, DAffine3> = HashMap::with_capacity(local.len());
     let mut broken = 0;
     let mut chain = Vec::new();
+    // Query order, so that where a parent loop is broken does not depend on hashing.
     for &start in &order {
         if done.contains_key(&start) {
             continue;
@@ -61,18 +82,7 @@ pub fn propagate_transforms(world: &mut World) -> usize {
             done.insert(e, base);
         }
     }
-    let mut missing = Vec::new();
-    for e in &order {
-        let w = done[e];
-        match world.get::<&mut WorldTransform>(*e) {
-            Ok(mut slot) => slot.0 = w,
-            Err(_) => missing.push((*e, w)),
-        }
-    }
-    for (e, w) in missing {
-        world.insert_one(e, WorldTransform(w)).expect("entity exists");
-    }
-    broken
+    (done, broken)
 }
 
 #[cfg(test)]

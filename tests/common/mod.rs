@@ -3,6 +3,8 @@
 //! mirroring the root moves the whole scene (camera and lights included) in f64.
 #![allow(dead_code)]
 
+pub mod lightmapped;
+
 use std::collections::HashMap;
 use std::sync::Arc;
 
