@@ -5,7 +5,10 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+mod accuracy;
+mod bake;
 mod info;
+mod profile;
 mod render;
 
 #[derive(Parser, Debug)]
@@ -21,6 +24,12 @@ pub enum Command {
     Render(RenderArgs),
     /// Describe a glTF scene: meshes, triangles, materials, lights, cameras, animations, bounds.
     Info(InfoArgs),
+    /// Trace the same frame one ray at a time and in SIMD packets; report where the time goes.
+    Profile(ProfileArgs),
+    /// Run time against error: a grid of settings compared with the f64 reference renderer.
+    Accuracy(AccuracyArgs),
+    /// Bake direct light and shadows into lightmaps (EXR) or vertex colours.
+    Bake(BakeArgs),
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,9 +82,114 @@ pub struct RenderArgs {
 }
 
 #[derive(Args, Debug, Clone)]
+pub struct ProfileArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[arg(long, default_value_t = 1024)]
+    pub width: u32,
+    #[arg(long, default_value_t = 768)]
+    pub height: u32,
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Timed rounds; medians and spreads are reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
+    #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
+    pub falloff: FalloffArg,
+    /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct AccuracyArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[arg(long, default_value_t = 160)]
+    pub width: u32,
+    #[arg(long, default_value_t = 120)]
+    pub height: u32,
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Timed runs per setting (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
+    #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
+    pub falloff: FalloffArg,
+    /// Folder for accuracy.csv and accuracy.png.
+    #[arg(short = 'o', long = "output", default_value = "accuracy")]
+    pub output: PathBuf,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BakeKindArg {
+    /// Light arriving at the surface, without albedo.
+    Irradiance,
+    /// Light leaving the surface: diffuse albedo × irradiance + ambient + emission.
+    Radiance,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BakeArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Output folder (EXR per baked instance, PNG previews, manifest.json).
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Lightmap edge in texels (default 256).
+    #[arg(long)]
+    pub resolution: Option<u32>,
+    /// Texels per metre instead of a fixed resolution.
+    #[arg(long = "texel-density")]
+    pub texel_density: Option<f32>,
+    /// n×n samples per texel.
+    #[arg(long, default_value_t = 1)]
+    pub supersample: u32,
+    /// Texels to extend charts outward by.
+    #[arg(long, default_value_t = 2)]
+    pub dilate: u32,
+    #[arg(long, value_enum, default_value_t = BakeKindArg::Irradiance)]
+    pub kind: BakeKindArg,
+    /// Ambient occlusion with this many hemisphere rays per sample.
+    #[arg(long)]
+    pub ao: Option<u32>,
+    /// Metres an AO ray must travel unblocked.
+    #[arg(long = "ao-distance", default_value_t = 1.0)]
+    pub ao_distance: f32,
+    /// Bake per-vertex colours (written into a copy of the glTF as COLOR_0).
+    #[arg(long)]
+    pub vertex: bool,
+    /// Also write PNG previews.
+    #[arg(long)]
+    pub previews: bool,
+    #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
+    pub falloff: FalloffArg,
+}
+
+#[derive(Args, Debug, Clone)]
 pub struct InfoArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
+}
+
+impl From<FalloffArg> for raylit::Falloff {
+    fn from(f: FalloffArg) -> Self {
+        match f {
+            FalloffArg::InverseSquare => raylit::Falloff::InverseSquare,
+            FalloffArg::None => raylit::Falloff::None,
+        }
+    }
+}
+
+/// The camera `--camera` names, or `None` (first camera / automatic framing).
+pub fn camera_entity(scene: &raylit::import::LoadedScene, wanted: Option<&str>) -> Result<Option<hecs::Entity>, CliError> {
+    match wanted {
+        Some(c) => Ok(Some(raylit::scene::choose_camera(scene, c).map_err(CliError::usage)?)),
+        None => Ok(None),
+    }
 }
 
 /// An error on its way to the user: a message and the exit code.
@@ -120,6 +234,9 @@ pub fn main() -> ExitCode {
         None => render::run(RenderArgs::parse_from_defaults()),
         Some(Command::Render(a)) => render::run(a),
         Some(Command::Info(a)) => info::run(a),
+        Some(Command::Profile(a)) => profile::run(a),
+        Some(Command::Accuracy(a)) => accuracy::run(a),
+        Some(Command::Bake(a)) => bake::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
