@@ -14,6 +14,7 @@
 //! let frame = raylit::render_frame(&mut scene.world, &mut BvhCache::default(), &settings).unwrap();
 //! write_film(&frame.film, std::path::Path::new("out.png")).unwrap();
 //! ```
+pub mod animation;
 pub mod import;
 pub mod info;
 pub mod output;

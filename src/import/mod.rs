@@ -10,13 +10,13 @@
 //! before they are read ([`accessors`]), indices are validated, node loops are detected, and the gltf
 //! crate (which panics on a few malformed files) runs under `catch_unwind`.
 
-mod accessors;
+pub(crate) mod accessors;
 mod error;
 mod lights;
 mod material;
 mod mesh;
 mod report;
-mod transform;
+pub(crate) mod transform;
 
 use std::cell::Cell;
 use std::collections::HashMap;
@@ -29,6 +29,7 @@ use raylit_systems::glam::{DAffine3, DVec3};
 use raylit_systems::{Material, Mesh, MeshData, Name, Parent, Texture, Transform};
 
 pub use error::ImportError;
+pub(crate) use mesh::mesh_name as mesh_display_name;
 pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMINANCE, DEFAULT_LIGHT_NAME};
 pub use material::{phong_from_metallic_roughness, srgb_to_linear, texture_transform_matrix, MAX_SHININESS};
 pub use report::{AnimationInfo, CameraInfo, ImportReport, LightCounts};
@@ -49,6 +50,10 @@ pub struct LoadedScene {
     /// Camera entities in glTF node order with their names (the camera's name, else its node's name,
     /// else ""); the glTF camera index of each is in `report.cameras` (same order).
     pub cameras: Vec<(hecs::Entity, String)>,
+    /// `(glTF node, primitive index, entity)` of every imported mesh primitive, in spawn order: the
+    /// entity is the node entity's child that holds the primitive's `Mesh` (skins and morph targets
+    /// attach to it).
+    pub primitive_entities: Vec<(usize, usize, hecs::Entity)>,
 }
 
 /// Loads a `.gltf` or `.glb` file; external buffers and images are resolved next to it.
@@ -83,7 +88,7 @@ thread_local! {
 /// Runs `f`, turning a panic into `Err(message)`. While `f` runs, panics on this thread are not
 /// printed: a panic hook (installed once, chaining to the previous hook) stays silent for threads
 /// inside `catch_quietly` and defers to the previous hook everywhere else.
-fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     static INSTALL: Once = Once::new();
     INSTALL.call_once(|| {
         let previous = panic::take_hook();
@@ -103,6 +108,22 @@ fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown panic".to_string())
     })
+}
+
+/// Parses the document and loads its buffers (the first steps of an import), for readers of the parts
+/// the importer does not turn into components (animations, skins, morph targets). Run it inside
+/// [`catch_quietly`].
+pub(crate) fn read_document(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    file: &str,
+) -> Result<(gltf::Document, Vec<gltf::buffer::Data>), ImportError> {
+    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_error)?;
+    check_version(&document, file)?;
+    let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
+    check_node_loops(&document, file)?;
+    Ok((document, buffers))
 }
 
 fn import(
@@ -269,6 +290,7 @@ impl Importer<'_> {
         let mut world = hecs::World::new();
         let mut node_entities: Vec<Option<hecs::Entity>> = vec![None; document.nodes().len()];
         let mut cameras: Vec<(usize, hecs::Entity, String, CameraInfo)> = Vec::new();
+        let mut primitive_entities = Vec::new();
         let mut meshes_used = std::collections::HashSet::new();
         let mut bounds: Option<(DVec3, DVec3)> = None;
 
@@ -351,7 +373,8 @@ impl Importer<'_> {
                             Some((lo, hi)) => (lo.min(p), hi.max(p)),
                         });
                     }
-                    world.spawn((Transform::IDENTITY, Parent(entity), Mesh(data), material));
+                    let e = world.spawn((Transform::IDENTITY, Parent(entity), Mesh(data), material));
+                    primitive_entities.push((index, primitive.index(), e));
                 }
             }
             let children: Vec<gltf::Node> = node.children().collect();
@@ -375,6 +398,7 @@ impl Importer<'_> {
             report: self.report,
             node_entities,
             cameras: cameras.into_iter().map(|c| (c.1, c.2)).collect(),
+            primitive_entities,
         })
     }
 }

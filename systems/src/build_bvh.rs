@@ -3,7 +3,12 @@
 //! Reads: `Mesh`, `WorldTransform`, `Material` (optional; default material otherwise).
 //! Writes: the [`BvhCache`] (outside the World): one [`Blas`] per distinct `Arc<MeshData>`, built once
 //! and kept while any entity holds that mesh, and the top-level tree, rebuilt only when the set of
-//! instances or one of their render-space transforms changed since the last frame.
+//! instances, one of their render-space transforms or one of their meshes changed since the last frame.
+//!
+//! Entities marked [`DeformingMesh`] (skinned / morphed) get a BLAS of their own, keyed by entity:
+//! when their `Mesh` is replaced by one with the same triangles, the BLAS is **refitted** (same tree,
+//! node boxes recomputed bottom-up, [`refit_blas`]) unless its SAH cost ([`sah_cost`]) has grown past
+//! [`REFIT_REBUILD_RATIO`] times the cost it had when it was last built, in which case it is rebuilt.
 //! Runs after `propagate_transforms`.
 
 use std::collections::HashMap;
@@ -18,7 +23,7 @@ use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
 use crate::bvh::{flatten_bvh2, Blas, Instance, SceneBvh};
-use crate::components::{Material, Mesh, MeshData, WorldTransform};
+use crate::components::{DeformingMesh, Material, Mesh, MeshData, WorldTransform};
 
 /// obvhs build presets (quality against build time). None of them changes what a ray hits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -77,6 +82,10 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
 pub struct BuildCounters {
     pub blas_builds: u64,
     pub tlas_builds: u64,
+    /// BLAS of deforming entities updated by refitting (tree kept, boxes recomputed).
+    pub blas_refits: u64,
+    /// BLAS of deforming entities rebuilt because refitting had degraded them (also in `blas_builds`).
+    pub blas_degraded_rebuilds: u64,
     pub frames: u64,
     /// Instances left out because their transform is singular or not finite.
     pub skipped_instances: u64,
@@ -87,6 +96,8 @@ pub struct BuildCounters {
 pub struct BvhCache {
     pub preset: BuildPreset,
     blas: HashMap<usize, (Weak<MeshData>, Arc<Blas>)>,
+    /// BLAS of each [`DeformingMesh`] entity, kept across mesh replacements.
+    deforming: HashMap<hecs::Entity, DeformingBlas>,
     /// What the current top-level tree was built from: (entity, mesh, render_from_local) per instance.
     key: Vec<(hecs::Entity, usize, [f32; 12])>,
     pub scene: SceneBvh,
@@ -99,6 +110,115 @@ impl BvhCache {
     pub fn new(preset: BuildPreset) -> Self {
         Self { preset, ..Default::default() }
     }
+
+    /// SAH cost of a deforming entity's BLAS now and when it was last built (see [`sah_cost`]).
+    pub fn deforming_blas_cost(&self, entity: hecs::Entity) -> Option<(f32, f32)> {
+        self.deforming.get(&entity).map(|d| (sah_cost(&d.blas), d.built_cost))
+    }
+}
+
+/// The BLAS of a [`DeformingMesh`] entity and what it was last built or refitted from.
+struct DeformingBlas {
+    mesh: Arc<MeshData>,
+    blas: Arc<Blas>,
+    /// [`sah_cost`] right after the last full build.
+    built_cost: f32,
+}
+
+/// Refitting is abandoned for a full rebuild once the SAH cost exceeds this multiple of the cost the
+/// tree had when it was built. Measured on the skinned sample assets (see `NOTES-anim.md`): walking
+/// and running cycles stay below 1.2 (CesiumMan) and 1.3 (Fox); a rebuild costs about as much as 10
+/// to 20 refits, so a tree that is 50 % slower to traverse is not worth keeping.
+pub const REFIT_REBUILD_RATIO: f32 = 1.5;
+
+/// Surface-area-heuristic cost of a tree, relative to its root box (so trees of differently sized
+/// meshes compare): `Σ_inner A(n)/A(root) · 1 + Σ_leaf A(n)/A(root) · count(n)` (one unit per node
+/// visit and per triangle test). 0 for an empty tree or a root box of zero area.
+pub fn sah_cost(blas: &Blas) -> f32 {
+    let Some(root) = blas.nodes.first() else { return 0.0 };
+    let area = |lo: glam::Vec3, hi: glam::Vec3| {
+        let d = (hi - lo).max(glam::Vec3::ZERO);
+        2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+    };
+    let root_area = area(root.lo, root.hi);
+    if !(root_area > 0.0) {
+        return 0.0;
+    }
+    let cost: f64 = blas
+        .nodes
+        .iter()
+        .map(|n| area(n.lo, n.hi) as f64 * if n.is_leaf() { n.count as f64 } else { 1.0 })
+        .sum();
+    (cost / root_area as f64) as f32
+}
+
+/// The BLAS of `mesh` with `old`'s tree: `mesh` must have the triangles (same indices) `old` was built
+/// from, only its positions may differ. Triangles are re-read in BVH order and every node box is
+/// recomputed from its children, leaves first (reverse pre-order visits children before parents).
+pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
+    let triangles: Vec<[glam::Vec3; 3]> =
+        old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize])).collect();
+    let mut nodes = old.nodes.clone();
+    let mut preorder = Vec::with_capacity(nodes.len());
+    if !nodes.is_empty() {
+        let mut stack = vec![0usize];
+        while let Some(i) = stack.pop() {
+            preorder.push(i);
+            if !nodes[i].is_leaf() {
+                stack.push(nodes[i].first as usize);
+                stack.push(nodes[i].first as usize + 1);
+            }
+        }
+    }
+    for &i in preorder.iter().rev() {
+        let n = nodes[i];
+        let (lo, hi) = if n.is_leaf() {
+            triangles[n.first as usize..(n.first + n.count) as usize].iter().flatten().fold(
+                (glam::Vec3::splat(f32::INFINITY), glam::Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+            )
+        } else {
+            let (a, b) = (nodes[n.first as usize], nodes[n.first as usize + 1]);
+            (a.lo.min(b.lo), a.hi.max(b.hi))
+        };
+        nodes[i].lo = lo;
+        nodes[i].hi = hi;
+    }
+    Blas { nodes, triangles, triangle_ids: old.triangle_ids.clone(), depth: old.depth }
+}
+
+/// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same
+/// triangles) or built. Returns the entry and what was done.
+fn update_deforming(old: Option<&DeformingBlas>, mesh: &Arc<MeshData>, preset: BuildPreset) -> (DeformingBlas, Update) {
+    match old {
+        Some(d) if Arc::ptr_eq(&d.mesh, mesh) => {
+            (DeformingBlas { mesh: mesh.clone(), blas: d.blas.clone(), built_cost: d.built_cost }, Update::Kept)
+        }
+        Some(d) if d.mesh.indices == mesh.indices && d.mesh.positions.len() == mesh.positions.len() => {
+            let refitted = refit_blas(&d.blas, mesh);
+            let cost = sah_cost(&refitted);
+            if d.built_cost > 0.0 && cost > REFIT_REBUILD_RATIO * d.built_cost {
+                let blas = build_blas(mesh, preset);
+                let built_cost = sah_cost(&blas);
+                (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(blas), built_cost }, Update::DegradedRebuild)
+            } else {
+                (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(refitted), built_cost: d.built_cost }, Update::Refit)
+            }
+        }
+        _ => {
+            let blas = build_blas(mesh, preset);
+            let built_cost = sah_cost(&blas);
+            (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(blas), built_cost }, Update::Built)
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Update {
+    Kept,
+    Refit,
+    DegradedRebuild,
+    Built,
 }
 
 /// `render_from_local` and its inverse and normal matrix, or `None` when singular / not finite.
@@ -125,8 +245,9 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     let mut materials = Vec::new();
     let mut key = Vec::new();
     let mut skipped = 0;
-    for (entity, mesh, world_from_local, material) in
-        world.query::<(hecs::Entity, &Mesh, &WorldTransform, Option<&Material>)>().iter()
+    let mut deforming = Vec::new();
+    for (entity, mesh, world_from_local, material, deforms) in
+        world.query::<(hecs::Entity, &Mesh, &WorldTransform, Option<&Material>, Option<&DeformingMesh>)>().iter()
     {
         if mesh.0.triangle_count() == 0 {
             continue;
@@ -137,6 +258,9 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
             continue;
         };
         let ptr = Arc::as_ptr(&mesh.0) as usize;
+        if deforms.is_some() {
+            deforming.push((entity, mesh.0.clone()));
+        }
         key.push((entity, ptr, render_from_local.to_cols_array()));
         materials.push(material.unwrap_or(&default_material).clone());
         instances.push((entity, mesh.0.clone(), render_from_local, local_from_render, normal));
@@ -146,8 +270,12 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     // Bottom level: build what is missing (in parallel), forget meshes nobody holds any more.
     cache.blas.retain(|_, (weak, _)| weak.strong_count() > 0);
     let mut missing: Vec<Arc<MeshData>> = Vec::new();
-    for (_, mesh, ..) in &instances {
+    let deforming_entities: std::collections::HashSet<hecs::Entity> = deforming.iter().map(|(e, _)| *e).collect();
+    for (entity, mesh, ..) in &instances {
         let ptr = Arc::as_ptr(mesh) as usize;
+        if deforming_entities.contains(entity) {
+            continue;
+        }
         if !cache.blas.contains_key(&ptr) && !missing.iter().any(|m| Arc::ptr_eq(m, mesh)) {
             missing.push(mesh.clone());
         }
@@ -161,6 +289,27 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     for (m, b) in built {
         cache.blas.insert(Arc::as_ptr(&m) as usize, (Arc::downgrade(&m), Arc::new(b)));
     }
+    // Deforming entities: their own BLAS, refitted when their mesh was replaced.
+    let previous = std::mem::take(&mut cache.deforming);
+    let updated: Vec<(hecs::Entity, DeformingBlas, Update)> = deforming
+        .into_par_iter()
+        .map(|(entity, mesh)| {
+            let (d, how) = update_deforming(previous.get(&entity), &mesh, preset);
+            (entity, d, how)
+        })
+        .collect();
+    for (entity, d, how) in updated {
+        match how {
+            Update::Kept => {}
+            Update::Refit => cache.counters.blas_refits += 1,
+            Update::DegradedRebuild => {
+                cache.counters.blas_builds += 1;
+                cache.counters.blas_degraded_rebuilds += 1;
+            }
+            Update::Built => cache.counters.blas_builds += 1,
+        }
+        cache.deforming.insert(entity, d);
+    }
 
     cache.scene.materials = materials;
     if key == cache.key && !cache.scene.tlas.is_empty() {
@@ -172,7 +321,10 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
         .into_iter()
         .enumerate()
         .map(|(i, (entity, mesh, render_from_local, local_from_render, normal))| {
-            let blas = cache.blas[&(Arc::as_ptr(&mesh) as usize)].1.clone();
+            let blas = match cache.deforming.get(&entity) {
+                Some(d) => d.blas.clone(),
+                None => cache.blas[&(Arc::as_ptr(&mesh) as usize)].1.clone(),
+            };
             Instance {
                 entity,
                 mesh,

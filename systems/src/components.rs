@@ -75,6 +75,12 @@ impl WorldTransform {
 #[derive(Clone, Debug)]
 pub struct Mesh(pub Arc<MeshData>);
 
+/// Marks an entity whose [`Mesh`] is replaced from frame to frame by a deformed copy with the same
+/// triangles (skinning, morph targets): `build_bvh` keeps a BLAS for the entity itself (not per
+/// `Arc<MeshData>`) and refits it when the mesh changes, instead of building a new one.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DeformingMesh;
+
 /// Vertex attributes and triangles of one mesh in its local space. Attribute vectors are either empty
 /// (attribute absent) or have one entry per position.
 #[derive(Clone, Debug, Default)]
