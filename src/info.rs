@@ -37,8 +37,8 @@ pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
         let _ = writeln!(out, "    camera {} '{}' {} (node {})", c.camera, name, c.kind, c.node);
     }
     let _ = writeln!(out, "  animations:  {}", r.animations.len());
-    for a in &r.animations {
-        let _ = writeln!(out, "    '{}' {:.3} s", a.name, a.duration);
+    for (i, a) in r.animations.iter().enumerate() {
+        let _ = writeln!(out, "    {i}: '{}' {:.3} s", a.name, a.duration);
     }
     match r.bounds {
         Some((lo, hi)) => {

@@ -19,6 +19,7 @@ pub mod import;
 pub mod info;
 pub mod output;
 pub mod scene;
+pub mod sequence;
 
 pub use raylit_systems::*;
 pub use raylit_systems as systems;

@@ -67,9 +67,27 @@ pub struct RenderArgs {
     /// given, the default light raylit adds to scenes without lights is left out.
     #[arg(long = "light", value_name = "X,Y,Z,I[,R,G,B]", allow_hyphen_values = true)]
     pub lights: Vec<String>,
-    /// Print per-stage timings.
+    /// Print per-stage timings (with --frames: one line per frame on stderr).
     #[arg(long)]
     pub stats: bool,
+    /// Render an animation as numbered frames: `START..END` (inclusive), single frames and ranges
+    /// separated by commas (`1,5,10..20`). Frame N is at N / fps seconds. `-o` becomes a pattern: each
+    /// run of `#` is the zero-padded frame number (`out/frame_####.png`); without `#`, `_####` is
+    /// added before the extension.
+    #[arg(long, value_name = "LIST")]
+    pub frames: Option<String>,
+    /// With --frames: take every Nth frame of each range.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "frames")]
+    pub step: u32,
+    /// Frames per second of the sequence (frame N is at N / fps seconds).
+    #[arg(long, value_name = "F", default_value_t = 24.0)]
+    pub fps: f64,
+    /// Which animation to play, by name or index (`raylit info` lists them); default: the first.
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub animation: Option<String>,
+    /// With --frames: leave frames that already exist alone (resume an interrupted run).
+    #[arg(long, requires = "frames")]
+    pub skip_existing: bool,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -1,13 +1,19 @@
 //! `raylit render`: load, render, write.
 
-use std::time::Instant;
+use std::io::{IsTerminal, Write};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
+use raylit::animation::{load_animations, render_animated_frame, AnimationSet};
 use raylit::import::LoadOptions;
+use raylit::sequence::{parse_frames, render_sequence, FrameOutcome, OutputPattern, Sequence, SequenceOptions};
+use signal_hook::consts::{SIGINT, SIGTERM};
 use raylit::output::write_film;
 use raylit::scene::{choose_camera, load_scene};
 use raylit::glam::Vec3;
 use raylit::import::{LoadedScene, DEFAULT_LIGHT_NAME};
-use raylit::{render_frame, BvhCache, Falloff, Name, PointLight, RenderSettings, Transform};
+use raylit::{BvhCache, Falloff, Name, PointLight, RenderSettings, Transform};
 
 use super::{with_threads, CliError, FalloffArg, RenderArgs};
 
@@ -18,9 +24,22 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     if args.spp == 0 {
         return Err(CliError::usage("--spp must be at least 1"));
     }
+    if !(args.fps.is_finite() && args.fps > 0.0) {
+        return Err(CliError::usage("--fps must be a positive number"));
+    }
+    let frames = match &args.frames {
+        Some(spec) => Some(parse_frames(spec, args.step).map_err(CliError::usage)?),
+        None => None,
+    };
     let t_load = Instant::now();
     let options = LoadOptions { scene: args.scene.scene_index };
-    let mut scene = load_scene(args.scene.scene.as_deref(), &options).map_err(CliError::failure)?;
+    let path = args.scene.scene.as_deref();
+    let mut scene = load_scene(path, &options).map_err(CliError::failure)?;
+    let animations = load_animations(path, &mut scene).map_err(CliError::failure)?;
+    for w in &animations.warnings {
+        eprintln!("raylit: warning: {w}");
+    }
+    let clip = animations.choose(args.animation.as_deref()).map_err(CliError::usage)?;
     let load_time = t_load.elapsed();
     add_lights(&mut scene, &args.lights)?;
     let camera = match &args.camera {
@@ -38,22 +57,192 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
         },
         ..Default::default()
     };
+    match frames {
+        Some(frames) => sequence(&args, &mut scene, &animations, clip, &settings, &frames),
+        None => single(&args, &mut scene, &animations, clip, &settings, load_time),
+    }
+}
+
+/// One image at t = 0 (the first frame of the chosen animation, the rest pose when there is none).
+fn single(
+    args: &RenderArgs,
+    scene: &mut LoadedScene,
+    animations: &AnimationSet,
+    clip: Option<usize>,
+    settings: &RenderSettings,
+    load_time: Duration,
+) -> Result<(), CliError> {
     let t_render = Instant::now();
-    let frame = with_threads(args.threads, || render_frame(&mut scene.world, &mut BvhCache::default(), &settings))?
-        .map_err(CliError::failure)?;
+    let (frame, anim) = with_threads(args.threads, || {
+        render_animated_frame(&mut scene.world, animations, clip, 0.0, &mut BvhCache::default(), settings)
+    })?
+    .map_err(CliError::failure)?;
     let render_time = t_render.elapsed();
     let t_out = Instant::now();
     write_film(&frame.film, &args.output).map_err(CliError::failure)?;
     let out_time = t_out.elapsed();
     if args.stats {
         let s = &frame.stats;
-        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
-        eprintln!("load {:.1} ms | bvh build {:.1} ms | render {:.1} ms wall (thread time: ray gen {:.1}, primary {:.1}, shading {:.1}, shadow {:.1} ms) | output {:.1} ms",
-            ms(load_time), ms(s.times.bvh_build), ms(render_time), ms(s.times.ray_generation), ms(s.times.primary), ms(s.times.shading), ms(s.times.shadow), ms(out_time));
+        eprintln!("load {:.1} ms | animation {:.1} ms | skin/morph {:.1} ms | bvh build {:.1} ms | render {:.1} ms wall (thread time: ray gen {:.1}, primary {:.1}, shading {:.1}, shadow {:.1} ms) | output {:.1} ms",
+            ms(load_time), ms(anim.times.animation), ms(anim.times.deform), ms(s.times.bvh_build), ms(render_time), ms(s.times.ray_generation), ms(s.times.primary), ms(s.times.shading), ms(s.times.shadow), ms(out_time));
         eprintln!("{} primary rays ({} hits), {} shadow rays ({} occluded)", s.primary_rays, s.primary_hits, s.shadow_rays, s.shadow_occluded);
     }
     println!("wrote {}", args.output.display());
     Ok(())
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Numbered frames; exit status 1 when a frame failed or the run was interrupted.
+fn sequence(
+    args: &RenderArgs,
+    scene: &mut LoadedScene,
+    animations: &AnimationSet,
+    clip: Option<usize>,
+    settings: &RenderSettings,
+    frames: &[u32],
+) -> Result<(), CliError> {
+    // SIGINT / SIGTERM raise `stop`: the frame in flight finishes and is written, then the run ends.
+    // A second signal while `stop` is raised exits at once (any frame being written is either whole
+    // or not there: writes are atomic).
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 1, stop.clone())
+            .and_then(|_| signal_hook::flag::register(signal, stop.clone()))
+            .map_err(|e| CliError::failure(format!("could not install the signal handler: {e}")))?;
+    }
+    let pattern = OutputPattern::new(&args.output);
+    let options = SequenceOptions { fps: args.fps, skip_existing: args.skip_existing };
+    let mut progress = Progress::new(frames.len(), args.stats);
+    let summary = with_threads(args.threads, || {
+        let mut cache = BvhCache::default();
+        let mut seq = Sequence { world: &mut scene.world, animations, clip, cache: &mut cache, settings };
+        render_sequence(&mut seq, frames, &pattern, &options, &stop, |outcome| progress.frame(outcome))
+    })?;
+    progress.finish();
+    if summary.complete() {
+        return Ok(());
+    }
+    let mut message = String::new();
+    if !summary.failed.is_empty() {
+        message += &format!("{} of {} frames failed:", summary.failed.len(), frames.len());
+        for (frame, path, error) in &summary.failed {
+            message += &format!("\n  frame {frame} ({}): {error}", path.display());
+        }
+    }
+    if !summary.not_rendered.is_empty() {
+        if !message.is_empty() {
+            message += "\n";
+        }
+        let list: Vec<String> = summary.not_rendered.iter().map(u32::to_string).collect();
+        message += &format!("interrupted: {} frames not rendered ({})", list.len(), list.join(","));
+    }
+    Err(CliError::failure(message))
+}
+
+/// Per-frame reporting: a progress bar on stderr when it is a terminal, one JSON line per finished
+/// frame on stdout when stdout is not a terminal (a pipe, a log file: what a farm collects).
+struct Progress {
+    total: usize,
+    done: usize,
+    rendered: usize,
+    start: Instant,
+    bar: bool,
+    json: bool,
+    stats: bool,
+}
+
+impl Progress {
+    fn new(total: usize, stats: bool) -> Self {
+        Self {
+            total,
+            done: 0,
+            rendered: 0,
+            start: Instant::now(),
+            bar: std::io::stderr().is_terminal(),
+            json: !std::io::stdout().is_terminal(),
+            stats,
+        }
+    }
+
+    fn frame(&mut self, outcome: &FrameOutcome) {
+        self.done += 1;
+        let line = match outcome {
+            FrameOutcome::Written(r) => {
+                self.rendered += 1;
+                let t = &r.stats.times;
+                if self.stats {
+                    self.clear_bar();
+                    eprintln!(
+                        "frame {} t={:.4} s: animation {:.2} ms | skin/morph {:.2} ms ({} meshes) | bvh {:.2} ms | trace {:.2} ms | write {:.2} ms | {} rays",
+                        r.frame, r.time, ms(t.animation), ms(t.deform), r.stats.deform.deformed, ms(t.bvh), ms(t.trace), ms(r.write), r.rays
+                    );
+                }
+                serde_json::json!({
+                    "frame": r.frame, "file": r.path.display().to_string(), "status": "written",
+                    "seconds": r.seconds, "rays": r.rays, "time": r.time,
+                    "animation_ms": ms(t.animation), "deform_ms": ms(t.deform), "bvh_ms": ms(t.bvh),
+                    "trace_ms": ms(t.trace), "write_ms": ms(r.write),
+                    "blas_builds": r.stats.counters.blas_builds, "blas_refits": r.stats.counters.blas_refits,
+                    "tlas_builds": r.stats.counters.tlas_builds,
+                })
+            }
+            FrameOutcome::Skipped { frame, path } => {
+                serde_json::json!({"frame": frame, "file": path.display().to_string(), "status": "skipped"})
+            }
+            FrameOutcome::Failed { frame, path, error } => {
+                self.clear_bar();
+                eprintln!("raylit: frame {frame} ({}): {error}", path.display());
+                serde_json::json!({"frame": frame, "file": path.display().to_string(), "status": "failed", "error": error})
+            }
+        };
+        if self.json {
+            let mut out = std::io::stdout().lock();
+            let _ = writeln!(out, "{line}");
+            let _ = out.flush();
+        } else if !self.bar {
+            if let FrameOutcome::Written(r) = outcome {
+                println!("wrote {}", r.path.display());
+            }
+        }
+        self.draw_bar();
+    }
+
+    fn clear_bar(&self) {
+        if self.bar {
+            eprint!("\r\x1b[2K");
+        }
+    }
+
+    fn draw_bar(&self) {
+        if !self.bar {
+            return;
+        }
+        const WIDTH: usize = 30;
+        let filled = WIDTH * self.done / self.total.max(1);
+        let elapsed = self.start.elapsed().as_secs_f64();
+        let rate = if elapsed > 0.0 { self.rendered as f64 / elapsed } else { 0.0 };
+        let left = self.total - self.done;
+        let eta = if rate > 0.0 { format!("{:.0} s left", left as f64 / rate) } else { "-".to_string() };
+        eprint!(
+            "\r\x1b[2K[{}{}] {}/{} frames  {:.2} frames/s  {}",
+            "#".repeat(filled),
+            "-".repeat(WIDTH - filled),
+            self.done,
+            self.total,
+            rate,
+            eta
+        );
+        let _ = std::io::stderr().flush();
+    }
+
+    fn finish(&self) {
+        if self.bar && self.done > 0 {
+            eprintln!();
+        }
+    }
 }
 
 /// Parses `X,Y,Z,I[,R,G,B]` into a position, an intensity and a colour.
