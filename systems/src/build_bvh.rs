@@ -368,3 +368,80 @@ fn instance_bounds(inst: &Instance) -> Aabb {
     let pad = (b.max - b.min).max_element().max(b.max.abs().max_element()) * crate::ray::gamma(4);
     Aabb::new(b.min - Vec3A::splat(pad), b.max + Vec3A::splat(pad))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    /// A strip of `n` quads along x (2n triangles).
+    fn strip(n: usize, bend: f32) -> MeshData {
+        let mut positions = Vec::new();
+        for i in 0..=n {
+            let x = i as f32;
+            let y = bend * x * x;
+            positions.extend([Vec3::new(x, y, 0.0), Vec3::new(x, y, 1.0)]);
+        }
+        let mut indices = Vec::new();
+        for i in 0..n as u32 {
+            let a = 2 * i;
+            indices.extend([a, a + 2, a + 1, a + 1, a + 2, a + 3]);
+        }
+        MeshData { positions, indices, ..Default::default() }
+    }
+
+    #[test]
+    fn a_refitted_tree_bounds_its_new_triangles_exactly() {
+        let rest = strip(64, 0.0);
+        let blas = build_blas(&rest, BuildPreset::Medium);
+        let bent = strip(64, 0.05);
+        let refit = refit_blas(&blas, &bent);
+        assert_eq!(refit.nodes.len(), blas.nodes.len());
+        assert_eq!(refit.triangle_ids, blas.triangle_ids);
+        let (lo, hi) = bent.bounds().unwrap();
+        assert_eq!(refit.bounds(), Some((lo, hi)));
+        for n in &refit.nodes {
+            if n.is_leaf() {
+                for t in &refit.triangles[n.first as usize..(n.first + n.count) as usize] {
+                    for p in t {
+                        assert!(p.cmpge(n.lo).all() && p.cmple(n.hi).all());
+                    }
+                }
+            } else {
+                for c in [n.first as usize, n.first as usize + 1] {
+                    assert!(refit.nodes[c].lo.cmpge(n.lo).all() && refit.nodes[c].hi.cmple(n.hi).all());
+                }
+            }
+        }
+        // Refitting to the same positions gives back the built tree and its cost.
+        let same = refit_blas(&blas, &rest);
+        assert_eq!(same.nodes, blas.nodes);
+        assert_eq!(sah_cost(&same), sah_cost(&blas));
+    }
+
+    #[test]
+    fn deforming_entities_are_refitted_and_rebuilt_when_degraded() {
+        let mut world = World::new();
+        let e = world.spawn((Mesh(Arc::new(strip(32, 0.0))), WorldTransform::default(), DeformingMesh));
+        let mut cache = BvhCache::default();
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!((cache.counters.blas_builds, cache.counters.blas_refits), (1, 0));
+        // Same mesh: nothing to do.
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!((cache.counters.blas_builds, cache.counters.blas_refits, cache.counters.tlas_builds), (1, 0, 1));
+        // A slightly bent copy: refit.
+        world.get::<&mut Mesh>(e).unwrap().0 = Arc::new(strip(32, 0.001));
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!((cache.counters.blas_builds, cache.counters.blas_refits), (1, 1));
+        // Folded back on itself (vertices shuffled along x): the refitted tree's cost explodes → rebuild.
+        let mut folded = strip(32, 0.0);
+        for (i, p) in folded.positions.iter_mut().enumerate() {
+            p.x = ((i / 2) * 17 % 33) as f32;
+        }
+        world.get::<&mut Mesh>(e).unwrap().0 = Arc::new(folded);
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!(cache.counters.blas_degraded_rebuilds, 1, "{:?}", cache.counters);
+        let (now, built) = cache.deforming_blas_cost(e).unwrap();
+        assert_eq!(now, built);
+    }
+}

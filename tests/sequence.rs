@@ -1,0 +1,183 @@
+//! `raylit render --frames`: the binary run the way a render farm or GNU parallel runs it.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_raylit");
+
+fn asset(relative: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(relative).display().to_string()
+}
+
+/// A fresh, empty folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("raylit-seq-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const SKINNED: &str = "CesiumMan/CesiumMan.gltf";
+
+fn render(dir: &Path, frames: &str, extra: &[&str]) -> Output {
+    let pattern = dir.join("frame_####.png");
+    Command::new(BIN)
+        .args(["render", &asset(SKINNED), "--frames", frames, "--fps", "12", "--width", "40", "--height", "40"])
+        .arg("-o")
+        .arg(&pattern)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// File name → bytes of every file in `dir`.
+fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn a_split_run_writes_the_same_bytes_as_one_process() {
+    let whole = scratch("whole");
+    let out = render(&whole, "0..11", &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Two processes at once, each with half of the frames (what `parallel` does with two jobs).
+    let split = scratch("split");
+    let spawn = |frames: &str| {
+        Command::new(BIN)
+            .args(["render", &asset(SKINNED), "--frames", frames, "--fps", "12", "--width", "40", "--height", "40"])
+            .arg("-o")
+            .arg(split.join("frame_####.png"))
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let (mut a, mut b) = (spawn("0..5"), spawn("6,7,8..11"));
+    assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
+    let (w, s) = (contents(&whole), contents(&split));
+    assert_eq!(w.len(), 12);
+    assert_eq!(w.iter().map(|f| &f.0).collect::<Vec<_>>(), s.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in w.iter().zip(&s) {
+        assert!(x == y, "{name} differs between the split and the single run");
+    }
+    // The animation moves: not every frame is the same picture.
+    assert!(w.windows(2).any(|p| p[0].1 != p[1].1));
+    // One JSON line per frame on stdout (not a terminal here).
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 12);
+    assert_eq!(lines[3]["frame"], 3);
+    assert_eq!(lines[3]["status"], "written");
+    assert!(lines[3]["rays"].as_u64().unwrap() > 0);
+    assert!(lines[3]["file"].as_str().unwrap().ends_with("frame_0003.png"));
+}
+
+#[test]
+fn an_interrupted_run_resumed_with_skip_existing_matches_an_uninterrupted_one() {
+    let reference = scratch("reference");
+    let frames = "0..47";
+    let heavy = ["--spp", "4"];
+    assert!(render(&reference, frames, &heavy).status.success());
+
+    let dir = scratch("interrupted");
+    let mut child = Command::new(BIN)
+        .args(["render", &asset(SKINNED), "--frames", frames, "--fps", "12", "--width", "40", "--height", "40", "--spp", "4"])
+        .arg("-o")
+        .arg(dir.join("frame_####.png"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    stdout.read_line(&mut first).unwrap();
+    assert!(first.contains("\"written\""), "{first}");
+    // SIGTERM after the first frame: the frame in flight finishes, then the run stops.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let status = child.wait().unwrap();
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stdout, &mut rest).unwrap();
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(1), "stderr: {stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    let partial = contents(&dir);
+    assert!(!partial.is_empty() && partial.len() < 48, "{} frames on disk", partial.len());
+    let full = contents(&reference);
+    for (name, bytes) in &partial {
+        assert!(!name.ends_with(".tmp"), "temporary file {name} left behind");
+        let same = full.iter().find(|f| &f.0 == name).unwrap();
+        assert!(&same.1 == bytes, "{name}: an interrupted frame is not whole");
+    }
+
+    let out = render(&dir, frames, &["--spp", "4", "--skip-existing"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let skipped = String::from_utf8(out.stdout).unwrap().lines().filter(|l| l.contains("\"skipped\"")).count();
+    assert_eq!(skipped, partial.len());
+    assert!(contents(&dir) == full, "resumed run differs from the uninterrupted one");
+}
+
+#[test]
+fn a_failed_frame_does_not_stop_the_others_and_exits_with_1() {
+    let dir = scratch("failure");
+    // A folder where frame 2's file should go: writing that frame fails.
+    std::fs::create_dir_all(dir.join("frame_0002.png")).unwrap();
+    let out = render(&dir, "0..4", &[]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("1 of 5 frames failed") && stderr.contains("frame 2"), "{stderr}");
+    for f in [0, 1, 3, 4] {
+        assert!(dir.join(format!("frame_{f:04}.png")).is_file(), "frame {f} missing");
+    }
+}
+
+#[test]
+fn usage_errors_exit_with_2() {
+    let dir = scratch("usage");
+    for args in [vec!["--frames", "5..1"], vec!["--frames", "x"], vec!["--frames", "1", "--step", "0"], vec!["--frames", "1", "--animation", "nope"], vec!["--fps", "0"]] {
+        let out = Command::new(BIN)
+            .args(["render", &asset(SKINNED), "--width", "8", "--height", "8", "-o"])
+            .arg(dir.join("x.png"))
+            .args(&args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let out = Command::new(BIN).args(["render", "--skip-existing"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "--skip-existing needs --frames");
+}
+
+#[test]
+fn a_pattern_without_hashes_gets_a_frame_number_and_a_single_render_still_works() {
+    let dir = scratch("pattern");
+    let out = Command::new(BIN)
+        .args(["render", &asset("BoxAnimated/BoxAnimated.glb"), "--frames", "7", "--width", "16", "--height", "16", "-o"])
+        .arg(dir.join("box.png"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(dir.join("box_0007.png").is_file());
+    let out = Command::new(BIN)
+        .args(["render", &asset("BoxAnimated/BoxAnimated.glb"), "--width", "16", "--height", "16", "-o"])
+        .arg(dir.join("single.png"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(dir.join("single.png").is_file());
+}
+
+#[test]
+fn info_lists_the_animations_with_index_and_duration() {
+    let out = Command::new(BIN).args(["info", &asset("Fox/Fox.gltf")]).output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("animations:  3"), "{text}");
+    assert!(text.contains("0: 'Survey' 3.417 s") && text.contains("1: 'Walk'") && text.contains("2: 'Run'"), "{text}");
+}
