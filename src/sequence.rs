@@ -51,7 +51,10 @@ pub fn parse_frames(spec: &str, step: u32) -> Result<Vec<u32>, FrameSpecError> {
     if step == 0 {
         return Err(FrameSpecError::ZeroStep);
     }
-    let syntax = |part: &str| FrameSpecError::Syntax { spec: spec.to_string(), part: part.to_string() };
+    let syntax = |part: &str| FrameSpecError::Syntax {
+        spec: spec.to_string(),
+        part: part.to_string(),
+    };
     let mut frames = Vec::new();
     for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         match part.split_once("..") {
@@ -59,7 +62,11 @@ pub fn parse_frames(spec: &str, step: u32) -> Result<Vec<u32>, FrameSpecError> {
                 let start: u32 = a.trim().parse().map_err(|_| syntax(part))?;
                 let end: u32 = b.trim().trim_start_matches('=').parse().map_err(|_| syntax(part))?;
                 if end < start {
-                    return Err(FrameSpecError::Backwards { spec: spec.to_string(), start, end });
+                    return Err(FrameSpecError::Backwards {
+                        spec: spec.to_string(),
+                        start,
+                        end,
+                    });
                 }
                 frames.extend((start..=end).step_by(step as usize));
             }
@@ -93,7 +100,10 @@ impl OutputPattern {
     /// ```
     pub fn new(path: &Path) -> Self {
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let mut name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let mut name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         if !name.contains('#') {
             name = match name.rfind('.') {
                 Some(dot) if dot > 0 => format!("{}_####{}", &name[..dot], &name[dot..]),
@@ -153,8 +163,15 @@ pub struct FrameReport {
 pub enum FrameOutcome {
     Written(FrameReport),
     /// Left alone: the file existed and `skip_existing` was set.
-    Skipped { frame: u32, path: PathBuf },
-    Failed { frame: u32, path: PathBuf, error: String },
+    Skipped {
+        frame: u32,
+        path: PathBuf,
+    },
+    Failed {
+        frame: u32,
+        path: PathBuf,
+        error: String,
+    },
 }
 
 /// The result of a sequence run.
@@ -230,9 +247,15 @@ pub fn frame_time(frame: u32, fps: f64) -> f64 {
 fn render_one(seq: &mut Sequence<'_>, frame: u32, path: PathBuf, fps: f64) -> Result<FrameReport, String> {
     let start = Instant::now();
     let time = frame_time(frame, fps);
-    let (out, stats) =
-        render_animated_frame(seq.world, seq.animations, seq.clip, time as f32, seq.cache, seq.settings)
-            .map_err(|e| e.to_string())?;
+    let (out, stats) = render_animated_frame(
+        seq.world,
+        seq.animations,
+        seq.clip,
+        time as f32,
+        seq.cache,
+        seq.settings,
+    )
+    .map_err(|e| e.to_string())?;
     let t_write = Instant::now();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: could not create the folder: {e}", dir.display()))?;
@@ -257,7 +280,14 @@ mod tests {
     #[test]
     fn frame_lists_mix_numbers_and_ranges() {
         assert_eq!(parse_frames("1,5,10..20", 1).unwrap().len(), 13);
-        assert_eq!(parse_frames("3..1", 1), Err(FrameSpecError::Backwards { spec: "3..1".into(), start: 3, end: 1 }));
+        assert_eq!(
+            parse_frames("3..1", 1),
+            Err(FrameSpecError::Backwards {
+                spec: "3..1".into(),
+                start: 3,
+                end: 1
+            })
+        );
         assert!(matches!(parse_frames("a..3", 1), Err(FrameSpecError::Syntax { .. })));
         assert!(matches!(parse_frames("-1", 1), Err(FrameSpecError::Syntax { .. })));
         assert_eq!(parse_frames("1", 0), Err(FrameSpecError::ZeroStep));
@@ -270,6 +300,9 @@ mod tests {
         let p = OutputPattern::new(Path::new("a/b_##_v#.exr"));
         assert_eq!(p.path(3), Path::new("a/b_03_v3.exr"));
         assert_eq!(OutputPattern::new(Path::new("noext")).path(1), Path::new("noext_0001"));
-        assert_eq!(OutputPattern::new(Path::new(".hidden")).path(1), Path::new(".hidden_0001"));
+        assert_eq!(
+            OutputPattern::new(Path::new(".hidden")).path(1),
+            Path::new(".hidden_0001")
+        );
     }
 }

@@ -71,7 +71,12 @@ impl Reference {
                     ReadOutputs::Rotations(r) => r.into_f32().map(|v| v.iter().map(|&x| x as f64).collect()).collect(),
                     ReadOutputs::MorphTargetWeights(w) => {
                         let all: Vec<f64> = w.into_f32().map(f64::from).collect();
-                        let mode_factor = if ch.sampler().interpolation() == gltf::animation::Interpolation::CubicSpline { 3 } else { 1 };
+                        let mode_factor = if ch.sampler().interpolation() == gltf::animation::Interpolation::CubicSpline
+                        {
+                            3
+                        } else {
+                            1
+                        };
                         let width = all.len() / (times.len() * mode_factor);
                         all.chunks(width).map(|c| c.to_vec()).collect()
                     }
@@ -81,7 +86,13 @@ impl Reference {
                     gltf::animation::Interpolation::Linear => Mode::Linear,
                     gltf::animation::Interpolation::CubicSpline => Mode::Cubic,
                 };
-                RefChannel { node: ch.target().node().index(), property: ch.target().property(), mode, times, outputs: flat }
+                RefChannel {
+                    node: ch.target().node().index(),
+                    property: ch.target().property(),
+                    mode,
+                    times,
+                    outputs: flat,
+                }
             })
             .collect()
     }
@@ -95,7 +106,11 @@ impl Reference {
                 let (s, r, t) = m.to_scale_rotation_translation();
                 (t, r, s)
             }
-            gltf::scene::Transform::Decomposed { translation, rotation, scale } => (
+            gltf::scene::Transform::Decomposed {
+                translation,
+                rotation,
+                scale,
+            } => (
                 DVec3::from(translation.map(f64::from)),
                 DQuat::from_array(rotation.map(f64::from)).normalize(),
                 DVec3::from(scale.map(f64::from)),
@@ -128,8 +143,15 @@ impl Reference {
         let n = self.doc.nodes().nth(node).unwrap();
         let mesh = n.mesh().unwrap();
         let count = mesh.primitives().next().unwrap().morph_targets().len();
-        let mut w: Vec<f64> = n.weights().or(mesh.weights()).map(|w| w.iter().map(|&x| x as f64).collect()).unwrap_or(vec![0.0; count]);
-        for ch in channels.iter().filter(|c| c.node == node && c.property == gltf::animation::Property::MorphTargetWeights) {
+        let mut w: Vec<f64> = n
+            .weights()
+            .or(mesh.weights())
+            .map(|w| w.iter().map(|&x| x as f64).collect())
+            .unwrap_or(vec![0.0; count]);
+        for ch in channels
+            .iter()
+            .filter(|c| c.node == node && c.property == gltf::animation::Property::MorphTargetWeights)
+        {
             w = ch.sample(t);
         }
         w
@@ -138,7 +160,11 @@ impl Reference {
 
 impl RefChannel {
     fn value(&self, k: usize) -> &[f64] {
-        if self.mode == Mode::Cubic { &self.outputs[3 * k + 1] } else { &self.outputs[k] }
+        if self.mode == Mode::Cubic {
+            &self.outputs[3 * k + 1]
+        } else {
+            &self.outputs[k]
+        }
     }
 
     /// The spec's interpolation, in f64.
@@ -219,7 +245,12 @@ fn check_node_channels(relative: &str) -> usize {
     let mut checked = 0;
     for (a, clip) in set.clips.iter().enumerate() {
         let channels = reference.channels(a);
-        assert_eq!(clip.channels.len(), channels.len(), "{relative} '{}': channel count", clip.name);
+        assert_eq!(
+            clip.channels.len(),
+            channels.len(),
+            "{relative} '{}': channel count",
+            clip.name
+        );
         for (ours, theirs) in clip.channels.iter().zip(&channels) {
             for t in theirs.probe_times() {
                 animate(&mut scene.world, clip, t as f32);
@@ -230,12 +261,22 @@ fn check_node_channels(relative: &str) -> usize {
                 }
                 let transform = *scene.world.get::<&Transform>(ours.entity).unwrap();
                 let ok = match theirs.property {
-                    Translation => (transform.translation.as_dvec3() - DVec3::from_slice(&want)).length() < 1e-5 * (1.0 + DVec3::from_slice(&want).length()),
-                    Scale => (transform.scale.as_dvec3() - DVec3::from_slice(&want)).length() < 1e-5 * (1.0 + DVec3::from_slice(&want).length()),
+                    Translation => {
+                        (transform.translation.as_dvec3() - DVec3::from_slice(&want)).length()
+                            < 1e-5 * (1.0 + DVec3::from_slice(&want).length())
+                    }
+                    Scale => {
+                        (transform.scale.as_dvec3() - DVec3::from_slice(&want)).length()
+                            < 1e-5 * (1.0 + DVec3::from_slice(&want).length())
+                    }
                     Rotation => close_rotation(transform.rotation, &want),
                     MorphTargetWeights => unreachable!(),
                 };
-                assert!(ok, "{relative} '{}' node {} {:?} at t={t}: got {transform:?}, want {want:?}", clip.name, theirs.node, theirs.property);
+                assert!(
+                    ok,
+                    "{relative} '{}' node {} {:?} at t={t}: got {transform:?}, want {want:?}",
+                    clip.name, theirs.node, theirs.property
+                );
                 checked += 1;
             }
         }
@@ -249,7 +290,10 @@ fn interpolation_test_step_linear_and_cubic_spline_match_the_spec() {
     assert_eq!(set.clips.len(), 9);
     let names: Vec<&str> = set.clips.iter().map(|c| c.name.as_str()).collect();
     for mode in ["Step", "Linear", "CubicSpline"] {
-        assert!(names.iter().filter(|n| n.contains(mode)).count() >= 3, "{mode} clips in {names:?}");
+        assert!(
+            names.iter().filter(|n| n.contains(mode)).count() >= 3,
+            "{mode} clips in {names:?}"
+        );
     }
     assert!(check_node_channels("InterpolationTest/InterpolationTest.glb") > 100);
 }
@@ -273,15 +317,32 @@ fn cubic_spline_between_keys_is_not_the_linear_value() {
     // Guard against a sampler that ignores the tangents: somewhere between keys the two differ.
     let reference = Reference::new("InterpolationTest/InterpolationTest.glb");
     let (mut scene, set) = load("InterpolationTest/InterpolationTest.glb");
-    let a = set.clips.iter().position(|c| c.name.contains("CubicSpline") && c.name.contains("Translation")).unwrap();
+    let a = set
+        .clips
+        .iter()
+        .position(|c| c.name.contains("CubicSpline") && c.name.contains("Translation"))
+        .unwrap();
     let ch = &reference.channels(a)[0];
     // A quarter into the interval: at the midpoint, Hermite with zero tangents equals the linear value.
     let t = 0.75 * ch.times[0] + 0.25 * ch.times[1];
-    let linear: Vec<f64> = ch.value(0).iter().zip(ch.value(1)).map(|(x, y)| 0.75 * x + 0.25 * y).collect();
+    let linear: Vec<f64> = ch
+        .value(0)
+        .iter()
+        .zip(ch.value(1))
+        .map(|(x, y)| 0.75 * x + 0.25 * y)
+        .collect();
     animate(&mut scene.world, &set.clips[a], t as f32);
-    let got = scene.world.get::<&Transform>(set.clips[a].channels[0].entity).unwrap().translation.as_dvec3();
+    let got = scene
+        .world
+        .get::<&Transform>(set.clips[a].channels[0].entity)
+        .unwrap()
+        .translation
+        .as_dvec3();
     assert!((got - DVec3::from_slice(&ch.sample(t))).length() < 1e-5);
-    assert!((got - DVec3::from_slice(&linear)).length() > 1e-3, "cubic equals linear a quarter into the interval");
+    assert!(
+        (got - DVec3::from_slice(&linear)).length() > 1e-3,
+        "cubic equals linear a quarter into the interval"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -300,20 +361,34 @@ fn reference_skinned(reference: &Reference, animation: Option<usize>, t: f64) ->
         stack.extend(n.children());
     }
     for node in reference.doc.nodes().filter(|n| in_scene.contains(&n.index())) {
-        let (Some(mesh), Some(skin)) = (node.mesh(), node.skin()) else { continue };
+        let (Some(mesh), Some(skin)) = (node.mesh(), node.skin()) else {
+            continue;
+        };
         let sr = skin.reader(get);
         let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
         let ibm: Vec<DMat4> = match sr.read_inverse_bind_matrices() {
-            Some(it) => it.map(|m| DMat4::from_cols_array_2d(&m.map(|c| c.map(f64::from)))).collect(),
+            Some(it) => it
+                .map(|m| DMat4::from_cols_array_2d(&m.map(|c| c.map(f64::from))))
+                .collect(),
             None => vec![DMat4::IDENTITY; joints.len()],
         };
-        let mats: Vec<DMat4> = joints.iter().zip(&ibm).map(|(&j, m)| reference.world(&channels, j, t) * *m).collect();
+        let mats: Vec<DMat4> = joints
+            .iter()
+            .zip(&ibm)
+            .map(|(&j, m)| reference.world(&channels, j, t) * *m)
+            .collect();
         for prim in mesh.primitives() {
             let r = prim.reader(get);
-            let positions: Vec<DVec3> = r.read_positions().unwrap().map(|p| DVec3::from(p.map(f64::from))).collect();
+            let positions: Vec<DVec3> = r
+                .read_positions()
+                .unwrap()
+                .map(|p| DVec3::from(p.map(f64::from)))
+                .collect();
             let mut influences: Vec<Vec<(usize, f64)>> = vec![Vec::new(); positions.len()];
             for set in 0..2 {
-                let (Some(js), Some(ws)) = (r.read_joints(set), r.read_weights(set)) else { break };
+                let (Some(js), Some(ws)) = (r.read_joints(set), r.read_weights(set)) else {
+                    break;
+                };
                 for ((v, j), w) in js.into_u16().enumerate().zip(ws.into_f32()) {
                     for i in 0..4 {
                         influences[v].push((j[i] as usize, w[i] as f64));
@@ -348,9 +423,17 @@ fn check_skin(relative: &str, clip: Option<&str>, fractions: &[f64]) {
         propagate_transforms(&mut scene.world);
         deform_meshes(&mut scene.world);
         let expected = reference_skinned(&reference, c, t);
-        assert!(!expected.is_empty(), "{relative}: no skinned primitive in the reference");
+        assert!(
+            !expected.is_empty(),
+            "{relative}: no skinned primitive in the reference"
+        );
         for (node, prim, want) in expected {
-            let entity = scene.primitive_entities.iter().find(|p| p.0 == node && p.1 == prim).unwrap().2;
+            let entity = scene
+                .primitive_entities
+                .iter()
+                .find(|p| p.0 == node && p.1 == prim)
+                .unwrap()
+                .2;
             let mesh = scene.world.get::<&Mesh>(entity).unwrap().0.clone();
             let extent = want.iter().fold(0.0f64, |m, p| m.max(p.abs().max_element())).max(1e-3);
             let worst = mesh
@@ -360,7 +443,10 @@ fn check_skin(relative: &str, clip: Option<&str>, fractions: &[f64]) {
                 .map(|(got, w)| (got.as_dvec3() - *w).length())
                 .fold(0.0f64, f64::max);
             assert_eq!(mesh.positions.len(), want.len());
-            assert!(worst < 1e-4 * extent, "{relative} clip {clip:?} t={t}: node {node} primitive {prim}: error {worst} (extent {extent})");
+            assert!(
+                worst < 1e-4 * extent,
+                "{relative} clip {clip:?} t={t}: node {node} primitive {prim}: error {worst} (extent {extent})"
+            );
         }
     }
 }
@@ -393,7 +479,11 @@ fn fox_all_three_clips_match_the_skinning_formula() {
 #[test]
 fn every_asset_generator_skin_matches_the_skinning_formula() {
     for i in 0..10 {
-        check_skin(&format!("AssetGenerator_Animation_Skin/Animation_Skin_{i:02}.gltf"), None, TIMES);
+        check_skin(
+            &format!("AssetGenerator_Animation_Skin/Animation_Skin_{i:02}.gltf"),
+            None,
+            TIMES,
+        );
     }
 }
 
@@ -447,12 +537,24 @@ fn the_rendered_silhouette_moves_as_the_joints_do() {
     };
     let (c0, c1) = (centroid(t0), centroid(t1));
     let world_move = c1 - c0;
-    assert!(world_move.truncate().length() > 0.05, "the joint barely moves: {world_move}");
+    assert!(
+        world_move.truncate().length() > 0.05,
+        "the joint barely moves: {world_move}"
+    );
     let camera = scene.world.spawn((
         Transform::from_translation(Vec3::new(c0.x as f32, c0.y as f32, 10.0)),
-        Camera { projection: Projection::Orthographic { xmag: 1.5, ymag: 1.5 }, znear: 0.01, zfar: None },
+        Camera {
+            projection: Projection::Orthographic { xmag: 1.5, ymag: 1.5 },
+            znear: 0.01,
+            zfar: None,
+        },
     ));
-    let settings = RenderSettings { width: 96, height: 96, camera: Some(camera), ..Default::default() };
+    let settings = RenderSettings {
+        width: 96,
+        height: 96,
+        camera: Some(camera),
+        ..Default::default()
+    };
     let mut cache = BvhCache::default();
     let (f0, _) = render_animated_frame(&mut scene.world, &set, clip, t0 as f32, &mut cache, &settings).unwrap();
     let (f1, _) = render_animated_frame(&mut scene.world, &set, clip, t1 as f32, &mut cache, &settings).unwrap();
@@ -463,7 +565,10 @@ fn the_rendered_silhouette_moves_as_the_joints_do() {
     let expected = DVec3::new(world_move.x, world_move.y, 0.0);
     let cos = image_move.normalize().dot(expected.normalize());
     assert!(image_move.length() > 0.5, "silhouette did not move: {image_move}");
-    assert!(cos > 0.8, "silhouette moved {image_move}, the joints moved the mesh {expected} (cos {cos})");
+    assert!(
+        cos > 0.8,
+        "silhouette moved {image_move}, the joints moved the mesh {expected} (cos {cos})"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -481,7 +586,11 @@ fn reference_morphed(reference: &Reference, animation: Option<usize>, t: f64) ->
         let w = reference.weights(&channels, node.index(), t);
         for prim in mesh.primitives() {
             let r = prim.reader(get);
-            let mut p: Vec<DVec3> = r.read_positions().unwrap().map(|p| DVec3::from(p.map(f64::from))).collect();
+            let mut p: Vec<DVec3> = r
+                .read_positions()
+                .unwrap()
+                .map(|p| DVec3::from(p.map(f64::from)))
+                .collect();
             for (i, (dp, _, _)) in r.read_morph_targets().enumerate() {
                 if let Some(dp) = dp {
                     for (v, d) in p.iter_mut().zip(dp) {
@@ -510,10 +619,23 @@ fn check_morph(relative: &str, fractions: &[f64]) {
         let expected = reference_morphed(&reference, c, t);
         assert!(!expected.is_empty());
         for (node, prim, want) in expected {
-            let entity = scene.primitive_entities.iter().find(|p| p.0 == node && p.1 == prim).unwrap().2;
+            let entity = scene
+                .primitive_entities
+                .iter()
+                .find(|p| p.0 == node && p.1 == prim)
+                .unwrap()
+                .2;
             let mesh = scene.world.get::<&Mesh>(entity).unwrap().0.clone();
-            let worst = mesh.positions.iter().zip(&want).map(|(g, w)| (g.as_dvec3() - *w).length()).fold(0.0, f64::max);
-            assert!(worst < 1e-5, "{relative} t={t}: node {node} primitive {prim}: error {worst}");
+            let worst = mesh
+                .positions
+                .iter()
+                .zip(&want)
+                .map(|(g, w)| (g.as_dvec3() - *w).length())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-5,
+                "{relative} t={t}: node {node} primitive {prim}: error {worst}"
+            );
         }
     }
 }
@@ -548,9 +670,18 @@ fn run_frames(relative: Option<&str>, frames: u32) -> Vec<raylit_systems::build_
     };
     let clip = set.choose(None).unwrap();
     let mut cache = BvhCache::default();
-    let settings = RenderSettings { width: 32, height: 24, ..Default::default() };
+    let settings = RenderSettings {
+        width: 32,
+        height: 24,
+        ..Default::default()
+    };
     (0..frames)
-        .map(|f| render_animated_frame(&mut scene.world, &set, clip, f as f32 / 24.0, &mut cache, &settings).unwrap().1.counters)
+        .map(|f| {
+            render_animated_frame(&mut scene.world, &set, clip, f as f32 / 24.0, &mut cache, &settings)
+                .unwrap()
+                .1
+                .counters
+        })
         .collect()
 }
 
@@ -561,7 +692,10 @@ fn a_static_scene_rendered_as_a_sequence_builds_its_bvh_once() {
     assert_eq!(first.tlas_builds, 1);
     assert!(first.blas_builds > 0);
     let last = counters.last().unwrap();
-    assert_eq!((last.blas_builds, last.tlas_builds, last.blas_refits), (first.blas_builds, 1, 0));
+    assert_eq!(
+        (last.blas_builds, last.tlas_builds, last.blas_refits),
+        (first.blas_builds, 1, 0)
+    );
 }
 
 #[test]
@@ -578,7 +712,11 @@ fn a_skinned_animation_refits_its_blas() {
     let counters = run_frames(Some("Fox/Fox.gltf"), 6);
     let last = *counters.last().unwrap();
     assert_eq!(counters[0].blas_builds, 1);
-    assert_eq!(last.blas_refits + last.blas_degraded_rebuilds, 5, "every later frame refits (or rebuilds a degraded tree)");
+    assert_eq!(
+        last.blas_refits + last.blas_degraded_rebuilds,
+        5,
+        "every later frame refits (or rebuilds a degraded tree)"
+    );
     assert!(last.blas_refits >= 3, "{last:?}");
 }
 
@@ -595,17 +733,39 @@ fn a_skin_that_does_not_move_is_not_deformed_again() {
 fn refitted_frames_render_exactly_what_a_fresh_build_renders() {
     // Frame k rendered after frames 0..k (refits) equals frame k rendered alone (fresh build).
     let file = "CesiumMan/CesiumMan.gltf";
-    let settings = RenderSettings { width: 48, height: 48, ..Default::default() };
+    let settings = RenderSettings {
+        width: 48,
+        height: 48,
+        ..Default::default()
+    };
     let (mut a, set_a) = load(file);
     let mut cache = BvhCache::default();
     let mut sequential = Vec::new();
     for f in 0..6 {
-        sequential.push(render_animated_frame(&mut a.world, &set_a, Some(0), f as f32 * 0.1, &mut cache, &settings).unwrap().0.film);
+        sequential.push(
+            render_animated_frame(&mut a.world, &set_a, Some(0), f as f32 * 0.1, &mut cache, &settings)
+                .unwrap()
+                .0
+                .film,
+        );
     }
     assert!(cache.counters.blas_refits > 0);
     for f in [5u32, 3] {
         let (mut b, set_b) = load(file);
-        let alone = render_animated_frame(&mut b.world, &set_b, Some(0), f as f32 * 0.1, &mut BvhCache::default(), &settings).unwrap().0.film;
-        assert!(alone == sequential[f as usize], "frame {f} differs between a refitted and a fresh BVH");
+        let alone = render_animated_frame(
+            &mut b.world,
+            &set_b,
+            Some(0),
+            f as f32 * 0.1,
+            &mut BvhCache::default(),
+            &settings,
+        )
+        .unwrap()
+        .0
+        .film;
+        assert!(
+            alone == sequential[f as usize],
+            "frame {f} differs between a refitted and a fresh BVH"
+        );
     }
 }

@@ -7,7 +7,11 @@ use std::process::{Command, Output, Stdio};
 const BIN: &str = env!("CARGO_BIN_EXE_raylit");
 
 fn asset(relative: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(relative).display().to_string()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets")
+        .join(relative)
+        .display()
+        .to_string()
 }
 
 /// A fresh, empty folder for one test.
@@ -23,7 +27,18 @@ const SKINNED: &str = "CesiumMan/CesiumMan.gltf";
 fn render(dir: &Path, frames: &str, extra: &[&str]) -> Output {
     let pattern = dir.join("frame_####.png");
     Command::new(BIN)
-        .args(["render", &asset(SKINNED), "--frames", frames, "--fps", "12", "--width", "40", "--height", "40"])
+        .args([
+            "render",
+            &asset(SKINNED),
+            "--frames",
+            frames,
+            "--fps",
+            "12",
+            "--width",
+            "40",
+            "--height",
+            "40",
+        ])
         .arg("-o")
         .arg(&pattern)
         .args(extra)
@@ -37,7 +52,10 @@ fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
         .unwrap()
         .map(|e| {
             let e = e.unwrap();
-            (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
         })
         .collect();
     files.sort();
@@ -53,7 +71,18 @@ fn a_split_run_writes_the_same_bytes_as_one_process() {
     let split = scratch("split");
     let spawn = |frames: &str| {
         Command::new(BIN)
-            .args(["render", &asset(SKINNED), "--frames", frames, "--fps", "12", "--width", "40", "--height", "40"])
+            .args([
+                "render",
+                &asset(SKINNED),
+                "--frames",
+                frames,
+                "--fps",
+                "12",
+                "--width",
+                "40",
+                "--height",
+                "40",
+            ])
             .arg("-o")
             .arg(split.join("frame_####.png"))
             .stdout(Stdio::null())
@@ -64,7 +93,10 @@ fn a_split_run_writes_the_same_bytes_as_one_process() {
     assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
     let (w, s) = (contents(&whole), contents(&split));
     assert_eq!(w.len(), 12);
-    assert_eq!(w.iter().map(|f| &f.0).collect::<Vec<_>>(), s.iter().map(|f| &f.0).collect::<Vec<_>>());
+    assert_eq!(
+        w.iter().map(|f| &f.0).collect::<Vec<_>>(),
+        s.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
     for ((name, x), (_, y)) in w.iter().zip(&s) {
         assert!(x == y, "{name} differs between the split and the single run");
     }
@@ -89,7 +121,20 @@ fn an_interrupted_run_resumed_with_skip_existing_matches_an_uninterrupted_one() 
 
     let dir = scratch("interrupted");
     let mut child = Command::new(BIN)
-        .args(["render", &asset(SKINNED), "--frames", frames, "--fps", "12", "--width", "40", "--height", "40", "--spp", "4"])
+        .args([
+            "render",
+            &asset(SKINNED),
+            "--frames",
+            frames,
+            "--fps",
+            "12",
+            "--width",
+            "40",
+            "--height",
+            "40",
+            "--spp",
+            "4",
+        ])
         .arg("-o")
         .arg(dir.join("frame_####.png"))
         .stdout(Stdio::piped())
@@ -110,7 +155,11 @@ fn an_interrupted_run_resumed_with_skip_existing_matches_an_uninterrupted_one() 
     assert_eq!(status.code(), Some(1), "stderr: {stderr}");
     assert!(stderr.contains("interrupted"), "{stderr}");
     let partial = contents(&dir);
-    assert!(!partial.is_empty() && partial.len() < 48, "{} frames on disk", partial.len());
+    assert!(
+        !partial.is_empty() && partial.len() < 48,
+        "{} frames on disk",
+        partial.len()
+    );
     let full = contents(&reference);
     for (name, bytes) in &partial {
         assert!(!name.ends_with(".tmp"), "temporary file {name} left behind");
@@ -120,7 +169,11 @@ fn an_interrupted_run_resumed_with_skip_existing_matches_an_uninterrupted_one() 
 
     let out = render(&dir, frames, &["--spp", "4", "--skip-existing"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let skipped = String::from_utf8(out.stdout).unwrap().lines().filter(|l| l.contains("\"skipped\"")).count();
+    let skipped = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains("\"skipped\""))
+        .count();
     assert_eq!(skipped, partial.len());
     assert!(contents(&dir) == full, "resumed run differs from the uninterrupted one");
 }
@@ -133,7 +186,10 @@ fn a_failed_frame_does_not_stop_the_others_and_exits_with_1() {
     let out = render(&dir, "0..4", &[]);
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("1 of 5 frames failed") && stderr.contains("frame 2"), "{stderr}");
+    assert!(
+        stderr.contains("1 of 5 frames failed") && stderr.contains("frame 2"),
+        "{stderr}"
+    );
     for f in [0, 1, 3, 4] {
         assert!(dir.join(format!("frame_{f:04}.png")).is_file(), "frame {f} missing");
     }
@@ -142,14 +198,25 @@ fn a_failed_frame_does_not_stop_the_others_and_exits_with_1() {
 #[test]
 fn usage_errors_exit_with_2() {
     let dir = scratch("usage");
-    for args in [vec!["--frames", "5..1"], vec!["--frames", "x"], vec!["--frames", "1", "--step", "0"], vec!["--frames", "1", "--animation", "nope"], vec!["--fps", "0"]] {
+    for args in [
+        vec!["--frames", "5..1"],
+        vec!["--frames", "x"],
+        vec!["--frames", "1", "--step", "0"],
+        vec!["--frames", "1", "--animation", "nope"],
+        vec!["--fps", "0"],
+    ] {
         let out = Command::new(BIN)
             .args(["render", &asset(SKINNED), "--width", "8", "--height", "8", "-o"])
             .arg(dir.join("x.png"))
             .args(&args)
             .output()
             .unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let out = Command::new(BIN).args(["render", "--skip-existing"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2), "--skip-existing needs --frames");
@@ -159,14 +226,32 @@ fn usage_errors_exit_with_2() {
 fn a_pattern_without_hashes_gets_a_frame_number_and_a_single_render_still_works() {
     let dir = scratch("pattern");
     let out = Command::new(BIN)
-        .args(["render", &asset("BoxAnimated/BoxAnimated.glb"), "--frames", "7", "--width", "16", "--height", "16", "-o"])
+        .args([
+            "render",
+            &asset("BoxAnimated/BoxAnimated.glb"),
+            "--frames",
+            "7",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "-o",
+        ])
         .arg(dir.join("box.png"))
         .output()
         .unwrap();
     assert!(out.status.success());
     assert!(dir.join("box_0007.png").is_file());
     let out = Command::new(BIN)
-        .args(["render", &asset("BoxAnimated/BoxAnimated.glb"), "--width", "16", "--height", "16", "-o"])
+        .args([
+            "render",
+            &asset("BoxAnimated/BoxAnimated.glb"),
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "-o",
+        ])
         .arg(dir.join("single.png"))
         .output()
         .unwrap();
@@ -176,8 +261,14 @@ fn a_pattern_without_hashes_gets_a_frame_number_and_a_single_render_still_works(
 
 #[test]
 fn info_lists_the_animations_with_index_and_duration() {
-    let out = Command::new(BIN).args(["info", &asset("Fox/Fox.gltf")]).output().unwrap();
+    let out = Command::new(BIN)
+        .args(["info", &asset("Fox/Fox.gltf")])
+        .output()
+        .unwrap();
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("animations:  3"), "{text}");
-    assert!(text.contains("0: 'Survey' 3.417 s") && text.contains("1: 'Walk'") && text.contains("2: 'Run'"), "{text}");
+    assert!(
+        text.contains("0: 'Survey' 3.417 s") && text.contains("1: 'Walk'") && text.contains("2: 'Run'"),
+        "{text}"
+    );
 }

@@ -32,7 +32,12 @@ pub struct Deformation {
 
 impl Deformation {
     pub fn new(base: Arc<MeshData>, morph: Option<MorphTargets>, skin: Option<SkinBinding>) -> Self {
-        Self { base, morph: morph.map(Arc::new), skin: skin.map(Arc::new), last_inputs: None }
+        Self {
+            base,
+            morph: morph.map(Arc::new),
+            skin: skin.map(Arc::new),
+            last_inputs: None,
+        }
     }
 }
 
@@ -74,7 +79,9 @@ pub fn deform_meshes(world: &mut World) -> DeformStats {
             });
             let skin = d.skin.as_ref().map(|b| {
                 let key = Arc::as_ptr(&b.skin) as usize;
-                let matrices = matrices_by_skin.entry(key).or_insert_with(|| b.skin.joint_matrices(world));
+                let matrices = matrices_by_skin
+                    .entry(key)
+                    .or_insert_with(|| b.skin.joint_matrices(world));
                 for m in matrices.iter() {
                     inputs.extend_from_slice(&m.to_cols_array());
                 }
@@ -88,11 +95,19 @@ pub fn deform_meshes(world: &mut World) -> DeformStats {
                 stats.unchanged += 1;
                 continue;
             }
-            jobs.push(Job { entity, base: d.base.clone(), morph, skin, inputs });
+            jobs.push(Job {
+                entity,
+                base: d.base.clone(),
+                morph,
+                skin,
+                inputs,
+            });
         }
     }
-    let results: Vec<(Entity, MeshData, Vec<f64>)> =
-        jobs.into_par_iter().map(|job| (job.entity, deform(&job), job.inputs)).collect();
+    let results: Vec<(Entity, MeshData, Vec<f64>)> = jobs
+        .into_par_iter()
+        .map(|job| (job.entity, deform(&job), job.inputs))
+        .collect();
     for (entity, mesh, inputs) in results {
         stats.deformed += 1;
         stats.vertices += mesh.positions.len();

@@ -52,8 +52,11 @@ const WEIGHTS: &[(DataType, Dimensions)] = &[
 ];
 const MAT4: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Mat4)];
 const JOINTS: &[(DataType, Dimensions)] = &[(DataType::U8, Dimensions::Vec4), (DataType::U16, Dimensions::Vec4)];
-const SKIN_WEIGHTS: &[(DataType, Dimensions)] =
-    &[(DataType::F32, Dimensions::Vec4), (DataType::U8, Dimensions::Vec4), (DataType::U16, Dimensions::Vec4)];
+const SKIN_WEIGHTS: &[(DataType, Dimensions)] = &[
+    (DataType::F32, Dimensions::Vec4),
+    (DataType::U8, Dimensions::Vec4),
+    (DataType::U16, Dimensions::Vec4),
+];
 
 /// Reads the animations, skins and morph targets of `path` (the file `scene` was imported from;
 /// `None`: the built-in default scene) and attaches them to `scene` (see the module docs).
@@ -65,7 +68,10 @@ pub fn load_animations(path: Option<&Path>, scene: &mut LoadedScene) -> Result<A
         return load_animations_slice(DEFAULT_SCENE_GLB, None, DEFAULT_SCENE_NAME, scene);
     };
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| ImportError::Io {
+        file: file.clone(),
+        source,
+    })?;
     let base_dir = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent,
         _ => Path::new("."),
@@ -83,7 +89,10 @@ pub fn load_animations_slice(
 ) -> Result<AnimationSet, AnimationError> {
     match catch_quietly(|| read(bytes, base_dir, name, scene)) {
         Ok(result) => result,
-        Err(message) => Err(AnimationError::Panicked { file: name.to_string(), message }),
+        Err(message) => Err(AnimationError::Panicked {
+            file: name.to_string(),
+            message,
+        }),
     }
 }
 
@@ -102,7 +111,12 @@ struct Reader<'a> {
     set: AnimationSet,
 }
 
-fn read(bytes: &[u8], base_dir: Option<&Path>, file: &str, scene: &mut LoadedScene) -> Result<AnimationSet, AnimationError> {
+fn read(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    file: &str,
+    scene: &mut LoadedScene,
+) -> Result<AnimationSet, AnimationError> {
     let (document, buffers) = read_document(bytes, base_dir, file)?;
     let mut parents = vec![None; document.nodes().len()];
     for node in document.nodes() {
@@ -112,8 +126,14 @@ fn read(bytes: &[u8], base_dir: Option<&Path>, file: &str, scene: &mut LoadedSce
             }
         }
     }
-    let mut reader =
-        Reader { file, document: &document, buffers: &buffers, parents, skins: HashMap::new(), set: AnimationSet::default() };
+    let mut reader = Reader {
+        file,
+        document: &document,
+        buffers: &buffers,
+        parents,
+        skins: HashMap::new(),
+        set: AnimationSet::default(),
+    };
     let primitives = scene.primitive_entities.clone();
     for (node, primitive, entity) in primitives {
         reader.deformation(scene, node, primitive, entity)?;
@@ -138,8 +158,16 @@ fn floats(acc: &Accessor<'_>, buffers: &[gltf::buffer::Data]) -> Option<Vec<f32>
         let iter = Iter::<[T; N]>::new(acc.clone(), |b| buffer_bytes(buffers, b))?;
         Some(iter.flat_map(|a| a.map(&f)).collect())
     }
-    fn scalar<T: Item + Copy>(acc: &Accessor<'_>, buffers: &[gltf::buffer::Data], f: impl Fn(T) -> f32) -> Option<Vec<f32>> {
-        Some(Iter::<T>::new(acc.clone(), |b| buffer_bytes(buffers, b))?.map(f).collect())
+    fn scalar<T: Item + Copy>(
+        acc: &Accessor<'_>,
+        buffers: &[gltf::buffer::Data],
+        f: impl Fn(T) -> f32,
+    ) -> Option<Vec<f32>> {
+        Some(
+            Iter::<T>::new(acc.clone(), |b| buffer_bytes(buffers, b))?
+                .map(f)
+                .collect(),
+        )
     }
     macro_rules! by_dims {
         ($t:ty, $f:expr) => {
@@ -218,20 +246,32 @@ impl Reader<'_> {
         if let Some(s) = self.skins.get(&skin.index()) {
             return Ok(s.clone());
         }
-        let invalid = |problem: String| AnimationError::InvalidSkin { file: self.file.to_string(), skin: skin.index(), problem };
+        let invalid = |problem: String| AnimationError::InvalidSkin {
+            file: self.file.to_string(),
+            skin: skin.index(),
+            problem,
+        };
         let joint_nodes: Vec<usize> = skin.joints().map(|j| j.index()).collect();
         if joint_nodes.is_empty() {
             return Err(invalid("no joints".into()));
         }
         let mut joints = Vec::with_capacity(joint_nodes.len());
         for &n in &joint_nodes {
-            joints.push(self.node_entity(scene, n).ok_or_else(|| invalid(format!("joint node {n} does not exist")))?);
+            joints.push(
+                self.node_entity(scene, n)
+                    .ok_or_else(|| invalid(format!("joint node {n} does not exist")))?,
+            );
         }
         let joint_from_bind = match skin.inverse_bind_matrices() {
             Some(acc) => {
-                let m = checked_floats(&acc, MAT4, self.buffers).map_err(|p| invalid(format!("inverseBindMatrices {p}")))?;
+                let m = checked_floats(&acc, MAT4, self.buffers)
+                    .map_err(|p| invalid(format!("inverseBindMatrices {p}")))?;
                 if m.len() / 16 < joints.len() {
-                    return Err(invalid(format!("{} inverse bind matrices for {} joints", m.len() / 16, joints.len())));
+                    return Err(invalid(format!(
+                        "{} inverse bind matrices for {} joints",
+                        m.len() / 16,
+                        joints.len()
+                    )));
                 }
                 m.chunks_exact(16)
                     .take(joints.len())
@@ -248,7 +288,11 @@ impl Reader<'_> {
             }
             None => vec![DAffine3::IDENTITY; joints.len()],
         };
-        let s = Arc::new(Skin { index: skin.index(), joints, joint_from_bind });
+        let s = Arc::new(Skin {
+            index: skin.index(),
+            joints,
+            joint_from_bind,
+        });
         self.skins.insert(skin.index(), s.clone());
         Ok(s)
     }
@@ -260,10 +304,17 @@ impl Reader<'_> {
         primitive: &gltf::Primitive<'_>,
         vertex_count: usize,
     ) -> Result<Option<SkinBinding>, AnimationError> {
-        let invalid = |problem: String| AnimationError::InvalidSkin { file: self.file.to_string(), skin: skin.index, problem };
+        let invalid = |problem: String| AnimationError::InvalidSkin {
+            file: self.file.to_string(),
+            skin: skin.index,
+            problem,
+        };
         let mut sets = Vec::new();
         for set in 0..2u32 {
-            let (Some(j), Some(w)) = (primitive.get(&Semantic::Joints(set)), primitive.get(&Semantic::Weights(set))) else {
+            let (Some(j), Some(w)) = (
+                primitive.get(&Semantic::Joints(set)),
+                primitive.get(&Semantic::Weights(set)),
+            ) else {
                 break;
             };
             check(&j, JOINTS, self.buffers).map_err(|p| invalid(format!("JOINTS_{set} {p}")))?;
@@ -273,7 +324,8 @@ impl Reader<'_> {
                 _ => Iter::<[u16; 4]>::new(j.clone(), get).map(|it| it.collect()),
             }
             .ok_or_else(|| invalid(format!("JOINTS_{set}: buffer data missing")))?;
-            let weights = checked_floats(&w, SKIN_WEIGHTS, self.buffers).map_err(|p| invalid(format!("WEIGHTS_{set} {p}")))?;
+            let weights =
+                checked_floats(&w, SKIN_WEIGHTS, self.buffers).map_err(|p| invalid(format!("WEIGHTS_{set} {p}")))?;
             if joints.len() != vertex_count || weights.len() != 4 * vertex_count {
                 return Err(invalid(format!(
                     "JOINTS_{set}/WEIGHTS_{set} have {}/{} entries for {vertex_count} vertices",
@@ -282,7 +334,10 @@ impl Reader<'_> {
                 )));
             }
             if let Some(bad) = joints.iter().flatten().find(|&&i| i as usize >= skin.joints.len()) {
-                return Err(invalid(format!("JOINTS_{set} names joint {bad}, the skin has {}", skin.joints.len())));
+                return Err(invalid(format!(
+                    "JOINTS_{set} names joint {bad}, the skin has {}",
+                    skin.joints.len()
+                )));
             }
             sets.push((joints, weights));
         }
@@ -299,7 +354,12 @@ impl Reader<'_> {
             }
         }
         normalise_weights(&mut weights, influences);
-        Ok(Some(SkinBinding { skin: skin.clone(), influences, joints, weights }))
+        Ok(Some(SkinBinding {
+            skin: skin.clone(),
+            influences,
+            joints,
+            weights,
+        }))
     }
 
     fn morph_targets(
@@ -319,14 +379,22 @@ impl Reader<'_> {
         for (i, target) in primitive.morph_targets().enumerate() {
             let read = |acc: Option<Accessor<'_>>, what: &str| -> Result<Vec<Vec3>, AnimationError> {
                 let Some(acc) = acc else { return Ok(Vec::new()) };
-                let v = checked_floats(&acc, VEC3, self.buffers).map_err(|p| invalid(format!("target {i} {what} {p}")))?;
+                let v =
+                    checked_floats(&acc, VEC3, self.buffers).map_err(|p| invalid(format!("target {i} {what} {p}")))?;
                 if v.len() != 3 * vertex_count {
-                    return Err(invalid(format!("target {i} {what} has {} entries for {vertex_count} vertices", v.len() / 3)));
+                    return Err(invalid(format!(
+                        "target {i} {what} has {} entries for {vertex_count} vertices",
+                        v.len() / 3
+                    )));
                 }
                 Ok(v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
             };
             targets.positions.push(read(target.positions(), "POSITION")?);
-            let normals = if with_normals { read(target.normals(), "NORMAL")? } else { Vec::new() };
+            let normals = if with_normals {
+                read(target.normals(), "NORMAL")?
+            } else {
+                Vec::new()
+            };
             targets.normals.push(normals);
         }
         Ok(targets)
@@ -339,10 +407,16 @@ impl Reader<'_> {
         primitive_index: usize,
         entity: Entity,
     ) -> Result<(), AnimationError> {
-        let Some(node) = self.document.nodes().nth(node_index) else { return Ok(()) };
+        let Some(node) = self.document.nodes().nth(node_index) else {
+            return Ok(());
+        };
         let Some(mesh) = node.mesh() else { return Ok(()) };
-        let Some(primitive) = mesh.primitives().nth(primitive_index) else { return Ok(()) };
-        let Ok(base) = scene.world.get::<&Mesh>(entity).map(|m| m.0.clone()) else { return Ok(()) };
+        let Some(primitive) = mesh.primitives().nth(primitive_index) else {
+            return Ok(());
+        };
+        let Ok(base) = scene.world.get::<&Mesh>(entity).map(|m| m.0.clone()) else {
+            return Ok(());
+        };
         let vertex_count = base.positions.len();
         let morph = if primitive.morph_targets().len() > 0 {
             let mut targets = self.morph_targets(&mesh, &primitive, vertex_count, !base.normals.is_empty())?;
@@ -397,13 +471,17 @@ impl Reader<'_> {
                 *t = Transform::IDENTITY;
             }
         }
-        let _ = scene.world.insert(entity, (Deformation::new(base, morph, skin), DeformingMesh));
+        let _ = scene
+            .world
+            .insert(entity, (Deformation::new(base, morph, skin), DeformingMesh));
         self.set.deformed_entities += 1;
         Ok(())
     }
 
     fn clip(&mut self, scene: &mut LoadedScene, animation: &gltf::Animation<'_>) -> Result<Clip, AnimationError> {
-        let name = animation.name().map_or_else(|| format!("animation {}", animation.index()), str::to_string);
+        let name = animation
+            .name()
+            .map_or_else(|| format!("animation {}", animation.index()), str::to_string);
         let mut channels = Vec::new();
         let mut duration = 0.0f32;
         for (index, channel) in animation.channels().enumerate() {
@@ -426,19 +504,26 @@ impl Reader<'_> {
                 gltf::animation::Interpolation::Linear => Interpolation::Linear,
                 gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
             };
-            let times = checked_floats(&sampler.input(), TIME, self.buffers).map_err(|p| invalid(format!("input {p}")))?;
+            let times =
+                checked_floats(&sampler.input(), TIME, self.buffers).map_err(|p| invalid(format!("input {p}")))?;
             if let Some(i) = times.iter().position(|t| !t.is_finite()) {
                 return Err(invalid(format!("key time {i} is not finite")));
             }
             if let Some(i) = times.windows(2).position(|w| w[1] <= w[0]) {
-                return Err(invalid(format!("key times are not strictly increasing at key {}", i + 1)));
+                return Err(invalid(format!(
+                    "key times are not strictly increasing at key {}",
+                    i + 1
+                )));
             }
             duration = duration.max(times.last().copied().unwrap_or(0.0));
             let (allowed, width) = match property {
                 Property::Translation | Property::Scale => (VEC3, 3),
                 Property::Rotation => (ROTATION, 4),
                 Property::Weights => {
-                    let targets = node.mesh().and_then(|m| m.primitives().next()).map_or(0, |p| p.morph_targets().len());
+                    let targets = node
+                        .mesh()
+                        .and_then(|m| m.primitives().next())
+                        .map_or(0, |p| p.morph_targets().len());
                     (WEIGHTS, targets)
                 }
             };
@@ -456,8 +541,14 @@ impl Reader<'_> {
                 ));
                 continue;
             }
-            let values = checked_floats(&sampler.output(), allowed, self.buffers).map_err(|p| invalid(format!("output {p}")))?;
-            let per_key = width * if interpolation == Interpolation::CubicSpline { 3 } else { 1 };
+            let values =
+                checked_floats(&sampler.output(), allowed, self.buffers).map_err(|p| invalid(format!("output {p}")))?;
+            let per_key = width
+                * if interpolation == Interpolation::CubicSpline {
+                    3
+                } else {
+                    1
+                };
             if values.len() != times.len() * per_key {
                 return Err(invalid(format!(
                     "{} output values for {} keys ({per_key} per key expected)",
@@ -469,9 +560,18 @@ impl Reader<'_> {
                 node: node.index(),
                 entity,
                 property,
-                sampler: Sampler { interpolation, times, values, width },
+                sampler: Sampler {
+                    interpolation,
+                    times,
+                    values,
+                    width,
+                },
             });
         }
-        Ok(Clip { name, duration, channels })
+        Ok(Clip {
+            name,
+            duration,
+            channels,
+        })
     }
 }

@@ -53,13 +53,23 @@ pub enum AnimationError {
     Import(#[from] crate::import::ImportError),
     /// An animation channel or sampler is malformed (accessor types, key times, value count).
     #[error("{file}: animation '{animation}' channel {channel}: {problem}")]
-    InvalidChannel { file: String, animation: String, channel: usize, problem: String },
+    InvalidChannel {
+        file: String,
+        animation: String,
+        channel: usize,
+        problem: String,
+    },
     /// A skin is malformed (inverse bind matrices) or a skinned primitive's JOINTS/WEIGHTS are.
     #[error("{file}: skin {skin}: {problem}")]
     InvalidSkin { file: String, skin: usize, problem: String },
     /// A primitive's morph targets or a mesh's default weights are malformed.
     #[error("{file}: mesh '{mesh}' primitive {primitive}: morph targets: {problem}")]
-    InvalidMorph { file: String, mesh: String, primitive: usize, problem: String },
+    InvalidMorph {
+        file: String,
+        mesh: String,
+        primitive: usize,
+        problem: String,
+    },
     /// The gltf crate panicked on the file while it was read again; the message is kept.
     #[error("{file}: the glTF reader crashed on malformed input: {message}")]
     Panicked { file: String, message: String },
@@ -119,7 +129,9 @@ impl AnimationSet {
     /// The clip to play: by name, else by index, else (`None`) the first one. `Ok(None)`: the file has
     /// no animation (nothing moves, skins and morphs stay in their rest pose).
     pub fn choose(&self, wanted: Option<&str>) -> Result<Option<usize>, AnimationNotFound> {
-        let Some(wanted) = wanted else { return Ok((!self.clips.is_empty()).then_some(0)) };
+        let Some(wanted) = wanted else {
+            return Ok((!self.clips.is_empty()).then_some(0));
+        };
         if let Some(i) = self.clips.iter().position(|c| c.name == wanted) {
             return Ok(Some(i));
         }
@@ -138,7 +150,10 @@ impl AnimationSet {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        Err(AnimationNotFound { wanted: wanted.to_string(), available })
+        Err(AnimationNotFound {
+            wanted: wanted.to_string(),
+            available,
+        })
     }
 }
 
@@ -160,7 +175,9 @@ pub fn animate(world: &mut World, clip: &Clip, t: f32) -> usize {
         let s = &channel.sampler;
         match channel.property {
             Property::Translation | Property::Scale => {
-                let Ok(mut transform) = world.get::<&mut Transform>(channel.entity) else { continue };
+                let Ok(mut transform) = world.get::<&mut Transform>(channel.entity) else {
+                    continue;
+                };
                 let mut v = [0.0; 3];
                 s.sample_into(t, &mut v);
                 let v = Vec3::from(v);
@@ -174,7 +191,9 @@ pub fn animate(world: &mut World, clip: &Clip, t: f32) -> usize {
                 }
             }
             Property::Rotation => {
-                let Ok(mut transform) = world.get::<&mut Transform>(channel.entity) else { continue };
+                let Ok(mut transform) = world.get::<&mut Transform>(channel.entity) else {
+                    continue;
+                };
                 let q: Quat = s.sample_rotation(t);
                 if !q.is_finite() {
                     continue;
@@ -182,7 +201,9 @@ pub fn animate(world: &mut World, clip: &Clip, t: f32) -> usize {
                 transform.rotation = q;
             }
             Property::Weights => {
-                let Ok(mut weights) = world.get::<&mut MorphWeights>(channel.entity) else { continue };
+                let Ok(mut weights) = world.get::<&mut MorphWeights>(channel.entity) else {
+                    continue;
+                };
                 scratch.resize(s.width, 0.0);
                 s.sample_into(t, &mut scratch);
                 if weights.0.len() == scratch.len() && scratch.iter().all(|w| w.is_finite()) {
@@ -248,5 +269,13 @@ pub fn render_animated_frame(
         bvh,
         trace: render.saturating_sub(bvh),
     };
-    Ok((frame, AnimatedFrameStats { times, deform, channels, counters: cache.counters }))
+    Ok((
+        frame,
+        AnimatedFrameStats {
+            times,
+            deform,
+            channels,
+            counters: cache.counters,
+        },
+    ))
 }

@@ -41,7 +41,12 @@ mod tests {
     #[test]
     fn blending_adds_weighted_deltas() {
         let mut out = Vec::new();
-        blend(&[Vec3::ZERO, Vec3::X], &[vec![Vec3::Y, Vec3::Y], vec![], vec![Vec3::Z, Vec3::Z]], &[0.5, 1.0, 2.0], &mut out);
+        blend(
+            &[Vec3::ZERO, Vec3::X],
+            &[vec![Vec3::Y, Vec3::Y], vec![], vec![Vec3::Z, Vec3::Z]],
+            &[0.5, 1.0, 2.0],
+            &mut out,
+        );
         assert_eq!(out, vec![Vec3::new(0.0, 0.5, 2.0), Vec3::new(1.0, 0.5, 2.0)]);
     }
 }

@@ -101,8 +101,12 @@ impl Sampler {
                 let h_b0 = td * (u3 - 2.0 * u2 + u);
                 let h_v1 = -2.0 * u3 + 3.0 * u2;
                 let h_a1 = td * (u3 - u2);
-                let (v0, b0, v1, a1) =
-                    (self.key_value(k), self.out_tangent(k), self.key_value(k + 1), self.in_tangent(k + 1));
+                let (v0, b0, v1, a1) = (
+                    self.key_value(k),
+                    self.out_tangent(k),
+                    self.key_value(k + 1),
+                    self.in_tangent(k + 1),
+                );
                 for i in 0..out.len() {
                     out[i] = h_v0 * v0[i] + h_b0 * b0[i] + h_v1 * v1[i] + h_a1 * a1[i];
                 }
@@ -182,7 +186,12 @@ mod tests {
     use super::*;
 
     fn sampler(interpolation: Interpolation, times: &[f32], values: &[f32], width: usize) -> Sampler {
-        Sampler { interpolation, times: times.to_vec(), values: values.to_vec(), width }
+        Sampler {
+            interpolation,
+            times: times.to_vec(),
+            values: values.to_vec(),
+            width,
+        }
     }
 
     #[test]
@@ -211,7 +220,12 @@ mod tests {
     fn cubic_spline_hits_the_keys_and_follows_the_tangents() {
         // One component, keys at 0 and 2 with values 0 and 1, out-tangent of key 0 = 1, in-tangent of
         // key 1 = 0: p(u) = td(u³ − 2u² + u)·1 + (−2u³ + 3u²)·1, td = 2.
-        let s = sampler(Interpolation::CubicSpline, &[0.0, 2.0], &[9.0, 0.0, 1.0, 0.0, 1.0, 9.0], 1);
+        let s = sampler(
+            Interpolation::CubicSpline,
+            &[0.0, 2.0],
+            &[9.0, 0.0, 1.0, 0.0, 1.0, 9.0],
+            1,
+        );
         let mut v = [0.0];
         s.sample_into(0.0, &mut v);
         assert_eq!(v[0], 0.0);

@@ -31,7 +31,10 @@ impl Skin {
             .iter()
             .zip(&self.joint_from_bind)
             .map(|(&joint, joint_from_bind)| {
-                let world_from_joint = world.get::<&WorldTransform>(joint).map(|w| w.0).unwrap_or(DAffine3::IDENTITY);
+                let world_from_joint = world
+                    .get::<&WorldTransform>(joint)
+                    .map(|w| w.0)
+                    .unwrap_or(DAffine3::IDENTITY);
                 world_from_joint * *joint_from_bind
             })
             .collect()
@@ -101,8 +104,14 @@ pub fn skin_vertices(
         out_positions[v] = if p.is_finite() { p.into() } else { positions[v] };
         if !normals.is_empty() {
             // Cofactor matrix: columns y×z, z×x, x×y of m.
-            let cof = Mat3A::from_cols(m.y_axis.cross(m.z_axis), m.z_axis.cross(m.x_axis), m.x_axis.cross(m.y_axis));
-            let n = (cof * Vec3A::from(normals[v])).try_normalize().unwrap_or(Vec3A::from(normals[v]));
+            let cof = Mat3A::from_cols(
+                m.y_axis.cross(m.z_axis),
+                m.z_axis.cross(m.x_axis),
+                m.x_axis.cross(m.y_axis),
+            );
+            let n = (cof * Vec3A::from(normals[v]))
+                .try_normalize()
+                .unwrap_or(Vec3A::from(normals[v]));
             out_normals[v] = n.into();
         }
     }
@@ -122,8 +131,17 @@ mod tests {
 
     #[test]
     fn a_vertex_between_two_joints_blends_their_matrices() {
-        let skin = Arc::new(Skin { index: 0, joints: vec![], joint_from_bind: vec![] });
-        let binding = SkinBinding { skin, influences: 4, joints: vec![0, 1, 0, 0], weights: vec![0.5, 0.5, 0.0, 0.0] };
+        let skin = Arc::new(Skin {
+            index: 0,
+            joints: vec![],
+            joint_from_bind: vec![],
+        });
+        let binding = SkinBinding {
+            skin,
+            influences: 4,
+            joints: vec![0, 1, 0, 0],
+            weights: vec![0.5, 0.5, 0.0, 0.0],
+        };
         let mats = [Affine3A::IDENTITY, Affine3A::from_translation(Vec3::new(2.0, 0.0, 0.0))];
         let (mut p, mut n) = ([Vec3::ZERO], [Vec3::ZERO]);
         skin_vertices(&binding, &mats, &[Vec3::Y], &[Vec3::Z], &mut p, &mut n);

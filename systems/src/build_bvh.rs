@@ -126,9 +126,13 @@ struct DeformingBlas {
 }
 
 /// Refitting is abandoned for a full rebuild once the SAH cost exceeds this multiple of the cost the
-/// tree had when it was built. Measured on the skinned sample assets (see `NOTES-anim.md`): walking
-/// and running cycles stay below 1.2 (CesiumMan) and 1.3 (Fox); a rebuild costs about as much as 10
-/// to 20 refits, so a tree that is 50 % slower to traverse is not worth keeping.
+/// tree had when it was last built. Measured with `examples/refit_quality.rs` (a tree built on the
+/// first frame and only refitted, against a fresh build of every pose, 24 fps): the worst refit/fresh
+/// ratio is 1.12 over CesiumMan's walk and 1.05 / 1.22 / 1.23 over Fox's Survey / Walk / Run, while a
+/// rebuild costs 5× (CesiumMan, 4.7k triangles) to 30× (Fox, 576) a refit. The rule compares with the
+/// cost at the last build because the fresh cost of the current pose is exactly what is not computed;
+/// pose alone moves that cost (CesiumMan's fresh cost varies by 1.4× over the walk), so 1.5 leaves
+/// room for it and rebuilds only when a tree has clearly degraded (CesiumMan: once in 24 frames).
 pub const REFIT_REBUILD_RATIO: f32 = 1.5;
 
 /// Surface-area-heuristic cost of a tree, relative to its root box (so trees of differently sized

@@ -1,0 +1,62 @@
+//! One question: how much does refitting degrade a skinned mesh's BLAS over a clip? For every frame
+//! (24 fps) it prints the SAH cost of the BLAS refitted from the first frame's tree, the cost of a
+//! fresh build of the same pose, and their ratio (what `REFIT_REBUILD_RATIO` is compared against is
+//! refit / cost-at-last-build; this shows refit / fresh, the degradation itself).
+//!
+//! `cargo run --release --example refit_quality`
+
+use std::path::Path;
+use std::time::Instant;
+
+use raylit::animation::{animate, deform_meshes, load_animations};
+use raylit::import::{load_gltf, LoadOptions};
+use raylit_systems::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset};
+use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::{DeformingMesh, Mesh};
+
+fn main() {
+    for (file, clip) in [
+        ("CesiumMan/CesiumMan.gltf", None),
+        ("Fox/Fox.gltf", Some("Survey")),
+        ("Fox/Fox.gltf", Some("Walk")),
+        ("Fox/Fox.gltf", Some("Run")),
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(file);
+        let mut scene = load_gltf(&path, &LoadOptions::default()).unwrap();
+        let set = load_animations(Some(&path), &mut scene).unwrap();
+        let c = set.choose(clip).unwrap().unwrap();
+        let frames = (set.clips[c].duration * 24.0).ceil() as u32 + 1;
+        let mut tree = None;
+        let (mut worst, mut refit_s, mut build_s) = (0.0f32, 0.0, 0.0);
+        for f in 0..frames {
+            animate(&mut scene.world, &set.clips[c], f as f32 / 24.0);
+            propagate_transforms(&mut scene.world);
+            deform_meshes(&mut scene.world);
+            let mesh = scene
+                .world
+                .query::<(&Mesh, &DeformingMesh)>()
+                .iter()
+                .next()
+                .unwrap()
+                .0
+                 .0
+                .clone();
+            let t0 = Instant::now();
+            let fresh = build_blas(&mesh, BuildPreset::Medium);
+            build_s += t0.elapsed().as_secs_f64();
+            let base = tree.get_or_insert_with(|| build_blas(&mesh, BuildPreset::Medium));
+            let t1 = Instant::now();
+            let refit = refit_blas(base, &mesh);
+            refit_s += t1.elapsed().as_secs_f64();
+            let ratio = sah_cost(&refit) / sah_cost(&fresh);
+            worst = worst.max(ratio);
+        }
+        println!(
+            "{file} {:>7}: {frames:3} frames, {} triangles: refit/fresh SAH worst {worst:.3}; build {:.3} ms, refit {:.3} ms per frame",
+            set.clips[c].name,
+            scene.world.query::<(&Mesh, &DeformingMesh)>().iter().next().unwrap().0 .0.triangle_count(),
+            build_s * 1e3 / frames as f64,
+            refit_s * 1e3 / frames as f64
+        );
+    }
+}
