@@ -17,11 +17,13 @@
 pub mod accuracy;
 pub mod bake;
 pub mod flip;
+pub mod animation;
 pub mod import;
 pub mod info;
 pub mod output;
 pub mod profile;
 pub mod scene;
+pub mod sequence;
 
 pub use raylit_systems::*;
 pub use raylit_systems as systems;
