@@ -165,9 +165,9 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
             let mut shadow = frame::ShadowRays::default();
             let mut skipped = frame::SkipCounters::default();
             let to_eye = Vec3::Y;
-            shade_hits::emit_light_rays(&lights, Falloff::InverseSquare, &sp, &r, to_eye, material.has_specular(), 1.0, 0, &mut shadow, &mut skipped);
+            shade_hits::emit_light_rays(&lights, Falloff::InverseSquare, 0.0, &sp, &r, to_eye, material.has_specular(), 1.0, 0, &mut shadow, &mut skipped);
             let mut counts = frame::TraversalCounts64::default();
-            in_shadow += trace_shadow_rays::trace_shadow_rays(scene, &mut shadow, ShadowOrder::Pixel, &mut radiance, None, &mut counts);
+            in_shadow += trace_shadow_rays::trace_shadow_rays(scene, &mut shadow, ShadowOrder::Pixel, TracePath::Single, &mut radiance, None, &mut counts, &mut Default::default());
             let (a, b) = (map.get(x, y), radiance[0]);
             assert!(((a - b).abs() / b).max_element() < 1e-6, "texel ({x},{y}) of instance {index}: {a} vs {b}");
         }

@@ -373,7 +373,8 @@ impl Importer<'_> {
                             Some((lo, hi)) => (lo.min(p), hi.max(p)),
                         });
                     }
-                    let e = world.spawn((Transform::IDENTITY, Parent(entity), Mesh(data), material));
+                    let source = crate::bake::SourcePrimitive { node: index, primitive: primitive.index() };
+                    let e = world.spawn((Transform::IDENTITY, Parent(entity), Mesh(data), material, source));
                     primitive_entities.push((index, primitive.index(), e));
                 }
             }
