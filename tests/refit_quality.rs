@@ -3,18 +3,20 @@
 //! fresh build of the same pose, and their ratio (what `REFIT_REBUILD_RATIO` is compared against is
 //! refit / cost-at-last-build; this shows refit / fresh, the degradation itself).
 //!
-//! `cargo run --release --example refit_quality`
+//! `cargo test --release --test refit_quality -- --nocapture`. Asserts that refitting never degrades a
+//! tree past the rebuild rule's ratio over these clips (times are printed, never asserted).
 
 use std::path::Path;
 use std::time::Instant;
 
 use raylit::animation::{animate, deform_meshes, load_animations};
 use raylit::import::{load_gltf, LoadOptions};
-use raylit_systems::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset};
+use raylit_systems::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset, REFIT_REBUILD_RATIO};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::{DeformingMesh, Mesh};
 
-fn main() {
+#[test]
+fn refitting_skinned_clips_stays_within_the_rebuild_ratio() {
     for (file, clip) in [
         ("CesiumMan/CesiumMan.gltf", None),
         ("Fox/Fox.gltf", Some("Survey")),
@@ -58,5 +60,6 @@ fn main() {
             build_s * 1e3 / frames as f64,
             refit_s * 1e3 / frames as f64
         );
+        assert!(worst < REFIT_REBUILD_RATIO, "{file}: refit degraded the tree {worst}× past a fresh build");
     }
 }
