@@ -259,17 +259,18 @@ mod batch {
     ) {
         let mut tr = Traversal::<K>::new(scene, fallback_below);
         let mut out = HitPacket::<K>::default();
-        let mut run = |start: usize, end: usize, tr: &mut Traversal<K>| {
+        // Plain loops, no closures: a closure's body is a function of its own, compiled without the
+        // entry point's target features, and the SIMD intrinsics inlined into it would become calls.
+        for (start, end) in packet_ranges::<K>(rays.len(), groups) {
             let (packet, mask) = RayPacket::<K>::from_rays(&rays[start..end]);
-            intersect_packet::<B, K, COUNT>(scene, &packet, &mut out, tr, mask);
+            intersect_packet::<B, K, COUNT>(scene, &packet, &mut out, &mut tr, mask);
             for i in 0..end - start {
                 hits[start + i] = out.get(i);
                 if COUNT {
                     counts[start + i] = tr.lane_counts[i];
                 }
             }
-        };
-        for_each_packet::<K>(rays.len(), groups, |s, e| run(s, e, &mut tr));
+        }
         *stats += tr.stats;
         *totals += tr.totals;
     }
@@ -304,25 +305,26 @@ mod batch {
         *totals += tr.totals;
     }
 
-    /// Calls `f(start, end)` for each packet: each group `groups[j]..groups[j+1]` (the last ends at `n`)
-    /// split into runs of at most K; with no groups, runs of K.
-    #[inline(always)]
-    pub fn for_each_packet<const K: usize>(n: usize, groups: &[u32], mut f: impl FnMut(usize, usize)) {
+    /// The packets of a batch: each group `groups[j]..groups[j+1]` (the last ends at `n`) split into
+    /// runs of at most K; with no groups, runs of K.
+    pub fn packet_ranges<const K: usize>(n: usize, groups: &[u32]) -> Vec<(usize, usize)> {
+        let mut out = Vec::with_capacity(n / K + groups.len() + 1);
         if groups.is_empty() {
             for s in (0..n).step_by(K) {
-                f(s, (s + K).min(n));
+                out.push((s, (s + K).min(n)));
             }
-            return;
+            return out;
         }
         for (j, &g) in groups.iter().enumerate() {
             let end = groups.get(j + 1).map_or(n, |&e| e as usize);
             let mut s = g as usize;
             while s < end {
                 let e = (s + K).min(end);
-                f(s, e);
+                out.push((s, e));
                 s = e;
             }
         }
+        out
     }
 }
 

@@ -150,11 +150,32 @@ impl<B: Backend<K>, const K: usize> Axes<B, K> {
             Axes::Uniform([kx, ky, kz]) => (B::splat(p[*kx]), B::splat(p[*ky]), B::splat(p[*kz])),
             Axes::PerLane(m) => {
                 let (x, y, z) = (B::splat(p.x), B::splat(p.y), B::splat(p.z));
-                let pick = |(is0, is1): (B::M, B::M)| B::select(is0, x, B::select(is1, y, z));
-                (pick(m[0]), pick(m[1]), pick(m[2]))
+                (pick::<B, K>(m[0], x, y, z), pick::<B, K>(m[1], x, y, z), pick::<B, K>(m[2], x, y, z))
             }
         }
     }
+}
+
+/// `x`, `y` or `z` per lane, by the masks `(axis == 0, axis == 1)`.
+///
+/// No closures anywhere in the kernels: a closure is a function of its own, compiled without the
+/// `#[target_feature]`s of the entry point it ends up in, so the intrinsics inlined into it would
+/// become calls (measured: this made packet primary rays 2.6× slower than single rays).
+#[inline(always)]
+unsafe fn pick<B: Backend<K>, const K: usize>((is0, is1): (B::M, B::M), x: B::F, y: B::F, z: B::F) -> B::F {
+    B::select(is0, x, B::select(is1, y, z))
+}
+
+#[inline(always)]
+unsafe fn clamped_reciprocal<B: Backend<K>, const K: usize>(d: B::F) -> B::F {
+    let min_d = B::splat(crate::intersect::MIN_DIRECTION_COMPONENT);
+    B::div(B::splat(1.0), B::select(B::lt(B::abs(d), min_d), B::copysign(min_d, d), d))
+}
+
+/// All-ones where `v` is finite (`v - v` is NaN for ±inf and NaN).
+#[inline(always)]
+unsafe fn is_finite<B: Backend<K>, const K: usize>(v: B::F) -> B::M {
+    B::eq(B::sub(v, v), B::splat(0.0))
 }
 
 /// Per-lane results of [`intersect_triangle_lanes`].
@@ -303,27 +324,23 @@ pub unsafe fn prepare_rays<B: Backend<K>, const K: usize>(
     let y1 = (z0 & n) | (z2 & !n);
     let kx = (B::from_bits(x0), B::from_bits(x1));
     let ky = (B::from_bits(y0), B::from_bits(y1));
-    let pick = |(is0, is1): (B::M, B::M), x: B::F, y: B::F, z: B::F| B::select(is0, x, B::select(is1, y, z));
-    let dkx = pick(kx, dx, dy, dz);
-    let dky = pick(ky, dx, dy, dz);
+    let dkx = pick::<B, K>(kx, dx, dy, dz);
+    let dky = pick::<B, K>(ky, dx, dy, dz);
     let one = B::splat(1.0);
     let sx = B::div(dkx, dkz);
     let sy = B::div(dky, dkz);
     let sz = B::div(one, dkz);
-    let okx = pick(kx, ox, oy, oz);
-    let oky = pick(ky, ox, oy, oz);
+    let okx = pick::<B, K>(kx, ox, oy, oz);
+    let oky = pick::<B, K>(ky, ox, oy, oz);
     let okz = B::select(m_z0, ox, B::select(m_z1, oy, oz));
-    let min_d = B::splat(crate::intersect::MIN_DIRECTION_COMPONENT);
-    let recip = |d: B::F| B::div(one, B::select(B::lt(B::abs(d), min_d), B::copysign(min_d, d), d));
-    let (ix, iy, iz) = (recip(dx), recip(dy), recip(dz));
-    let zero = B::splat(0.0);
-    let finite = |v: B::F| B::eq(B::sub(v, v), zero);
+    let (ix, iy, iz) = (clamped_reciprocal::<B, K>(dx), clamped_reciprocal::<B, K>(dy), clamped_reciprocal::<B, K>(dz));
+    let finite = is_finite::<B, K>;
     let mut ok = B::and(B::and(finite(ox), finite(oy)), finite(oz));
     ok = B::and(ok, B::and(B::and(finite(ix), finite(iy)), finite(iz)));
     ok = B::and(ok, B::and(B::and(finite(sx), finite(sy)), finite(sz)));
     ok = B::and(ok, B::eq(t_min, t_min));
     let good = B::bits(ok) & mask;
-    let uniform = |bits: u32| bits & good == 0 || bits & good == good;
+    let uniform = |bits: u32| bits & good == 0 || bits & good == good; // integers only: no SIMD inside
     let axes = if good != 0 && uniform(z0) && uniform(z1) && uniform(n) {
         let lane = good.trailing_zeros();
         let (iz0, iz1, ineg) = (z0 >> lane & 1 != 0, z1 >> lane & 1 != 0, n >> lane & 1 != 0);
@@ -349,15 +366,12 @@ pub unsafe fn prepare_rays<B: Backend<K>, const K: usize>(
 #[inline(always)]
 pub unsafe fn transform_lanes<B: Backend<K>, const K: usize>(m: &glam::Affine3A, v: [B::F; 3], translate: bool) -> [B::F; 3] {
     let (xa, ya, za, t) = (m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis, m.translation);
-    let row = |c: usize| {
+    let mut out = v;
+    for c in 0..3 {
         let s = B::add(B::add(B::mul(B::splat(xa[c]), v[0]), B::mul(B::splat(ya[c]), v[1])), B::mul(B::splat(za[c]), v[2]));
-        if translate {
-            B::add(s, B::splat(t[c]))
-        } else {
-            s
-        }
-    };
-    [row(0), row(1), row(2)]
+        out[c] = if translate { B::add(s, B::splat(t[c])) } else { s };
+    }
+    out
 }
 
 #[cfg(test)]
