@@ -6,6 +6,7 @@ mod common;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::trace_shadow_pass;
 use raylit_systems::packet::{Isa, FALLBACK_LANES};
+use raylit_systems::trace_shadow_rays::grouped_order;
 use raylit_systems::{ShadowOrder, TracePath};
 
 fn bench(c: &mut Criterion) {
@@ -23,6 +24,10 @@ fn bench(c: &mut Criterion) {
                 });
             }
         }
+        // What grouping itself costs (the traced passes above use orders computed beforehand).
+        g.bench_function("grouped_order_sort_only", |b| {
+            b.iter(|| frame.tiles.iter().map(|t| grouped_order(&t.shadow).len()).sum::<usize>())
+        });
         g.finish();
     }
 }

@@ -46,10 +46,19 @@ pub fn first_lanes(n: usize) -> Mask {
 /// Below this many active lanes, a packet hands its remaining lanes to the single-ray traversal for the
 /// rest of the subtree (Embree's hybrid traversal does the same).
 ///
-/// Measured (`benches/primary_single_vs_packet.rs`, sweep `fallback_below` = 1..=K, 1 thread, 2-core
-/// Xeon, AVX-512 K = 16 and AVX2 K = 8): see NOTES-packet.md; the value below is the fastest on the
-/// incoherent `slivers`-like scene while costing nothing measurable on the sphere scene.
-pub const FALLBACK_LANES: u32 = 3;
+/// Measured with `benches/primary_single_vs_packet.rs` (1 thread, AVX-512 K = 16, 320×240, on a shared
+/// and busy 2-core Xeon; Mrays/s, criterion median; single rays for scale):
+///
+/// | fallback below | 1 (never) | 2 | 3 | 4 | 6 | 8 | 16 | single rays |
+/// |---|---:|---:|---:|---:|---:|---:|---:|---:|
+/// | spheres (48k tris) | 5.09 | 5.91 | 5.70 | 4.12 | 4.06 | 3.19 | 1.74 | 1.14 |
+/// | spheres, 36 instances | 5.77 | 5.13 | 5.70 | 5.15 | 4.18 | 3.20 | 2.14 | 1.11 |
+/// | slivers (25k needles) | 1.21 | 1.28 | 1.05 | 0.99 | 0.79 | 0.60 | 0.19 | 0.23 |
+///
+/// Dropping out early never paid: a packet node visit with 2–3 live lanes is still cheaper than 2–3
+/// single-ray visits here (the single-ray path re-derives per-ray state per instance and tests one
+/// box at a time). 2 is the best or within noise of the best on all three; see NOTES-packet.md.
+pub const FALLBACK_LANES: u32 = 2;
 
 /// K rays, structure of arrays. Lanes outside the mask that goes with a packet hold arbitrary values.
 #[derive(Clone, Copy, Debug, PartialEq)]
