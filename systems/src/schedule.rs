@@ -23,7 +23,8 @@ use crate::lights::LightSet;
 use crate::propagate_transforms::propagate_transforms;
 use crate::ray::Hit;
 use crate::resolve_film::resolve_film;
-use crate::shade_hits::shade_hits;
+use crate::analyse_scene::{analyse_scene, SceneFeatures};
+use crate::shade_hits::{shade_hits_with, ShadeOptions};
 use crate::trace_rays::trace_rays;
 use crate::trace_shadow_rays::trace_shadow_rays;
 use crate::view::{auto_frame, find_camera, View};
@@ -57,7 +58,14 @@ pub struct FrameOutput {
     pub pixel_nodes: Option<Vec<u32>>,
     /// Closest hit of each pixel's first sample, row by row.
     pub first_hits: Vec<Hit>,
+    /// The entity of each instance (`Hit::instance` indexes this).
+    pub instance_entities: Vec<hecs::Entity>,
     pub view: View,
+    /// Shadow rays of each pixel's first sample, row by row: bit 0 some reached their light, bit 1
+    /// some were blocked (the f64 reference reports the same, for counting shadow mismatches).
+    pub shadow_mask: Vec<u8>,
+    /// What `analyse_scene` found (and so what shading skipped, when `settings.skips` allows).
+    pub features: SceneFeatures,
 }
 
 /// World-space bounds of every mesh instance.
@@ -106,22 +114,42 @@ pub fn render_frame(world: &mut World, cache: &mut BvhCache, settings: &RenderSe
     let view = resolve_view(world, settings)?;
     let lights = gather_lights(world, view.world_origin);
     cache.preset = settings.build_preset;
+    let tlas_builds = cache.counters.tlas_builds;
     build_bvh(world, view.world_origin, cache);
     let build_time = cache.last_build_time;
     let mut out = render_tiles(&cache.scene, &lights, &view, settings);
+    out.features.unchanged = cache.counters.tlas_builds == tlas_builds;
     out.stats.times.bvh_build = build_time;
     Ok(out)
 }
 
 /// Traces and shades every tile against a built scene (the part of the frame that leaves the World alone).
+/// Runs `analyse_scene` first and applies the exact skips `settings.skips` enables.
 pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings) -> FrameOutput {
+    let features = analyse_scene(scene, lights);
+    let reaching;
+    let lights = if settings.skips.unreachable_lights {
+        reaching = features.reaching(lights);
+        &reaching
+    } else {
+        lights
+    };
+    let needs: &[crate::surface::AttributeNeeds] = if settings.skips.attributes { &features.instance_needs } else { &[] };
+    let opts = ShadeOptions {
+        falloff: settings.falloff,
+        background: settings.background,
+        texture_filter: settings.texture_filter,
+        light_cull_threshold: settings.light_cull_threshold,
+        needs,
+    };
     let all = tiles(settings.width, settings.height, settings.tile_size);
-    let results: Vec<TileResult> = all.par_iter().map(|t| render_tile(scene, lights, view, settings, t)).collect();
+    let results: Vec<TileResult> = all.par_iter().map(|t| render_tile(scene, lights, view, settings, &opts, t)).collect();
     let start = Instant::now();
     let film = resolve_film(settings.width, settings.height, settings.spp, &results);
     let mut stats = FrameStats::default();
     let mut first_hits = vec![Hit::MISS; (settings.width * settings.height) as usize];
     let mut pixel_nodes = settings.record_pixel_counts.then(|| vec![0u32; first_hits.len()]);
+    let mut shadow_mask = vec![0u8; first_hits.len()];
     for r in &results {
         stats += r.stats.clone();
         let w = r.tile.width();
@@ -129,13 +157,15 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
             let (x, y) = (r.tile.x0 + i as u32 % w, r.tile.y0 + i as u32 / w);
             let idx = (y * settings.width + x) as usize;
             first_hits[idx] = *h;
+            shadow_mask[idx] = r.shadow_mask[i];
             if let Some(p) = pixel_nodes.as_mut() {
                 p[idx] = r.pixel_nodes[i];
             }
         }
     }
     stats.times.resolve = start.elapsed();
-    FrameOutput { film, stats, pixel_nodes, first_hits, view: *view }
+    let instance_entities = scene.instances.iter().map(|i| i.entity).collect();
+    FrameOutput { film, stats, pixel_nodes, first_hits, instance_entities, shadow_mask, view: *view, features }
 }
 
 /// The pixel block camera rays are emitted in: the packet shape of the instruction set the packet path
@@ -144,7 +174,7 @@ pub fn camera_block(_path: TracePath) -> (u32, u32) {
     crate::packet::Isa::detect().block()
 }
 
-fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, tile: &Tile) -> TileResult {
+fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &RenderSettings, opts: &ShadeOptions, tile: &Tile) -> TileResult {
     let n = tile.pixel_count();
     let mut radiance = vec![Vec3::ZERO; n];
     let mut pixel_nodes = if settings.record_pixel_counts { vec![0u32; n] } else { Vec::new() };
@@ -153,6 +183,7 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
     let mut hits = Vec::with_capacity(n);
     let mut shadow = ShadowRays::default();
     let mut first_hits = Vec::new();
+    let mut shadow_mask = vec![0u8; n];
     let spp = settings.spp.max(1);
     for sample in 0..spp {
         let t0 = Instant::now();
@@ -162,7 +193,7 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
         trace_rays(scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts, &mut stats.packets);
         let t2 = Instant::now();
         shadow.clear();
-        shade_hits(scene, lights, settings.falloff, settings.background, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
+        shade_hits_with(scene, lights, opts, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
         let t3 = Instant::now();
         let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
         stats.shadow_occluded += trace_shadow_rays(
@@ -185,7 +216,10 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
         stats.times.shadow += t4 - t3;
         if sample == 0 {
             first_hits = hits.clone();
+            for (k, &visible) in shadow.visible.iter().enumerate() {
+                shadow_mask[shadow.pixel[k] as usize] |= if visible { 1 } else { 2 };
+            }
         }
     }
-    TileResult { tile: *tile, radiance, pixel_nodes, first_hits, stats }
+    TileResult { tile: *tile, radiance, pixel_nodes, first_hits, shadow_mask, stats }
 }
