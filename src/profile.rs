@@ -131,12 +131,29 @@ pub fn prepare_frame(world: &mut World, settings: &RenderSettings) -> Result<Fra
     Ok(FrameRays { cache, tiles: out, build_time, skipped })
 }
 
+/// CPU time the calling thread has used so far (`CLOCK_THREAD_CPUTIME_ID`): unlike wall time it does
+/// not grow while other processes hold the core, which is what a shared development machine needs.
+/// `None` where the platform has no such clock.
+pub fn thread_cpu_time() -> Option<Duration> {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: clock_gettime writes one timespec through a valid pointer.
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return Some(Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32));
+        }
+    }
+    None
+}
+
 /// What one traversal pass over a [`FrameRays`] measured.
 #[derive(Clone, Debug, Default)]
 pub struct Pass {
     pub wall: Duration,
     /// Summed over tiles (thread time).
     pub thread_time: Duration,
+    /// Thread CPU time summed over tiles (zero where unavailable).
+    pub cpu_time: Duration,
     pub rays: u64,
     pub packets: PacketStats,
     pub totals: TraversalCounts64,
@@ -154,19 +171,33 @@ impl Pass {
     pub fn mrays_per_s_per_thread(&self) -> f64 {
         self.rays as f64 / self.thread_time.as_secs_f64().max(1e-12) / 1e6
     }
+    /// Rays per second of CPU time (per thread, not counting time other processes took).
+    pub fn mrays_per_cpu_s(&self) -> f64 {
+        self.rays as f64 / self.cpu_time.as_secs_f64().max(1e-12) / 1e6
+    }
 }
 
-fn collect_pass<T>(rays: u64, wall: Duration, parts: Vec<(Duration, PacketStats, TraversalCounts64, Vec<T>, Vec<TraversalCounts>)>) -> (Pass, Vec<Vec<T>>) {
+type TilePass<T> = ((Duration, Duration), PacketStats, TraversalCounts64, Vec<T>, Vec<TraversalCounts>);
+
+fn collect_pass<T>(rays: u64, wall: Duration, parts: Vec<TilePass<T>>) -> (Pass, Vec<Vec<T>>) {
     let mut pass = Pass { wall, rays, ..Default::default() };
     let mut out = Vec::with_capacity(parts.len());
-    for (t, p, c, r, counts) in parts {
+    for ((t, cpu), p, c, r, counts) in parts {
         pass.thread_time += t;
+        pass.cpu_time += cpu;
         pass.packets += p;
         pass.totals += c;
         pass.counts.extend(counts);
         out.push(r);
     }
     (pass, out)
+}
+
+fn cpu_since(start: Option<Duration>) -> Duration {
+    match (start, thread_cpu_time()) {
+        (Some(a), Some(b)) => b.saturating_sub(a),
+        _ => Duration::ZERO,
+    }
 }
 
 /// Traces every tile's camera rays on `path` (in parallel over tiles, on the current rayon pool).
@@ -178,6 +209,7 @@ pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, fallback_below: u3
         .par_iter()
         .map(|t| {
             let t0 = Instant::now();
+            let c0 = thread_cpu_time();
             let rays = &t.camera.rays;
             let mut hits = vec![Hit::MISS; rays.len()];
             let mut stats = PacketStats::default();
@@ -199,7 +231,7 @@ pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, fallback_below: u3
                     intersect_rays(isa, scene, rays, &t.camera.blocks, &mut hits, c, &mut stats, &mut totals, fallback_below);
                 }
             }
-            (t0.elapsed(), stats, totals, hits, counts)
+            ((t0.elapsed(), cpu_since(c0)), stats, totals, hits, counts)
         })
         .collect();
     let wall = start.elapsed();
@@ -217,6 +249,7 @@ pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder,
         .par_iter()
         .map(|t| {
             let t0 = Instant::now();
+            let c0 = thread_cpu_time();
             let rays = &t.shadow;
             let sequence = match order {
                 ShadowOrder::Pixel => &t.pixel_order,
@@ -243,7 +276,7 @@ pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder,
                     occluded_rays(isa, scene, rays, sequence, &mut visible, c, &mut stats, &mut totals, fallback_below);
                 }
             }
-            (t0.elapsed(), stats, totals, visible, counts)
+            ((t0.elapsed(), cpu_since(c0)), stats, totals, visible, counts)
         })
         .collect();
     let wall = start.elapsed();
@@ -364,10 +397,14 @@ pub struct PathReport {
     pub primary_mrays_per_s_stat: Stat,
     /// Primary traversal per thread (rays / summed tile time).
     pub primary_mrays_per_s_per_thread: f64,
+    /// Primary traversal per second of thread CPU time: what one thread does when it has a core to
+    /// itself (the number to compare with quiet-machine single-thread figures).
+    pub primary_mrays_per_cpu_s: f64,
     /// Shadow traversal alone in the default order ([`ShadowOrder::default`]).
     pub shadow_mrays_per_s: f64,
     pub shadow_mrays_per_s_stat: Stat,
     pub shadow_mrays_per_s_per_thread: f64,
+    pub shadow_mrays_per_cpu_s: f64,
     /// Shadow traversal per order: `pixel` and `grouped` (median Mrays/s).
     pub shadow_pixel_order_mrays_per_s: f64,
     pub shadow_grouped_order_mrays_per_s: f64,
@@ -443,8 +480,10 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
         stages: [Vec<f64>; 7],
         primary: Vec<f64>,
         primary_thread: Vec<f64>,
+        primary_cpu: Vec<f64>,
         shadow: [Vec<f64>; 2],
         shadow_thread: [Vec<f64>; 2],
+        shadow_cpu: [Vec<f64>; 2],
     }
     let mut samples: [Samples; 2] = Default::default();
     let mut films = [None, None];
@@ -464,10 +503,12 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
             let primary = trace_primary_pass(&frame_rays, path, fallback, false);
             s.primary.push(primary.mrays_per_s());
             s.primary_thread.push(primary.mrays_per_s_per_thread());
+            s.primary_cpu.push(primary.mrays_per_cpu_s());
             for (o, order) in [ShadowOrder::Pixel, ShadowOrder::Grouped].into_iter().enumerate() {
                 let shadow = trace_shadow_pass(&frame_rays, path, order, fallback, false);
                 s.shadow[o].push(shadow.mrays_per_s());
                 s.shadow_thread[o].push(shadow.mrays_per_s_per_thread());
+                s.shadow_cpu[o].push(shadow.mrays_per_cpu_s());
             }
         }
     }
@@ -509,9 +550,11 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
                 primary_mrays_per_s: Stat::of(&s.primary).median,
                 primary_mrays_per_s_stat: Stat::of(&s.primary),
                 primary_mrays_per_s_per_thread: Stat::of(&s.primary_thread).median,
+                primary_mrays_per_cpu_s: Stat::of(&s.primary_cpu).median,
                 shadow_mrays_per_s: Stat::of(&s.shadow[order_index]).median,
                 shadow_mrays_per_s_stat: Stat::of(&s.shadow[order_index]),
                 shadow_mrays_per_s_per_thread: Stat::of(&s.shadow_thread[order_index]).median,
+                shadow_mrays_per_cpu_s: Stat::of(&s.shadow_cpu[order_index]).median,
                 shadow_pixel_order_mrays_per_s: Stat::of(&s.shadow[0]).median,
                 shadow_grouped_order_mrays_per_s: Stat::of(&s.shadow[1]).median,
                 primary_counts: CountsReport::of(&primary.counts),
@@ -629,8 +672,10 @@ impl std::fmt::Display for ProfileReport {
         let stat = |x: &Stat| format!("{:.2} ±{:.0}%", x.median, 50.0 * x.spread);
         row(f, "primary Mrays/s (all threads)", stat(&s.primary_mrays_per_s_stat), stat(&p.primary_mrays_per_s_stat))?;
         row(f, "primary Mrays/s per thread", format!("{:.2}", s.primary_mrays_per_s_per_thread), format!("{:.2}", p.primary_mrays_per_s_per_thread))?;
+        row(f, "primary Mrays/s per CPU second", format!("{:.2}", s.primary_mrays_per_cpu_s), format!("{:.2}", p.primary_mrays_per_cpu_s))?;
         row(f, "shadow Mrays/s (all threads)", stat(&s.shadow_mrays_per_s_stat), stat(&p.shadow_mrays_per_s_stat))?;
         row(f, "shadow Mrays/s per thread", format!("{:.2}", s.shadow_mrays_per_s_per_thread), format!("{:.2}", p.shadow_mrays_per_s_per_thread))?;
+        row(f, "shadow Mrays/s per CPU second", format!("{:.2}", s.shadow_mrays_per_cpu_s), format!("{:.2}", p.shadow_mrays_per_cpu_s))?;
         row(f, "shadow Mrays/s, pixel order", format!("{:.2}", s.shadow_pixel_order_mrays_per_s), format!("{:.2}", p.shadow_pixel_order_mrays_per_s))?;
         row(f, "shadow Mrays/s, grouped order", format!("{:.2}", s.shadow_grouped_order_mrays_per_s), format!("{:.2}", p.shadow_grouped_order_mrays_per_s))?;
         writeln!(f, "frame stages, ms (median; in-tile stages are thread time summed over tiles)")?;
