@@ -215,7 +215,11 @@ fn render_tile(scene: &SceneBvh, lights: &LightSet, view: &View, settings: &Rend
         stats.times.shading += t3 - t2;
         stats.times.shadow += t4 - t3;
         if sample == 0 {
-            first_hits = hits.clone();
+            // Rays come in pixel blocks (see `camera_block`): put each hit at its tile pixel.
+            first_hits = vec![Hit::MISS; n];
+            for (k, h) in hits.iter().enumerate() {
+                first_hits[batch.pixel[k] as usize] = *h;
+            }
             for (k, &visible) in shadow.visible.iter().enumerate() {
                 shadow_mask[shadow.pixel[k] as usize] |= if visible { 1 } else { 2 };
             }

@@ -249,3 +249,22 @@ fn pixel_counts_are_recorded_on_both_paths() {
         assert_eq!(p.iter().map(|&n| n as u64).sum::<u64>(), frame.stats.primary_counts.nodes + frame.stats.shadow_counts.nodes);
     }
 }
+
+/// Regression: camera rays come in pixel blocks, and `first_hits` was once stored in block order while
+/// read in row order (the accuracy suite caught it: thousands of "hits differ").
+#[test]
+fn first_hits_are_stored_by_pixel_when_rays_come_in_blocks() {
+    let mut world = scenes::spheres_on_ground(3, 1, true);
+    for path in [TracePath::Single, TracePath::Packet] {
+        let settings = RenderSettings { width: 37, height: 21, tile_size: 16, path, ..Default::default() };
+        let mut cache = BvhCache::default();
+        let frame = render_frame(&mut world, &mut cache, &settings).unwrap();
+        for y in 0..settings.height {
+            for x in 0..settings.width {
+                let ray = frame.view.ray(x, y, glam::Vec2::splat(0.5));
+                let want = cache.scene.intersect(&ray, &mut TraversalCounts::default());
+                assert_eq!(key(&frame.first_hits[(y * settings.width + x) as usize]), key(&want), "{path:?} pixel ({x}, {y})");
+            }
+        }
+    }
+}
