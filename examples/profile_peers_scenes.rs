@@ -1,6 +1,7 @@
 //! Runs the profiler on the peers' scenes built in code (spheres100k, spheres1m, slivers) at
 //! 1024×768 with 1 and 2 threads, printing the report and writing JSON + heat maps to `$OUT`
-//! (default `/tmp/raylit-profile`). Usage: `cargo run --release --example profile_peers_scenes
+//! (default `/tmp/raylit-profile`). A `.glb`/`.gltf` path instead of a scene name loads that file
+//! (e.g. the peers' `make_scenes.py` output, which carries their camera and light). Usage: `cargo run --release --example profile_peers_scenes
 //! [scene ...] [--repeat N] [--threads 1,2]`.
 
 use raylit::profile::{profile, ProfileOptions};
@@ -25,6 +26,11 @@ fn main() {
     std::fs::create_dir_all(&out).unwrap();
     for name in &names {
         let mut world = match name.as_str() {
+            n if n.ends_with(".glb") || n.ends_with(".gltf") => {
+                raylit::import::load_gltf(std::path::Path::new(n), &raylit::import::LoadOptions { scene: None })
+                    .unwrap_or_else(|e| panic!("{n}: {e}"))
+                    .world
+            }
             "spheres100k" => scenes::spheres_on_ground(9, 3, false),
             "spheres100k_instanced" => scenes::spheres_on_ground(9, 3, true),
             "spheres1m" => scenes::spheres_on_ground(14, 4, false),
@@ -35,8 +41,9 @@ fn main() {
         for &t in &threads {
             let report = profile(&mut world, &settings, &ProfileOptions { threads: Some(t), repeat, ..Default::default() }).unwrap();
             println!("== {name}, {t} thread(s)\n{report}\n");
-            report.write_json(&out.join(format!("{name}_{t}T.json"))).unwrap();
-            report.write_heatmaps(&out.join(format!("{name}_{t}T"))).unwrap();
+            let stem = std::path::Path::new(name).file_stem().unwrap().to_string_lossy().into_owned();
+            report.write_json(&out.join(format!("{stem}_{t}T.json"))).unwrap();
+            report.write_heatmaps(&out.join(format!("{stem}_{t}T"))).unwrap();
         }
     }
 }
