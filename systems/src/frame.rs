@@ -14,10 +14,11 @@ use crate::ray::{Hit, Ray};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum TracePath {
     /// One ray at a time.
-    #[default]
     Single,
     /// Packets of K rays on the widest instruction set this CPU has ([`crate::packet::Isa::detect`]),
-    /// dropping to single rays when a packet loses coherence.
+    /// dropping to single rays when a packet loses coherence. The default: it finds the same hits
+    /// as `Single`, 2.9–6× faster on the peers' scenes (README).
+    #[default]
     Packet,
     /// Packets on a chosen instruction set (the detected one if this CPU lacks it): for benchmarks
     /// and tests.
