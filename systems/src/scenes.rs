@@ -12,6 +12,7 @@ use glam::{Quat, Vec3};
 use hecs::World;
 
 use crate::components::{Camera, Material, Mesh, MeshData, PointLight, Projection, Transform};
+use crate::shapes;
 
 /// A small deterministic generator (SplitMix64; Steele, Lea & Flood, OOPSLA 2014).
 #[derive(Clone, Debug)]
@@ -44,39 +45,9 @@ impl Rng {
     }
 }
 
-/// A unit icosphere with `20·4^level` triangles (shared vertices, outward winding).
+/// A unit icosphere with `20·4^level` triangles (shared vertices, outward winding): [`shapes::icosphere`].
 pub fn icosphere(level: u32) -> MeshData {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut positions: Vec<Vec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-        [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-        [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-    ];
-    for _ in 0..level {
-        let mut cache = std::collections::HashMap::new();
-        let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
-            *cache.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                positions.push((positions[a as usize] + positions[b as usize]).normalize());
-                positions.len() as u32 - 1
-            })
-        };
-        let mut next = Vec::with_capacity(faces.len() * 4);
-        for [a, b, c] in faces {
-            let (ab, bc, ca) = (mid(a, b, &mut positions), mid(b, c, &mut positions), mid(c, a, &mut positions));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
-    let normals = positions.clone();
-    MeshData { name: format!("icosphere{level}"), positions, normals, indices: faces.concat(), ..Default::default() }
+    MeshData { name: format!("icosphere{level}"), ..shapes::icosphere(level) }
 }
 
 /// `n × n` quads (`2n²` triangles) covering `[x0, x1] × [z0, z1]` at height `y`, facing +y.

@@ -21,43 +21,14 @@ pub fn snap(p: Vec3, grid: f32) -> Vec3 {
 /// between triangles (closed and watertight by construction), outward winding, with vertex normals.
 /// Vertices are snapped to `grid` (0: not snapped) after projection onto the sphere.
 pub fn icosphere(subdivisions: u32, grid: f32) -> MeshData {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut positions: Vec<Vec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-    ];
-    for _ in 0..subdivisions {
-        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
-        let mut next = Vec::with_capacity(faces.len() * 4);
-        let mut midpoint = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                positions.push((positions[a as usize] + positions[b as usize]).normalize());
-                positions.len() as u32 - 1
-            })
-        };
-        for [a, b, c] in faces {
-            let ab = midpoint(a, b, &mut positions);
-            let bc = midpoint(b, c, &mut positions);
-            let ca = midpoint(c, a, &mut positions);
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
+    let mut m = raylit_systems::shapes::icosphere(subdivisions);
     if grid > 0.0 {
-        for p in &mut positions {
+        for p in &mut m.positions {
             *p = snap(*p, grid);
         }
     }
-    let normals = positions.iter().map(|p| p.normalize()).collect();
-    MeshData { name: "icosphere".into(), positions, normals, indices: faces.concat(), ..Default::default() }
+    m.normals = m.positions.iter().map(|p| p.normalize()).collect();
+    m
 }
 
 /// The cube [-1, 1]³ with each face an `n`×`n` grid of quads (two triangles each), vertices shared
