@@ -26,7 +26,8 @@ fn bake_once(world: &hecs::World, s: &BakeSettings) -> BakeOutput {
 fn benches(c: &mut Criterion) {
     let (mut world, floor) = common::benchmark_scene();
     let threads = rayon::current_num_threads();
-    println!("bake bench: {threads} rayon threads, scalar traversal (TracePath::Single)");
+    let isa = raylit_systems::TracePath::Packet.isa().map(|i| i.name()).unwrap_or("scalar");
+    println!("bake bench: {threads} rayon threads, packet traversal ({isa}) for both the bake and the render");
     let mut group = c.benchmark_group("bake_vs_render");
     group.sample_size(10);
     group.measurement_time(std::time::Duration::from_secs(15));
