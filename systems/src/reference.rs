@@ -37,6 +37,7 @@ use crate::frame::{sample_offset, RenderSettings};
 use crate::propagate_transforms::propagate_transforms;
 use crate::schedule::{world_bounds, RenderError};
 use crate::shade_hits::SHADOW_RAY_SHORTENING;
+use crate::texture::wrap_index;
 use crate::view::{auto_frame, find_camera};
 
 /// A linear-light f64 image (rows top to bottom).
@@ -345,21 +346,6 @@ impl RefScene {
     }
 }
 
-fn wrap_f64(i: i64, n: u32, wrap: Wrap) -> usize {
-    let n = n as i64;
-    (match wrap {
-        Wrap::Repeat => i.rem_euclid(n),
-        Wrap::ClampToEdge => i.clamp(0, n - 1),
-        Wrap::MirroredRepeat => {
-            let m = i.rem_euclid(2 * n);
-            if m < n {
-                m
-            } else {
-                2 * n - 1 - m
-            }
-        }
-    }) as usize
-}
 
 /// glTF texture lookup in f64 (the reference's own; `filter` overrides the binding's when given).
 pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], filter: Option<Filter>) -> DVec4 {
@@ -374,7 +360,7 @@ pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], filter: Option<Fi
         return DVec4::ONE;
     }
     let texel = |x: i64, y: i64| {
-        let (x, y) = (wrap_f64(x, tex.width, b.wrap_s), wrap_f64(y, tex.height, b.wrap_t));
+        let (x, y) = (wrap_index(x, tex.width, b.wrap_s) as usize, wrap_index(y, tex.height, b.wrap_t) as usize);
         tex.texels[y * tex.width as usize + x].as_dvec4()
     };
     let (x, y) = (uv.x * tex.width as f64, uv.y * tex.height as f64);

@@ -4,9 +4,10 @@ use glam::{Vec2, Vec4};
 
 use crate::components::{Filter, Texture, TextureBinding, Wrap};
 
-/// Maps an integer texel coordinate into `0..n` by the wrap mode.
+/// Maps an integer texel coordinate into `0..n` by the wrap mode (shared with the f64 reference: an
+/// integer rule, not a numerical kernel).
 #[inline]
-fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
+pub fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
     let n = n as i64;
     let r = match wrap {
         Wrap::Repeat => i.rem_euclid(n),
