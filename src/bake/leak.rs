@@ -2,34 +2,62 @@
 //! from the point along its tangent plane; a point is invalid when one of them hits a back face
 //! (a triangle whose front side, by glTF winding, faces away from the point), as a point under a wall
 //! standing on the floor does.
+//!
+//! The probes of a whole tile are traced together: probe `k` of every sample point, then probe `k + 1`,
+//! so that neighbouring lanes of a packet are neighbouring points with the same direction. (Tracing them
+//! one point at a time, stopping at the first back face, made the probes most of a default bake's time.)
 
 use raylit_systems::bvh::{SceneBvh, TraversalCounts};
-use raylit_systems::ray::Ray;
+use raylit_systems::frame::{PacketStats, TraversalCounts64};
+use raylit_systems::packet::{intersect_rays, FALLBACK_LANES};
+use raylit_systems::ray::{Hit, Ray};
 use raylit_systems::surface::{offset_ray_origin, SurfacePoint};
+use raylit_systems::TracePath;
 
 use super::ao::tangent_frame;
 use super::lightmap::front_normal;
 
-/// Whether one of `rays` tangent-plane rays of `length` metres from `s` hits a back face first, and how
-/// many rays were traced (it stops at the first back face).
-pub(crate) fn inside_geometry(scene: &SceneBvh, s: &SurfacePoint, rays: u32, length: f32) -> (bool, u64) {
-    if rays == 0 || !(length > 0.0) {
-        return (false, 0);
-    }
+/// The `k`-th of `rays` tangent-plane probe rays of `length` metres from `s`.
+fn probe(s: &SurfacePoint, k: u32, rays: u32, length: f32) -> Ray {
     let (t, b) = tangent_frame(s.ng);
     // Leave on the front side of the surface: a tangent direction would pick a side by rounding.
     let origin = offset_ray_origin(s, s.ng);
-    let mut counts = TraversalCounts::default();
+    let phi = std::f32::consts::TAU * k as f32 / rays as f32;
+    Ray::new(origin, t * phi.cos() + b * phi.sin(), 0.0, length)
+}
+
+/// For each `(point, length)`, whether one of its `rays` probes hits a back face first. Returns the
+/// verdicts and the number of probe rays traced.
+pub(crate) fn inside_geometry(scene: &SceneBvh, path: TracePath, points: &[(SurfacePoint, f32)], rays: u32) -> (Vec<bool>, u64) {
+    let mut inside = vec![false; points.len()];
+    if rays == 0 || points.is_empty() {
+        return (inside, 0);
+    }
+    let live: Vec<usize> = (0..points.len()).filter(|&i| points[i].1 > 0.0).collect();
+    let mut probes = Vec::with_capacity(live.len() * rays as usize);
     for k in 0..rays {
-        let phi = std::f32::consts::TAU * k as f32 / rays as f32;
-        let d = t * phi.cos() + b * phi.sin();
-        let hit = scene.intersect(&Ray::new(origin, d, 0.0, length), &mut counts);
-        if hit.is_hit() {
-            let inst = &scene.instances[hit.instance as usize];
-            if front_normal(inst, hit.triangle).dot(d) > 0.0 {
-                return (true, k as u64 + 1);
+        probes.extend(live.iter().map(|&i| probe(&points[i].0, k, rays, points[i].1)));
+    }
+    let mut hits = vec![Hit::MISS; probes.len()];
+    match path.isa() {
+        Some(isa) => {
+            let (mut stats, mut totals) = (PacketStats::default(), TraversalCounts64::default());
+            intersect_rays(isa, scene, &probes, &[], &mut hits, None, &mut stats, &mut totals, FALLBACK_LANES);
+        }
+        None => {
+            let mut counts = TraversalCounts::default();
+            for (h, r) in hits.iter_mut().zip(&probes) {
+                *h = scene.intersect(r, &mut counts);
             }
         }
     }
-    (false, rays as u64)
+    for (j, (hit, ray)) in hits.iter().zip(&probes).enumerate() {
+        if hit.is_hit() {
+            let inst = &scene.instances[hit.instance as usize];
+            if front_normal(inst, hit.triangle).dot(ray.direction) > 0.0 {
+                inside[live[j % live.len()]] = true;
+            }
+        }
+    }
+    (inside, probes.len() as u64)
 }

@@ -9,7 +9,7 @@
 
 use glam::{DVec2, Vec3};
 use raylit_systems::bvh::Instance;
-use raylit_systems::surface::surface_point;
+use raylit_systems::surface::{surface_point, SurfacePoint};
 
 use super::ao::sample_seed;
 use super::dilate::{dilate, fill_unresolved};
@@ -101,20 +101,14 @@ impl LightmapPlan {
         let entity_bits = self.target.entity.to_bits().get();
         let mut states = vec![TEXEL_EMPTY; count];
         let mut stats = BakeStats::default();
-        let mut points = Vec::new();
-        let mut owner = Vec::new();
-        let mut consider = |local: usize, sample: u64, l: raster::Landing, stats: &mut BakeStats| {
+        // Every sample point of the tile first, then the leak probes of all of them in one stream.
+        let mut candidates: Vec<(SurfacePoint, f32)> = Vec::new();
+        let mut candidate_meta: Vec<(usize, u64)> = Vec::new();
+        let mut consider = |local: usize, sample: u64, l: raster::Landing| {
             let s = surface_point(inst, l.triangle, l.u, l.v, front_normal(inst, l.triangle));
-            stats.samples += 1;
             let length = self.leak_distance_texels * self.texel_metres[l.triangle as usize];
-            let (inside, rays) = inside_geometry(ctx.scene, &s, ctx.leak_rays, length);
-            stats.leak_rays += rays;
-            if inside {
-                stats.invalid_samples += 1;
-                return;
-            }
-            points.push(Point { s, instance: self.target.instance as u32, seed: sample_seed(entity_bits, sample) });
-            owner.push(local);
+            candidates.push((s, length));
+            candidate_meta.push((local, sample));
         };
         for y in y0..y1 {
             for x in x0..x1 {
@@ -125,7 +119,7 @@ impl LightmapPlan {
                     for i in 0..n {
                         let q = DVec2::new(x as f64 + (i as f64 + 0.5) / n as f64, y as f64 + (j as f64 + 0.5) / n as f64);
                         if let Some(l) = self.raster.locate(bin, q) {
-                            consider(local, first_sample + (j * n + i) as u64, l, &mut stats);
+                            consider(local, first_sample + (j * n + i) as u64, l);
                             landed = true;
                         }
                     }
@@ -133,10 +127,23 @@ impl LightmapPlan {
                 if landed {
                     states[local] = TEXEL_SAMPLED;
                 } else if let Some(l) = self.raster.nearest_overlapping(bin, x, y) {
-                    consider(local, first_sample, l, &mut stats);
+                    consider(local, first_sample, l);
                     states[local] = TEXEL_CONSERVATIVE;
                 }
             }
+        }
+        let (inside, leak_rays) = inside_geometry(ctx.scene, ctx.path, &candidates, ctx.leak_rays);
+        stats.samples += candidates.len() as u64;
+        stats.leak_rays += leak_rays;
+        let mut points = Vec::with_capacity(candidates.len());
+        let mut owner = Vec::with_capacity(candidates.len());
+        for (((s, _), &(local, sample)), &bad) in candidates.iter().zip(&candidate_meta).zip(&inside) {
+            if bad {
+                stats.invalid_samples += 1;
+                continue;
+            }
+            points.push(Point { s: *s, instance: self.target.instance as u32, seed: sample_seed(entity_bits, sample) });
+            owner.push(local);
         }
         let mut lit = Vec::new();
         ctx.light(&points, &mut lit, &mut stats);
