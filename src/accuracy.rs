@@ -190,7 +190,7 @@ pub fn accuracy_report(world: &mut World, base_settings: &RenderSettings, option
     for preset in BuildPreset::ALL {
         variants.push((format!("build preset {}", preset.name()), "build preset", true, RenderSettings { build_preset: preset, ..base_settings.clone() }));
     }
-    for order in [ShadowOrder::Pixel, ShadowOrder::Grouped] {
+    for order in ShadowOrder::ALL {
         variants.push((format!("shadow order {order:?}"), "shadow order", true, RenderSettings { shadow_order: order, ..base_settings.clone() }));
     }
     for path in trace_paths() {

@@ -41,7 +41,7 @@ use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::ray::Hit;
 use raylit_systems::schedule::{camera_block, resolve_view};
 use raylit_systems::shade_hits::shade_hits;
-use raylit_systems::trace_shadow_rays::grouped_order;
+use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
 use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
 
 /// How to profile.
@@ -77,6 +77,8 @@ pub struct TileRays {
     pub camera: RayBatch,
     pub shadow: ShadowRays,
     pub grouped: Vec<u32>,
+    pub by_light: Vec<u32>,
+    pub adaptive: Vec<u32>,
     pub pixel_order: Vec<u32>,
 }
 
@@ -118,8 +120,10 @@ pub fn prepare_frame(world: &mut World, settings: &RenderSettings) -> Result<Fra
             let mut skipped = SkipCounters::default();
             shade_hits(scene, &lights, settings.falloff, settings.background, &camera, &hits, 1.0, &mut radiance, &mut shadow, &mut skipped);
             let grouped = grouped_order(&shadow);
+            let by_light = by_light_order(&shadow);
+            let adaptive = adaptive_order(&shadow);
             let pixel_order = (0..shadow.len() as u32).collect();
-            (TileRays { tile: *tile, camera, shadow, grouped, pixel_order }, skipped)
+            (TileRays { tile: *tile, camera, shadow, grouped, by_light, adaptive, pixel_order }, skipped)
         })
         .collect();
     let mut skipped = SkipCounters::default();
@@ -254,6 +258,8 @@ pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder,
             let sequence = match order {
                 ShadowOrder::Pixel => &t.pixel_order,
                 ShadowOrder::Grouped => &t.grouped,
+                ShadowOrder::ByLight => &t.by_light,
+                ShadowOrder::Adaptive => &t.adaptive,
             };
             let mut visible = vec![false; rays.len()];
             let mut stats = PacketStats::default();
@@ -405,9 +411,12 @@ pub struct PathReport {
     pub shadow_mrays_per_s_stat: Stat,
     pub shadow_mrays_per_s_per_thread: f64,
     pub shadow_mrays_per_cpu_s: f64,
-    /// Shadow traversal per order: `pixel` and `grouped` (median Mrays/s).
+    /// Shadow traversal per order: `pixel`, `grouped`, `by_light` and `adaptive` (median Mrays/s; the orders are
+    /// computed before timing, so the grouping sort is not included).
     pub shadow_pixel_order_mrays_per_s: f64,
     pub shadow_grouped_order_mrays_per_s: f64,
+    pub shadow_by_light_order_mrays_per_s: f64,
+    pub shadow_adaptive_order_mrays_per_s: f64,
     pub primary_counts: CountsReport,
     pub shadow_counts: CountsReport,
     pub primary_packets: Option<PacketReport>,
@@ -481,9 +490,9 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
         primary: Vec<f64>,
         primary_thread: Vec<f64>,
         primary_cpu: Vec<f64>,
-        shadow: [Vec<f64>; 2],
-        shadow_thread: [Vec<f64>; 2],
-        shadow_cpu: [Vec<f64>; 2],
+        shadow: [Vec<f64>; 4],
+        shadow_thread: [Vec<f64>; 4],
+        shadow_cpu: [Vec<f64>; 4],
     }
     let mut samples: [Samples; 2] = Default::default();
     let mut films = [None, None];
@@ -504,7 +513,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
             s.primary.push(primary.mrays_per_s());
             s.primary_thread.push(primary.mrays_per_s_per_thread());
             s.primary_cpu.push(primary.mrays_per_cpu_s());
-            for (o, order) in [ShadowOrder::Pixel, ShadowOrder::Grouped].into_iter().enumerate() {
+            for (o, order) in ShadowOrder::ALL.into_iter().enumerate() {
                 let shadow = trace_shadow_pass(&frame_rays, path, order, fallback, false);
                 s.shadow[o].push(shadow.mrays_per_s());
                 s.shadow_thread[o].push(shadow.mrays_per_s_per_thread());
@@ -530,7 +539,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
         heatmaps.push((["single", "packet"][p].to_string(), frame.pixel_nodes.unwrap_or_default()));
     }
 
-    let order_index = if default_order == ShadowOrder::Pixel { 0 } else { 1 };
+    let order_index = ShadowOrder::ALL.iter().position(|&o| o == default_order).unwrap_or(0);
     let reports: Vec<PathReport> = (0..2)
         .map(|p| {
             let s = &samples[p];
@@ -557,6 +566,8 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
                 shadow_mrays_per_cpu_s: Stat::of(&s.shadow_cpu[order_index]).median,
                 shadow_pixel_order_mrays_per_s: Stat::of(&s.shadow[0]).median,
                 shadow_grouped_order_mrays_per_s: Stat::of(&s.shadow[1]).median,
+                shadow_by_light_order_mrays_per_s: Stat::of(&s.shadow[2]).median,
+                shadow_adaptive_order_mrays_per_s: Stat::of(&s.shadow[3]).median,
                 primary_counts: CountsReport::of(&primary.counts),
                 shadow_counts: CountsReport::of(&shadow.counts),
                 primary_packets: (p == 1).then(|| PacketReport::of(&primary.packets)),
@@ -678,6 +689,8 @@ impl std::fmt::Display for ProfileReport {
         row(f, "shadow Mrays/s per CPU second", format!("{:.2}", s.shadow_mrays_per_cpu_s), format!("{:.2}", p.shadow_mrays_per_cpu_s))?;
         row(f, "shadow Mrays/s, pixel order", format!("{:.2}", s.shadow_pixel_order_mrays_per_s), format!("{:.2}", p.shadow_pixel_order_mrays_per_s))?;
         row(f, "shadow Mrays/s, grouped order", format!("{:.2}", s.shadow_grouped_order_mrays_per_s), format!("{:.2}", p.shadow_grouped_order_mrays_per_s))?;
+        row(f, "shadow Mrays/s, by-light order", format!("{:.2}", s.shadow_by_light_order_mrays_per_s), format!("{:.2}", p.shadow_by_light_order_mrays_per_s))?;
+        row(f, "shadow Mrays/s, adaptive order", format!("{:.2}", s.shadow_adaptive_order_mrays_per_s), format!("{:.2}", p.shadow_adaptive_order_mrays_per_s))?;
         writeln!(f, "frame stages, ms (median; in-tile stages are thread time summed over tiles)")?;
         for (name, a, b) in [
             ("  BVH build", s.stages_ms.bvh_build, p.stages_ms.bvh_build),

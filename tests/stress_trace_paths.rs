@@ -46,7 +46,7 @@ fn every_path_preset_and_shadow_order_finds_identical_hits() {
         for preset in BuildPreset::ALL {
             configs.push((preset.name().to_string(), RenderSettings { build_preset: preset, ..s.settings.clone() }));
         }
-        for order in [ShadowOrder::Pixel, ShadowOrder::Grouped] {
+        for order in ShadowOrder::ALL {
             configs.push((format!("{order:?}"), RenderSettings { shadow_order: order, ..s.settings.clone() }));
         }
         configs.push(("no skips".into(), RenderSettings { skips: FeatureSkips::NONE, ..s.settings.clone() }));

@@ -32,6 +32,7 @@ pub(crate) struct Context<'a> {
     pub lights: &'a LightSet,
     pub falloff: Falloff,
     pub path: TracePath,
+    pub shadow_order: ShadowOrder,
     pub kind: BakeKind,
     pub ao: Option<AmbientOcclusion>,
     pub leak_rays: u32,
@@ -44,6 +45,7 @@ impl<'a> Context<'a> {
             lights: &p.lights,
             falloff: s.falloff,
             path: s.path,
+            shadow_order: s.shadow_order,
             kind: s.kind,
             ao: s.ambient_occlusion,
             leak_rays: s.leak_rays,
@@ -98,7 +100,7 @@ impl Context<'_> {
         let mut counts = TraversalCounts64::default();
         let start = std::time::Instant::now();
         let mut packets = PacketStats::default();
-        let occluded = trace_shadow_rays(self.scene, &mut shadow, ShadowOrder::Grouped, self.path, out, None, &mut counts, &mut packets);
+        let occluded = trace_shadow_rays(self.scene, &mut shadow, self.shadow_order, self.path, out, None, &mut counts, &mut packets);
         stats.shadow_seconds += start.elapsed().as_secs_f64();
         let ao_rays = shadow.light.iter().filter(|&&l| l == ao_light).count() as u64;
         let ao_blocked = shadow.light.iter().zip(&shadow.visible).filter(|(&l, &v)| l == ao_light && !v).count() as u64;

@@ -74,7 +74,7 @@ use std::time::Instant;
 use glam::Vec3;
 use hecs::{Entity, World};
 use rayon::prelude::*;
-use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError, TracePath};
+use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError, ShadowOrder, TracePath};
 
 pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport};
 pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, WriteOptions};
@@ -150,6 +150,8 @@ pub struct BakeSettings {
     pub build_preset: BuildPreset,
     /// How shadow rays are traced: SIMD packets by default (the result does not depend on it).
     pub path: TracePath,
+    /// Order the shadow-ray streams are traced in (the result does not depend on it).
+    pub shadow_order: ShadowOrder,
 }
 
 impl Default for BakeSettings {
@@ -168,6 +170,7 @@ impl Default for BakeSettings {
             tile_size: 32,
             build_preset: BuildPreset::default(),
             path: TracePath::Packet,
+            shadow_order: ShadowOrder::default(),
         }
     }
 }

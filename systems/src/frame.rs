@@ -39,11 +39,20 @@ impl TracePath {
 /// Order in which a tile's shadow rays are traced (the image does not depend on it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum ShadowOrder {
-    /// In the order shading emitted them (pixel order).
+    /// In the order shading emitted them (pixel order: the lights of one pixel interleaved).
     Pixel,
-    /// Grouped by light, then direction octant, then origin (Morton order).
-    #[default]
+    /// Grouped by light, then direction octant, then origin (Morton order), by a radix sort.
     Grouped,
+    /// Grouped by light only, pixel order within each light: one counting pass.
+    ByLight,
+    /// Per tile: `ByLight` when consecutive rays start close together (camera-coherent hits), else
+    /// `Grouped` (see `trace_shadow_rays::adaptive_order`).
+    #[default]
+    Adaptive,
+}
+
+impl ShadowOrder {
+    pub const ALL: [ShadowOrder; 4] = [ShadowOrder::Pixel, ShadowOrder::Grouped, ShadowOrder::ByLight, ShadowOrder::Adaptive];
 }
 
 /// Everything that decides what a frame looks like and how it is computed.

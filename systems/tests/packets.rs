@@ -210,7 +210,7 @@ fn whole_images_are_identical_single_vs_packet() {
     for instanced in [true, false] {
         let mut world = scenes::spheres_on_ground(3, 2, instanced);
         let mut reference = None;
-        for order in [ShadowOrder::Pixel, ShadowOrder::Grouped] {
+        for order in ShadowOrder::ALL {
             let mut paths = vec![TracePath::Single, TracePath::Packet];
             paths.extend(Isa::available().into_iter().map(TracePath::PacketIsa));
             for path in paths {
