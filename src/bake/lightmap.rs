@@ -110,8 +110,13 @@ impl LightmapPlan {
             candidates.push((s, length));
             candidate_meta.push((local, sample));
         };
-        for y in y0..y1 {
-            for x in x0..x1 {
+        // Texels in 4×4 blocks, so that each run of 16 sample points (a packet of shadow rays, once the
+        // stream is grouped by light) covers a compact patch, as the renderer's camera rays do. Measured
+        // on the bake bench: row order traced shadow rays at 0.87–1.05× the renderer's rate.
+        let blocks = (y0..y1).step_by(4).flat_map(|by| (x0..x1).step_by(4).map(move |bx| (bx, by)));
+        let texels = blocks.flat_map(|(bx, by)| (by..(by + 4).min(y1)).flat_map(move |y| (bx..(bx + 4).min(x1)).map(move |x| (x, y))));
+        for (x, y) in texels {
+            {
                 let local = ((y - y0) * w + (x - x0)) as usize;
                 let first_sample = (y as u64 * size as u64 + x as u64) * per_texel;
                 let mut landed = false;
