@@ -258,6 +258,23 @@ impl Blas {
     }
 }
 
+/// Query state that carries the traversal counters (for [`SceneBvh`]'s shared top-level walk).
+trait HasCounts {
+    fn counts(&mut self) -> &mut TraversalCounts;
+}
+
+impl HasCounts for &mut TraversalCounts {
+    fn counts(&mut self) -> &mut TraversalCounts {
+        self
+    }
+}
+
+impl HasCounts for (&mut Hit, &mut TraversalCounts) {
+    fn counts(&mut self) -> &mut TraversalCounts {
+        self.1
+    }
+}
+
 /// One mesh placed in the scene for this frame.
 #[derive(Clone, Debug)]
 pub struct Instance {
@@ -303,29 +320,11 @@ impl SceneBvh {
     /// The top-level part of [`SceneBvh::intersect`] for the subtree under TLAS node `root` (its box is
     /// tested here): updates `best` (whose `t` starts at `ray.t_max`). `top` is `TraversalRay::new(ray)`.
     pub fn intersect_from(&self, root: usize, ray: &Ray, top: &TraversalRay, best: &mut Hit, counts: &mut TraversalCounts) {
-        with_stack!(self.tlas_depth, stack, {
-            let mut sp = 1usize;
-            stack[0] = root as u32;
-            while sp > 0 {
-                sp -= 1;
-                let node = &self.tlas[stack[sp] as usize];
-                counts.nodes += 1;
-                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, cull_distance(best.t)).is_none() {
-                    continue;
-                }
-                if node.is_leaf() {
-                    for slot in node.first..node.first + node.count {
-                        let id = self.tlas_instances[slot as usize];
-                        let inst = &self.instances[id as usize];
-                        let local = self.local_ray(inst, ray, best.t);
-                        inst.blas.intersect_closest(&local, id, best, counts);
-                    }
-                } else {
-                    stack[sp] = node.first + 1;
-                    stack[sp + 1] = node.first;
-                    sp += 2;
-                }
-            }
+        self.walk_tlas(root, top, (best, counts), |(best, _)| cull_distance(best.t), |(best, counts), id| {
+            let inst = &self.instances[id as usize];
+            let local = self.local_ray(inst, ray, best.t);
+            inst.blas.intersect_closest(&local, id, best, counts);
+            false
         });
     }
 
@@ -340,21 +339,37 @@ impl SceneBvh {
 
     /// The top-level part of [`SceneBvh::occluded`] for the subtree under TLAS node `root`.
     pub fn occluded_from(&self, root: usize, ray: &Ray, top: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+        self.walk_tlas(root, top, counts, |_| top.t_max, |counts, id| {
+            let inst = &self.instances[id as usize];
+            inst.blas.occluded(&self.local_ray(inst, ray, ray.t_max), counts)
+        })
+    }
+
+    /// The top-level walk both queries share: visits every instance whose TLAS leaf box `top` enters
+    /// within `t_max(state)` (re-read at each node, so a closest-hit search narrows as it goes), calling
+    /// `visit(state, instance)`; stops early and returns `true` when a visit returns `true`.
+    #[inline(always)]
+    fn walk_tlas<S: HasCounts>(
+        &self,
+        root: usize,
+        top: &TraversalRay,
+        mut state: S,
+        t_max: impl Fn(&S) -> f32,
+        mut visit: impl FnMut(&mut S, u32) -> bool,
+    ) -> bool {
         with_stack!(self.tlas_depth, stack, {
             let mut sp = 1usize;
             stack[0] = root as u32;
             while sp > 0 {
                 sp -= 1;
                 let node = &self.tlas[stack[sp] as usize];
-                counts.nodes += 1;
-                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, top.t_max).is_none() {
+                state.counts().nodes += 1;
+                if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, t_max(&state)).is_none() {
                     continue;
                 }
                 if node.is_leaf() {
                     for slot in node.first..node.first + node.count {
-                        let inst = &self.instances[self.tlas_instances[slot as usize] as usize];
-                        let local = self.local_ray(inst, ray, ray.t_max);
-                        if inst.blas.occluded(&local, counts) {
+                        if visit(&mut state, self.tlas_instances[slot as usize]) {
                             return true;
                         }
                     }
