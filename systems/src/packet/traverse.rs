@@ -152,6 +152,45 @@ unsafe fn load3<B: Backend<K>, const K: usize>(a: &[f32; K], b: &[f32; K], c: &[
     [B::load(a), B::load(b), B::load(c)]
 }
 
+/// How a packet's lanes are traced, decided once for both queries: untraceable lanes in neither mask
+/// (they miss), lanes with a NaN `t_max` or non-finite set-up values traced one at a time (`single`),
+/// the rest by the packet kernels with their prepared values (`prepared`, `None` when no lane is left).
+struct LaneSplit<B: Backend<K>, const K: usize> {
+    /// Every lane the packet kernels start with (before set-up dropped any to `single`).
+    packet: Mask,
+    single: Mask,
+    prepared: Option<([B::F; 3], [B::F; 3], PreparedRays<B, K>, Mask)>,
+}
+
+#[inline(always)]
+unsafe fn split_lanes<B: Backend<K>, const K: usize>(scene: &SceneBvh, rays: &RayPacket<K>, mask: Mask) -> LaneSplit<B, K> {
+    let (mut packet, mut single) = (0, 0);
+    if !scene.tlas.is_empty() {
+        for i in lanes(mask) {
+            let r = rays.ray(i);
+            if !r.is_traceable() {
+                continue;
+            }
+            if r.t_max.is_nan() {
+                single |= 1 << i;
+            } else {
+                packet |= 1 << i;
+            }
+        }
+    }
+    let mut split = LaneSplit { packet, single, prepared: None };
+    if packet != 0 {
+        let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
+        let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
+        let (top, good) = simd::prepare_rays::<B, K>(origin, direction, B::load(&rays.t_min), packet);
+        split.single |= packet & !good;
+        if packet & good != 0 {
+            split.prepared = Some((origin, direction, top, packet & good));
+        }
+    }
+    split
+}
+
 /// Closest hits of the lanes of `mask`: writes those lanes of `out` (misses as [`Hit::MISS`]) and leaves
 /// the others untouched. Identical, lane by lane, to [`SceneBvh::intersect`].
 #[inline(always)]
@@ -168,31 +207,13 @@ pub unsafe fn intersect_packet<B: Backend<K>, const K: usize, const COUNT: bool>
         tr.lane_counts = [TraversalCounts::default(); K];
     }
     let mut best = Closest::<K>::new();
-    let mut packet = 0;
-    let mut single = 0;
-    if !scene.tlas.is_empty() {
-        for i in lanes(mask) {
-            let r = rays.ray(i);
-            if !r.is_traceable() {
-                continue;
-            }
-            best.set(i, Hit { t: r.t_max, ..Hit::MISS });
-            if r.t_max.is_nan() {
-                single |= 1 << i;
-            } else {
-                packet |= 1 << i;
-            }
-        }
+    let split = split_lanes::<B, K>(scene, rays, mask);
+    for i in lanes(split.packet | split.single) {
+        best.set(i, Hit { t: rays.ray(i).t_max, ..Hit::MISS });
     }
-    if packet != 0 {
-        let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
-        let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
-        let (top, good) = simd::prepare_rays::<B, K>(origin, direction, B::load(&rays.t_min), packet);
-        single |= packet & !good;
-        packet &= good;
-        if packet != 0 {
-            tlas_closest::<B, K, COUNT>(scene, rays, origin, direction, &top, &mut best, tr, packet);
-        }
+    let single = split.single;
+    if let Some((origin, direction, top, packet)) = split.prepared {
+        tlas_closest::<B, K, COUNT>(scene, rays, origin, direction, &top, &mut best, tr, packet);
     }
     for i in lanes(single) {
         let mut c = TraversalCounts::default();
@@ -400,31 +421,11 @@ pub unsafe fn occluded_packet<B: Backend<K>, const K: usize, const COUNT: bool>(
     if COUNT {
         tr.lane_counts = [TraversalCounts::default(); K];
     }
-    let mut packet = 0;
-    let mut single = 0;
     let mut occluded = 0;
-    if !scene.tlas.is_empty() {
-        for i in lanes(mask) {
-            let r = rays.ray(i);
-            if !r.is_traceable() {
-                continue;
-            }
-            if r.t_max.is_nan() {
-                single |= 1 << i;
-            } else {
-                packet |= 1 << i;
-            }
-        }
-    }
-    if packet != 0 {
-        let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
-        let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
-        let (top, good) = simd::prepare_rays::<B, K>(origin, direction, B::load(&rays.t_min), packet);
-        single |= packet & !good;
-        packet &= good;
-        if packet != 0 {
-            occluded |= tlas_occluded::<B, K, COUNT>(scene, rays, origin, direction, &top, tr, packet);
-        }
+    let split = split_lanes::<B, K>(scene, rays, mask);
+    let single = split.single;
+    if let Some((origin, direction, top, packet)) = split.prepared {
+        occluded |= tlas_occluded::<B, K, COUNT>(scene, rays, origin, direction, &top, tr, packet);
     }
     for i in lanes(single) {
         let mut c = TraversalCounts::default();
