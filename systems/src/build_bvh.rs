@@ -85,7 +85,7 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
         [t.v0.into(), t.v1.into(), t.v2.into()]
     });
     let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
-    Blas { nodes, triangles: triangles.collect(), triangle_ids, depth }
+    Blas::new(nodes, triangles.collect(), triangle_ids, depth)
 }
 
 /// Counters a caller can check to see that unchanged work was skipped.
@@ -204,7 +204,7 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
         nodes[i].lo = lo;
         nodes[i].hi = hi;
     }
-    Blas { nodes, triangles, triangle_ids: old.triangle_ids.clone(), depth: old.depth }
+    Blas::new(nodes, triangles, old.triangle_ids.clone(), old.depth)
 }
 
 /// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same

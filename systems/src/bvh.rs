@@ -13,8 +13,9 @@ use glam::{Affine3A, Mat3A, Vec3};
 use obvhs::bvh2::Bvh2;
 
 use crate::components::{Material, MeshData};
-use crate::intersect::{intersect_box, intersect_triangle, TraversalRay};
+use crate::intersect::{intersect_box, TraversalRay};
 use crate::ray::{gamma, Hit, Ray};
+use crate::wide_bvh::WideBvh;
 
 /// A binary BVH node: a box, and either two children (`count == 0`, children at `first`, `first + 1`)
 /// or a leaf of `count` primitives starting at `first`.
@@ -102,15 +103,19 @@ impl std::ops::AddAssign for TraversalCounts {
     }
 }
 
-/// Bottom-level BVH of one mesh, in the mesh's local space.
+/// Bottom-level BVH of one mesh, in the mesh's local space: the binary tree obvhs built (kept for
+/// refitting and for [`crate::build_bvh::sah_cost`]) and the 4-wide tree collapsed from it, which is
+/// the one every tracer walks ([`crate::wide_bvh`]).
 #[derive(Debug, Default)]
 pub struct Blas {
     pub nodes: Vec<BvhNode>,
-    /// Triangle vertices in BVH order.
+    /// Triangle vertices in binary-tree order.
     pub triangles: Vec<[Vec3; 3]>,
     /// Original triangle index of each entry of `triangles`.
     pub triangle_ids: Vec<u32>,
+    /// Depth of the binary tree.
     pub depth: usize,
+    pub wide: WideBvh,
 }
 
 /// Stack size that needs no allocation; deeper trees use a heap stack.
@@ -131,6 +136,12 @@ macro_rules! with_stack {
 }
 
 impl Blas {
+    /// A BLAS from a flattened binary tree (see [`flatten_bvh2`]); collapses the wide tree.
+    pub fn new(nodes: Vec<BvhNode>, triangles: Vec<[Vec3; 3]>, triangle_ids: Vec<u32>, depth: usize) -> Blas {
+        let wide = WideBvh::from_binary(&nodes, &triangles, &triangle_ids);
+        Blas { nodes, triangles, triangle_ids, depth, wide }
+    }
+
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
         self.nodes.first().map(|n| (n.lo, n.hi))
     }
@@ -139,122 +150,13 @@ impl Blas {
     /// hit wins under [`Hit::is_closer_than`]. Returns whether `best` changed.
     #[inline]
     pub fn intersect_closest(&self, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
-        self.intersect_closest_from(0, ray, instance, best, counts)
-    }
-
-    /// [`Blas::intersect_closest`] restricted to the subtree under node `root`, whose box the caller
-    /// has already found the ray to enter (the packet tracer's single-ray fallback starts here).
-    #[inline]
-    pub fn intersect_closest_from(
-        &self,
-        root: usize,
-        ray: &TraversalRay,
-        instance: u32,
-        best: &mut Hit,
-        counts: &mut TraversalCounts,
-    ) -> bool {
-        if self.nodes.is_empty() {
-            return false;
-        }
-        let mut found = false;
-        with_stack!(self.depth, stack, {
-            let mut sp = 0usize;
-            let mut index = root;
-            loop {
-                let node = &self.nodes[index];
-                counts.nodes += 1;
-                if node.is_leaf() {
-                    counts.leaves += 1;
-                    for slot in node.first as usize..(node.first + node.count) as usize {
-                        counts.triangles += 1;
-                        let [p0, p1, p2] = self.triangles[slot];
-                        if let Some(h) = intersect_triangle(ray, p0, p1, p2, best.t.next_up()) {
-                            let id = self.triangle_ids[slot];
-                            if Hit::is_closer_than(h.t, instance, id, best) {
-                                *best = Hit { t: h.t, instance, triangle: id, u: h.u, v: h.v };
-                                found = true;
-                            }
-                        }
-                    }
-                } else {
-                    let (l, r) = (node.first as usize, node.first as usize + 1);
-                    let cull = cull_distance(best.t);
-                    let tl = self.child_entry(l, ray, cull);
-                    let tr = self.child_entry(r, ray, cull);
-                    match (tl, tr) {
-                        (Some(a), Some(b)) => {
-                            let (near, far) = if b < a { (r, l) } else { (l, r) };
-                            stack[sp] = far as u32;
-                            sp += 1;
-                            index = near;
-                            continue;
-                        }
-                        (Some(_), None) => {
-                            index = l;
-                            continue;
-                        }
-                        (None, Some(_)) => {
-                            index = r;
-                            continue;
-                        }
-                        (None, None) => {}
-                    }
-                }
-                if sp == 0 {
-                    return found;
-                }
-                sp -= 1;
-                index = stack[sp] as usize;
-            }
-        })
-    }
-
-    #[inline(always)]
-    fn child_entry(&self, i: usize, ray: &TraversalRay, t_max: f32) -> Option<f32> {
-        let n = &self.nodes[i];
-        intersect_box(n.lo, n.hi, ray.origin, ray.inv_direction, ray.t_min, t_max)
+        self.wide.intersect_closest_from(self.wide.root, ray, instance, best, counts)
     }
 
     /// Whether any triangle blocks `ray` for `t` in `(t_min, t_max)`; stops at the first one found.
     #[inline]
     pub fn occluded(&self, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
-        self.occluded_from(0, ray, counts)
-    }
-
-    /// [`Blas::occluded`] restricted to the subtree under node `root` (its box is tested again).
-    #[inline]
-    pub fn occluded_from(&self, root: usize, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
-        if self.nodes.is_empty() {
-            return false;
-        }
-        with_stack!(self.depth, stack, {
-            let mut sp = 0usize;
-            stack[sp] = root as u32;
-            sp += 1;
-            while sp > 0 {
-                sp -= 1;
-                let node = &self.nodes[stack[sp] as usize];
-                counts.nodes += 1;
-                if intersect_box(node.lo, node.hi, ray.origin, ray.inv_direction, ray.t_min, ray.t_max).is_none() {
-                    continue;
-                }
-                if node.is_leaf() {
-                    counts.leaves += 1;
-                    for slot in node.first as usize..(node.first + node.count) as usize {
-                        counts.triangles += 1;
-                        let [p0, p1, p2] = self.triangles[slot];
-                        if intersect_triangle(ray, p0, p1, p2, ray.t_max).is_some() {
-                            return true;
-                        }
-                    }
-                } else {
-                    stack[sp] = node.first + 1;
-                    stack[sp + 1] = node.first;
-                    sp += 2;
-                }
-            }
-            false
-        })
+        self.wide.occluded_from(self.wide.root, ray, counts)
     }
 }
 

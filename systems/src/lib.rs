@@ -47,6 +47,7 @@ pub mod texture;
 pub mod trace_rays;
 pub mod trace_shadow_rays;
 pub mod view;
+pub mod wide_bvh;
 
 pub use build_bvh::{BuildPreset, BvhCache};
 pub use components::*;

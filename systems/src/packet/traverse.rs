@@ -12,7 +12,8 @@
 //! inner node descends first into the child that is nearer for most of the lanes that enter both. The
 //! result never depends on that order (see [`crate::bvh::CULL_PAD`]): packet hits equal single-ray hits.
 
-use crate::bvh::{cull_distance, Blas, SceneBvh, TraversalCounts};
+use crate::bvh::{cull_distance, SceneBvh, TraversalCounts};
+use crate::wide_bvh::{NodeRef, WideBvh, WideNode, N};
 use crate::frame::{PacketStats, TraversalCounts64};
 use crate::intersect::TraversalRay;
 use crate::ray::Hit;
@@ -46,14 +47,14 @@ pub struct Traversal<const K: usize> {
     pub fallback_below: u32,
     fell_back: bool,
     tlas_stack: Vec<(u32, Mask)>,
-    blas_stack: Vec<(u32, Mask)>,
+    blas_stack: Vec<(NodeRef, Mask)>,
     blas_t_near: Vec<[f32; K]>,
     triangle_hits: TriangleHitLanes<K>,
 }
 
 impl<const K: usize> Traversal<K> {
     pub fn new(scene: &SceneBvh, fallback_below: u32) -> Self {
-        let blas_depth = scene.instances.iter().map(|i| i.blas.depth).max().unwrap_or(0);
+        let blas_stack = scene.instances.iter().map(|i| i.blas.wide.stack_size()).max().unwrap_or(0);
         Self {
             stats: PacketStats { lanes: K as u32, ..Default::default() },
             totals: TraversalCounts64::default(),
@@ -61,8 +62,8 @@ impl<const K: usize> Traversal<K> {
             fallback_below,
             fell_back: false,
             tlas_stack: Vec::with_capacity(2 * scene.tlas_depth + 2),
-            blas_stack: vec![(0, 0); blas_depth + 2],
-            blas_t_near: vec![[0.0; K]; blas_depth + 2],
+            blas_stack: vec![(NodeRef::default(), 0); blas_stack],
+            blas_t_near: vec![[0.0; K]; blas_stack],
             triangle_hits: TriangleHitLanes::default(),
         }
     }
@@ -302,6 +303,79 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
     tr.tlas_stack = stack;
 }
 
+/// The children of a wide node that some lane of `m` enters before `t_max`: up to N (child, lanes,
+/// entry distances), in slot order; returns how many.
+#[inline(always)]
+unsafe fn enter_children<B: Backend<K>, const K: usize>(
+    boxes: &simd::BoxRays<B::F>,
+    node: &WideNode,
+    t_max: B::F,
+    m: Mask,
+    out: &mut [(NodeRef, Mask, B::F); N],
+) -> usize {
+    let mut n = 0;
+    for c in 0..N {
+        if !node.is_used(c) {
+            continue;
+        }
+        let (lo, hi) = node.bounds(c);
+        let (hit, t) = intersect_box_lanes::<B, K>(boxes, lo, hi, t_max, m);
+        if hit != 0 {
+            out[n] = (node.child[c], hit, t);
+            n += 1;
+        }
+    }
+    n
+}
+
+/// Tests the K lanes of `m` against the triangles of a leaf, block by block and triangle by triangle,
+/// each triangle against all the lanes at once. Returns the lanes hit, writing their hits to
+/// `tr.triangle_hits` one triangle at a time through `on_hit(hit lanes, triangle id, tr)`; `on_hit`
+/// returns the lanes that go on (closest hit: all; occlusion: those not yet blocked).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const ANY: bool>(
+    wide: &WideBvh,
+    leaf: NodeRef,
+    rays: &simd::TriangleRays<B, K>,
+    t_max: &[f32; K],
+    tr: &mut Traversal<K>,
+    best: Option<(&mut Closest<K>, u32)>,
+    mut m: Mask,
+) -> Mask {
+    let mut blocked = 0;
+    let mut best = best;
+    let mut limit = B::load(t_max);
+    for (b, valid) in leaf.blocks() {
+        let block = &wide.blocks[b];
+        for lane in lanes(valid) {
+            tr.count_triangle::<COUNT>(m);
+            let (p0, p1, p2) = (block.vertex(0, lane), block.vertex(1, lane), block.vertex(2, lane));
+            let hit = intersect_triangle_lanes::<B, K>(rays, p0, p1, p2, limit, &mut tr.triangle_hits, m);
+            if hit == 0 {
+                continue;
+            }
+            if ANY {
+                blocked |= hit;
+                m &= !hit;
+                if m == 0 {
+                    return blocked;
+                }
+            } else if let Some((best, instance)) = best.as_mut() {
+                let id = wide.ids[b * crate::wide_bvh::M + lane];
+                for i in lanes(hit) {
+                    let (t, u, v) = (tr.triangle_hits.t[i], tr.triangle_hits.u[i], tr.triangle_hits.v[i]);
+                    if Hit::is_closer_than(t, *instance, id, &best.hits.get(i)) {
+                        best.set(i, Hit { t, instance: *instance, triangle: id, u, v });
+                    }
+                }
+                limit = B::load(&best.t_limit);
+            }
+        }
+    }
+    blocked
+}
+
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
@@ -314,14 +388,15 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
     tr: &mut Traversal<K>,
     mask: Mask,
 ) {
-    let blas: &Blas = &inst.blas;
-    if blas.nodes.is_empty() {
+    let wide: &WideBvh = &inst.blas.wide;
+    if wide.is_empty() {
         return;
     }
     let mut sp = 0usize;
-    let mut node = 0usize;
+    let mut node = wide.root;
     let mut m = mask;
     let mut t_cull = B::load(&best.t_cull);
+    let mut kids = [(NodeRef::default(), 0, B::splat(0.0)); N];
     'outer: loop {
         if tr.below_threshold(m) {
             tr.fell_back = true;
@@ -330,63 +405,51 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
                 let mut h = best.get(i);
                 let lray = scene.local_ray(inst, &ray, h.t);
                 let mut c = TraversalCounts::default();
-                blas.intersect_closest_from(node, &lray, instance, &mut h, &mut c);
+                wide.intersect_closest_from(node, &lray, instance, &mut h, &mut c);
                 best.set(i, h);
                 tr.add_single::<COUNT>(i, c);
             }
             t_cull = B::load(&best.t_cull);
         } else {
             tr.count_nodes::<COUNT>(m);
-            let n = &blas.nodes[node];
-            if n.is_leaf() {
+            if node.is_leaf() {
                 tr.count_leaf::<COUNT>(m);
-                let mut t_limit = B::load(&best.t_limit);
-                for slot in n.first as usize..(n.first + n.count) as usize {
-                    tr.count_triangle::<COUNT>(m);
-                    let [p0, p1, p2] = blas.triangles[slot];
-                    let hit = intersect_triangle_lanes::<B, K>(&local.triangles, p0, p1, p2, t_limit, &mut tr.triangle_hits, m);
-                    if hit != 0 {
-                        let id = blas.triangle_ids[slot];
-                        for i in lanes(hit) {
-                            let (t, u, v) = (tr.triangle_hits.t[i], tr.triangle_hits.u[i], tr.triangle_hits.v[i]);
-                            if Hit::is_closer_than(t, instance, id, &best.hits.get(i)) {
-                                best.set(i, Hit { t, instance, triangle: id, u, v });
-                            }
-                        }
-                        t_limit = B::load(&best.t_limit);
-                        t_cull = B::load(&best.t_cull);
-                    }
-                }
+                let t_limit = best.t_limit;
+                leaf_triangles::<B, K, COUNT, false>(wide, node, &local.triangles, &t_limit, tr, Some((best, instance)), m);
+                t_cull = B::load(&best.t_cull);
             } else {
-                let (l, r) = (n.first as usize, n.first as usize + 1);
-                let (nl, nr) = (&blas.nodes[l], &blas.nodes[r]);
-                let (ml, tl) = intersect_box_lanes::<B, K>(&local.boxes, nl.lo, nl.hi, t_cull, m);
-                let (mr, t_r) = intersect_box_lanes::<B, K>(&local.boxes, nr.lo, nr.hi, t_cull, m);
-                if ml != 0 && mr != 0 {
-                    let both = ml & mr;
-                    let right_first = B::bits(B::lt(t_r, tl)) & both;
-                    let (near, m_near, far, m_far, t_far) = if 2 * right_first.count_ones() > both.count_ones() {
-                        (r, mr, l, ml, tl)
-                    } else {
-                        (l, ml, r, mr, t_r)
-                    };
-                    if sp == tr.blas_stack.len() {
-                        tr.blas_stack.push((0, 0));
-                        tr.blas_t_near.push([0.0; K]);
+                let n = enter_children::<B, K>(&local.boxes, &wide.nodes[node.index as usize], t_cull, m, &mut kids);
+                if n > 0 {
+                    // Nearest first for the packet's first lane that enters (the lanes of a packet are
+                    // neighbouring rays); children it misses after the ones it enters.
+                    let mut key = [f32::INFINITY; N];
+                    let mut tmp = [0f32; K];
+                    for (j, &(_, hit, t)) in kids[..n].iter().enumerate() {
+                        let lane = (hit & m).trailing_zeros() as usize;
+                        if (m.trailing_zeros() as usize) == lane {
+                            B::store(&mut tmp, t);
+                            key[j] = tmp[lane];
+                        }
                     }
-                    tr.blas_stack[sp] = (far as u32, m_far);
-                    B::store(&mut tr.blas_t_near[sp], t_far);
-                    sp += 1;
-                    node = near;
-                    m = m_near;
-                    continue;
-                } else if ml != 0 {
-                    node = l;
-                    m = ml;
-                    continue;
-                } else if mr != 0 {
-                    node = r;
-                    m = mr;
+                    for j in 1..n {
+                        let mut i = j;
+                        while i > 0 && key[i - 1] > key[i] {
+                            key.swap(i - 1, i);
+                            kids.swap(i - 1, i);
+                            i -= 1;
+                        }
+                    }
+                    for j in (1..n).rev() {
+                        if sp == tr.blas_stack.len() {
+                            tr.blas_stack.push((NodeRef::default(), 0));
+                            tr.blas_t_near.push([0.0; K]);
+                        }
+                        tr.blas_stack[sp] = (kids[j].0, kids[j].1);
+                        B::store(&mut tr.blas_t_near[sp], kids[j].2);
+                        sp += 1;
+                    }
+                    node = kids[0].0;
+                    m = kids[0].1;
                     continue;
                 }
             }
@@ -397,7 +460,7 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
             let (n, mm) = tr.blas_stack[sp];
             let alive = mm & B::bits(B::le(B::load(&tr.blas_t_near[sp]), t_cull));
             if alive != 0 {
-                node = n as usize;
+                node = n;
                 m = alive;
                 continue 'outer;
             }
@@ -531,13 +594,16 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
     tr: &mut Traversal<K>,
     mask: Mask,
 ) -> Mask {
-    let blas: &Blas = &inst.blas;
-    if blas.nodes.is_empty() {
+    let wide: &WideBvh = &inst.blas.wide;
+    if wide.is_empty() {
         return 0;
     }
+    let mut t_max_lanes = [0f32; K];
+    B::store(&mut t_max_lanes, t_max);
+    let mut kids = [(NodeRef::default(), 0, B::splat(0.0)); N];
     let mut alive = mask;
     let mut sp = 1usize;
-    tr.blas_stack[0] = (0, mask);
+    tr.blas_stack[0] = (wide.root, mask);
     while sp > 0 {
         sp -= 1;
         let (node, m) = tr.blas_stack[sp];
@@ -545,14 +611,13 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
         if m == 0 {
             continue;
         }
-        let node = node as usize;
         if tr.below_threshold(m) {
             tr.fell_back = true;
             for i in lanes(m) {
                 let ray = rays.ray(i);
                 let lray = scene.local_ray(inst, &ray, ray.t_max);
                 let mut c = TraversalCounts::default();
-                if blas.occluded_from(node, &lray, &mut c) {
+                if wide.occluded_from(node, &lray, &mut c) {
                     alive &= !(1 << i);
                 }
                 tr.add_single::<COUNT>(i, c);
@@ -563,34 +628,21 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
             continue;
         }
         tr.count_nodes::<COUNT>(m);
-        let n = &blas.nodes[node];
-        let (hit, _) = intersect_box_lanes::<B, K>(&local.boxes, n.lo, n.hi, t_max, m);
-        if hit == 0 {
-            continue;
-        }
-        if n.is_leaf() {
-            tr.count_leaf::<COUNT>(hit);
-            let mut active = hit;
-            for slot in n.first as usize..(n.first + n.count) as usize {
-                tr.count_triangle::<COUNT>(active);
-                let [p0, p1, p2] = blas.triangles[slot];
-                let blocked = intersect_triangle_lanes::<B, K>(&local.triangles, p0, p1, p2, t_max, &mut tr.triangle_hits, active);
-                active &= !blocked;
-                alive &= !blocked;
-                if active == 0 {
-                    break;
-                }
-            }
+        if node.is_leaf() {
+            tr.count_leaf::<COUNT>(m);
+            alive &= !leaf_triangles::<B, K, COUNT, true>(wide, node, &local.triangles, &t_max_lanes, tr, None, m);
             if alive == 0 {
                 break;
             }
         } else {
-            if sp + 2 > tr.blas_stack.len() {
-                tr.blas_stack.resize(sp + 2, (0, 0));
+            let n = enter_children::<B, K>(&local.boxes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
+            if sp + n > tr.blas_stack.len() {
+                tr.blas_stack.resize(sp + n, (NodeRef::default(), 0));
             }
-            tr.blas_stack[sp] = (n.first + 1, hit);
-            tr.blas_stack[sp + 1] = (n.first, hit);
-            sp += 2;
+            for &(child, hit, _) in kids[..n].iter().rev() {
+                tr.blas_stack[sp] = (child, hit);
+                sp += 1;
+            }
         }
     }
     mask & !alive

@@ -106,12 +106,28 @@ pub unsafe fn intersect_box_lanes<B: Backend<K>, const K: usize>(
     t_max: B::F,
     mask: u32,
 ) -> (u32, B::F) {
-    let t0x = B::mul(B::sub(B::splat(lo.x), r.ox), r.ix);
-    let t0y = B::mul(B::sub(B::splat(lo.y), r.oy), r.iy);
-    let t0z = B::mul(B::sub(B::splat(lo.z), r.oz), r.iz);
-    let t1x = B::mul(B::sub(B::splat(hi.x), r.ox), r.ix);
-    let t1y = B::mul(B::sub(B::splat(hi.y), r.oy), r.iy);
-    let t1z = B::mul(B::sub(B::splat(hi.z), r.oz), r.iz);
+    let lo = [B::splat(lo.x), B::splat(lo.y), B::splat(lo.z)];
+    let hi = [B::splat(hi.x), B::splat(hi.y), B::splat(hi.z)];
+    slab::<B, K>(r, lo, hi, t_max, mask)
+}
+
+/// The slab test with one box per lane (`lo[axis]`, `hi[axis]`): one ray against the N children of a
+/// [`crate::wide_bvh::WideNode`] when `r` holds that ray in every lane, K rays against one box when the
+/// box is splatted ([`intersect_box_lanes`]). Same operations as [`crate::intersect::intersect_box`].
+#[inline(always)]
+pub unsafe fn slab<B: Backend<K>, const K: usize>(
+    r: &BoxRays<B::F>,
+    lo: [B::F; 3],
+    hi: [B::F; 3],
+    t_max: B::F,
+    mask: u32,
+) -> (u32, B::F) {
+    let t0x = B::mul(B::sub(lo[0], r.ox), r.ix);
+    let t0y = B::mul(B::sub(lo[1], r.oy), r.iy);
+    let t0z = B::mul(B::sub(lo[2], r.oz), r.iz);
+    let t1x = B::mul(B::sub(hi[0], r.ox), r.ix);
+    let t1y = B::mul(B::sub(hi[1], r.oy), r.iy);
+    let t1z = B::mul(B::sub(hi[2], r.oz), r.iz);
     let near = (B::min(t0x, t1x), B::min(t0y, t1y), B::min(t0z, t1z));
     let far = (B::max(t0x, t1x), B::max(t0y, t1y), B::max(t0z, t1z));
     let t_near = B::max(B::max(B::max(near.0, near.1), near.2), r.t_min);
@@ -206,10 +222,47 @@ pub unsafe fn intersect_triangle_lanes<B: Backend<K>, const K: usize>(
     out: &mut TriangleHitLanes<K>,
     mask: u32,
 ) -> u32 {
-    // a = p0 - origin, per coordinate, then picked by the lane's axes: the same values as a[kx], ...
-    let (p0x, p0y, p0z) = r.axes.permute(p0);
-    let (p1x, p1y, p1z) = r.axes.permute(p1);
-    let (p2x, p2y, p2z) = r.axes.permute(p2);
+    // p[kx], p[ky], p[kz] per lane, by the lane's axes.
+    let (p0, p1, p2) = (r.axes.permute(p0), r.axes.permute(p1), r.axes.permute(p2));
+    watertight::<B, K>(r, p0, p1, p2, t_max, out, mask)
+}
+
+/// One ray (the same in every lane of `r`, whose axes are [`Axes::Uniform`] `k`) against the M = 4
+/// triangles of a [`crate::wide_bvh::Triangle4`] block, one per lane: the same test, operation for
+/// operation, so each lane's hit equals [`crate::intersect::intersect_triangle`]'s for that triangle.
+#[inline(always)]
+pub unsafe fn intersect_triangle4<B: Backend<4>>(
+    r: &TriangleRays<B, 4>,
+    k: [usize; 3],
+    block: &crate::wide_bvh::Triangle4,
+    t_max: B::F,
+    out: &mut TriangleHitLanes<4>,
+    mask: u32,
+) -> u32 {
+    let p0 = block_vertex::<B>(block, 0, k);
+    let p1 = block_vertex::<B>(block, 1, k);
+    let p2 = block_vertex::<B>(block, 2, k);
+    watertight::<B, 4>(r, p0, p1, p2, t_max, out, mask)
+}
+
+/// Vertex `j` of the four triangles of a block, permuted by `k` (no closure: see [`pick`]).
+#[inline(always)]
+unsafe fn block_vertex<B: Backend<4>>(block: &crate::wide_bvh::Triangle4, j: usize, [kx, ky, kz]: [usize; 3]) -> (B::F, B::F, B::F) {
+    (B::load(&block.v[j][kx]), B::load(&block.v[j][ky]), B::load(&block.v[j][kz]))
+}
+
+/// The watertight test on vertices already permuted by the lanes' axes (`(p[kx], p[ky], p[kz])`).
+#[inline(always)]
+unsafe fn watertight<B: Backend<K>, const K: usize>(
+    r: &TriangleRays<B, K>,
+    (p0x, p0y, p0z): (B::F, B::F, B::F),
+    (p1x, p1y, p1z): (B::F, B::F, B::F),
+    (p2x, p2y, p2z): (B::F, B::F, B::F),
+    t_max: B::F,
+    out: &mut TriangleHitLanes<K>,
+    mask: u32,
+) -> u32 {
+    // a = p0 - origin, per permuted coordinate: the same values as a[kx], ... in the scalar test.
     let (akx, aky, akz) = (B::sub(p0x, r.okx), B::sub(p0y, r.oky), B::sub(p0z, r.okz));
     let (bkx, bky, bkz) = (B::sub(p1x, r.okx), B::sub(p1y, r.oky), B::sub(p1z, r.okz));
     let (ckx, cky, ckz) = (B::sub(p2x, r.okx), B::sub(p2y, r.oky), B::sub(p2z, r.okz));
