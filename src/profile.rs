@@ -364,6 +364,10 @@ pub struct PacketReport {
     pub triangle_lane_utilisation: f64,
     /// Share of packets that dropped to single rays for part of their traversal.
     pub fallback_share: f64,
+    /// Single-ray walks started per packet (one per lane and subtree handed over).
+    pub single_walks_per_packet: f64,
+    /// Share of all node visits (counted per ray) made by those single-ray walks.
+    pub single_node_share: f64,
 }
 
 impl PacketReport {
@@ -376,6 +380,8 @@ impl PacketReport {
             node_lane_utilisation: ratio(s.node_active_lanes, s.node_visits) / k,
             triangle_lane_utilisation: ratio(s.triangle_active_lanes, s.triangle_tests) / k,
             fallback_share: ratio(s.fallbacks, s.packets),
+            single_walks_per_packet: ratio(s.single_walks, s.packets),
+            single_node_share: ratio(s.single_nodes, s.single_nodes + s.node_active_lanes),
         }
     }
 }
@@ -719,11 +725,14 @@ impl std::fmt::Display for ProfileReport {
             if let Some(r) = r {
                 writeln!(
                     f,
-                    "{name}: {} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays",
+                    "{name}: {} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays \
+                     ({:.1} single-ray walks per packet, making {:.0}% of node visits)",
                     r.packets,
                     100.0 * r.node_lane_utilisation,
                     100.0 * r.triangle_lane_utilisation,
-                    100.0 * r.fallback_share
+                    100.0 * r.fallback_share,
+                    r.single_walks_per_packet,
+                    100.0 * r.single_node_share
                 )?;
             }
         }

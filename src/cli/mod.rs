@@ -115,6 +115,9 @@ pub struct ProfileArgs {
     /// Timed rounds; medians and spreads are reported.
     #[arg(long, default_value_t = 3)]
     pub repeat: u32,
+    /// Packets hand their lanes to single rays below this many active lanes (1: never).
+    #[arg(long, default_value_t = raylit_systems::packet::FALLBACK_LANES)]
+    pub fallback_below: u32,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
     /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.

@@ -18,7 +18,7 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
     let settings = RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), ..Default::default() };
-    let options = ProfileOptions { threads: args.threads, repeat: args.repeat, ..Default::default() };
+    let options = ProfileOptions { threads: args.threads, repeat: args.repeat, fallback_below: args.fallback_below, ..Default::default() };
     let report = profile(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     println!("{report}");
     if let Some(path) = &args.json {

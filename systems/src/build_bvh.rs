@@ -39,6 +39,13 @@ impl BuildPreset {
     pub const ALL: [BuildPreset; 4] = [BuildPreset::Fastest, BuildPreset::Fast, BuildPreset::Medium, BuildPreset::Slow];
 
     pub fn params(self) -> BvhBuildParams {
+        let mut p = self.params_raw();
+        if let Ok(v) = std::env::var("RAYLIT_EXP_LEAF") { p.max_prims_per_leaf = v.parse().unwrap(); }
+        if let Ok(v) = std::env::var("RAYLIT_EXP_COST") { p.collapse_traversal_cost = v.parse().unwrap(); }
+        if std::env::var("RAYLIT_EXP_SPLIT").is_ok() { p.pre_split = true; }
+        p
+    }
+    fn params_raw(self) -> BvhBuildParams {
         match self {
             BuildPreset::Fastest => BvhBuildParams::fastest_build(),
             BuildPreset::Fast => BvhBuildParams::fast_build(),

@@ -324,6 +324,10 @@ pub struct PacketStats {
     pub triangle_active_lanes: u64,
     /// Packets that dropped to single rays for part of their traversal.
     pub fallbacks: u64,
+    /// Single-ray walks the packets started (one per lane and subtree handed over), and the node
+    /// visits those walks made.
+    pub single_walks: u64,
+    pub single_nodes: u64,
     pub lanes: u32,
 }
 
@@ -335,6 +339,8 @@ impl std::ops::AddAssign for PacketStats {
         self.triangle_tests += o.triangle_tests;
         self.triangle_active_lanes += o.triangle_active_lanes;
         self.fallbacks += o.fallbacks;
+        self.single_walks += o.single_walks;
+        self.single_nodes += o.single_nodes;
         self.lanes = self.lanes.max(o.lanes);
     }
 }

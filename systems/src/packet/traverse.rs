@@ -106,6 +106,8 @@ impl<const K: usize> Traversal<K> {
     #[inline(always)]
     fn add_single<const COUNT: bool>(&mut self, i: usize, c: TraversalCounts) {
         self.totals += c;
+        self.stats.single_walks += 1;
+        self.stats.single_nodes += c.nodes as u64;
         if COUNT {
             self.lane_counts[i] += c;
         }
