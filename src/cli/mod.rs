@@ -118,6 +118,10 @@ pub struct ProfileArgs {
     /// Packets hand their lanes to single rays below this many active lanes (1: never).
     #[arg(long, default_value_t = raylit_systems::packet::FALLBACK_LANES)]
     pub fallback_below: u32,
+    /// Packet instruction set (and so width K): scalar, sse2, avx2, avx512f or neon (default: the
+    /// widest this CPU has; one it lacks is refused).
+    #[arg(long)]
+    pub isa: Option<String>,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
     /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.

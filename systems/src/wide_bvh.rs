@@ -208,6 +208,16 @@ fn bits(mut mask: u32) -> impl Iterator<Item = usize> {
 }
 
 impl WideBvh {
+    /// Starts loading what a traversal will read of `r`: its node, or its first triangle block.
+    #[inline(always)]
+    pub fn prefetch(&self, r: NodeRef) {
+        if r.is_leaf() {
+            simd::prefetch(self.blocks.as_ptr().wrapping_add(r.index as usize), 3);
+        } else {
+            simd::prefetch(self.nodes.as_ptr().wrapping_add(r.index as usize), 2);
+        }
+    }
+
     /// Collapses a binary tree (children of inner node `i` at `first`, `first + 1`; leaf primitives
     /// contiguous in `triangles` / `ids`, in BVH order) into a 4-wide one. Each inner node takes its
     /// children's children, largest surface area first, until it has N; a subtree of at most M
@@ -346,7 +356,7 @@ impl WideBvh {
                 for (b, valid) in cur.blocks() {
                     counts.triangles += valid.count_ones();
                     let limit = B::splat(best.t.next_up());
-                    let hit = simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], limit, &mut out, valid);
+                    let hit = simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], limit, Some(&mut out), valid);
                     for lane in bits(hit) {
                         let id = self.ids[b * M + lane];
                         if Hit::is_closer_than(out.t[lane], instance, id, best) {
@@ -411,7 +421,6 @@ impl WideBvh {
             return false;
         }
         let lanes = RayLanes::<B>::new(ray);
-        let mut out = TriangleHitLanes::<4>::default();
         let mut inline = MaybeUninit::<[NodeRef; INLINE_STACK]>::uninit();
         let mut heap = Vec::new();
         let stack = stack_ptr(&mut inline, &mut heap, self.stack_size());
@@ -426,7 +435,7 @@ impl WideBvh {
                 counts.leaves += 1;
                 for (b, valid) in cur.blocks() {
                     counts.triangles += valid.count_ones();
-                    if simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], t_max, &mut out, valid) != 0 {
+                    if simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], t_max, None, valid) != 0 {
                         return true;
                     }
                 }

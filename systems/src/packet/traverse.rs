@@ -306,9 +306,12 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
 }
 
 /// The children of a wide node that some lane of `m` enters before `t_max`: up to N (child, lanes,
-/// entry distances), in slot order; returns how many.
+/// entry distances), in slot order; returns how many. Starts loading each of them: on spheres1m
+/// (1M triangles, 48 MB of nodes and blocks) this made packets 7–8% faster, primary and shadow; the
+/// same prefetch in the single-ray walk measured within noise, so that walk does without.
 #[inline(always)]
 unsafe fn enter_children<B: Backend<K>, const K: usize>(
+    wide: &WideBvh,
     boxes: &simd::BoxRays<B::F>,
     node: &WideNode,
     t_max: B::F,
@@ -323,11 +326,35 @@ unsafe fn enter_children<B: Backend<K>, const K: usize>(
         let (lo, hi) = node.bounds(c);
         let (hit, t) = intersect_box_lanes::<B, K>(boxes, lo, hi, t_max, m);
         if hit != 0 {
+            wide.prefetch(node.child[c]);
             out[n] = (node.child[c], hit, t);
             n += 1;
         }
     }
     n
+}
+
+/// Sorts the first `n` entered children nearest first for the first lane of `m` (the lanes of a packet
+/// are neighbouring rays); children that lane misses go after the ones it enters, in slot order.
+#[inline(always)]
+unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Mask, B::F); N], n: usize, m: Mask) {
+    let first = m.trailing_zeros();
+    let mut key = [f32::INFINITY; N];
+    let mut tmp = [0f32; K];
+    for (j, &(_, hit, t)) in kids[..n].iter().enumerate() {
+        if hit >> first & 1 != 0 {
+            B::store(&mut tmp, t);
+            key[j] = tmp[first as usize];
+        }
+    }
+    for j in 1..n {
+        let mut i = j;
+        while i > 0 && key[i - 1] > key[i] {
+            key.swap(i - 1, i);
+            kids.swap(i - 1, i);
+            i -= 1;
+        }
+    }
 }
 
 /// Tests the K lanes of `m` against the triangles of a leaf, block by block and triangle by triangle,
@@ -353,7 +380,11 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
         for lane in lanes(valid) {
             tr.count_triangle::<COUNT>(m);
             let (p0, p1, p2) = (block.vertex(0, lane), block.vertex(1, lane), block.vertex(2, lane));
-            let hit = intersect_triangle_lanes::<B, K>(rays, p0, p1, p2, limit, &mut tr.triangle_hits, m);
+            let hit = if ANY {
+                simd::triangle_blocks_lanes::<B, K>(rays, p0, p1, p2, limit, m)
+            } else {
+                intersect_triangle_lanes::<B, K>(rays, p0, p1, p2, limit, &mut tr.triangle_hits, m)
+            };
             if hit == 0 {
                 continue;
             }
@@ -420,27 +451,9 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
                 leaf_triangles::<B, K, COUNT, false>(wide, node, &local.triangles, &t_limit, tr, Some((best, instance)), m);
                 t_cull = B::load(&best.t_cull);
             } else {
-                let n = enter_children::<B, K>(&local.boxes, &wide.nodes[node.index as usize], t_cull, m, &mut kids);
+                let n = enter_children::<B, K>(wide, &local.boxes, &wide.nodes[node.index as usize], t_cull, m, &mut kids);
                 if n > 0 {
-                    // Nearest first for the packet's first lane that enters (the lanes of a packet are
-                    // neighbouring rays); children it misses after the ones it enters.
-                    let mut key = [f32::INFINITY; N];
-                    let mut tmp = [0f32; K];
-                    for (j, &(_, hit, t)) in kids[..n].iter().enumerate() {
-                        let lane = (hit & m).trailing_zeros() as usize;
-                        if (m.trailing_zeros() as usize) == lane {
-                            B::store(&mut tmp, t);
-                            key[j] = tmp[lane];
-                        }
-                    }
-                    for j in 1..n {
-                        let mut i = j;
-                        while i > 0 && key[i - 1] > key[i] {
-                            key.swap(i - 1, i);
-                            kids.swap(i - 1, i);
-                            i -= 1;
-                        }
-                    }
+                    order_children::<B, K>(&mut kids, n, m);
                     for j in (1..n).rev() {
                         if sp == tr.blas_stack.len() {
                             tr.blas_stack.push((NodeRef::default(), 0));
@@ -637,7 +650,9 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
                 break;
             }
         } else {
-            let n = enter_children::<B, K>(&local.boxes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
+            let n = enter_children::<B, K>(wide, &local.boxes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
+            // Slot order: sorting the children nearest (or farthest) first for the packet's first lane
+            // measured 14% slower on slivers and no faster on the sphere scenes (1T, AVX-512).
             if sp + n > tr.blas_stack.len() {
                 tr.blas_stack.resize(sp + n, (NodeRef::default(), 0));
             }

@@ -76,6 +76,20 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
     unsafe fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
 }
 
+/// Asks for the `lines` 64-byte cache lines from `p` on to be loaded into cache (a hint; no-op where
+/// the target has no stable prefetch instruction). Used on the children a traversal is about to visit:
+/// large trees are bound by the latency of node loads.
+#[inline(always)]
+pub fn prefetch<T>(p: *const T, lines: usize) {
+    #[cfg(target_arch = "x86_64")]
+    for l in 0..lines {
+        // SAFETY: a prefetch never faults, whatever the address.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((p as *const i8).wrapping_add(64 * l)) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, lines);
+}
+
 /// The lanes selected by `mask` get `new`, the others keep what `dst` holds.
 #[inline(always)]
 pub unsafe fn store_masked<B: Backend<K>, const K: usize>(dst: &mut [f32; K], new: B::F, mask: u32) {
@@ -224,19 +238,27 @@ pub unsafe fn intersect_triangle_lanes<B: Backend<K>, const K: usize>(
 ) -> u32 {
     // p[kx], p[ky], p[kz] per lane, by the lane's axes.
     let (p0, p1, p2) = (r.axes.permute(p0), r.axes.permute(p1), r.axes.permute(p2));
-    watertight::<B, K>(r, p0, p1, p2, t_max, out, mask)
+    watertight::<B, K>(r, p0, p1, p2, t_max, Some(out), mask)
+}
+
+/// [`intersect_triangle_lanes`] for occlusion: the lanes that hit, with no hit written.
+#[inline(always)]
+pub unsafe fn triangle_blocks_lanes<B: Backend<K>, const K: usize>(r: &TriangleRays<B, K>, p0: Vec3, p1: Vec3, p2: Vec3, t_max: B::F, mask: u32) -> u32 {
+    let (p0, p1, p2) = (r.axes.permute(p0), r.axes.permute(p1), r.axes.permute(p2));
+    watertight::<B, K>(r, p0, p1, p2, t_max, None, mask)
 }
 
 /// One ray (the same in every lane of `r`, whose axes are [`Axes::Uniform`] `k`) against the M = 4
 /// triangles of a [`crate::wide_bvh::Triangle4`] block, one per lane: the same test, operation for
 /// operation, so each lane's hit equals [`crate::intersect::intersect_triangle`]'s for that triangle.
+/// Hits are written to `out` when given (occlusion passes `None`).
 #[inline(always)]
 pub unsafe fn intersect_triangle4<B: Backend<4>>(
     r: &TriangleRays<B, 4>,
     k: [usize; 3],
     block: &crate::wide_bvh::Triangle4,
     t_max: B::F,
-    out: &mut TriangleHitLanes<4>,
+    out: Option<&mut TriangleHitLanes<4>>,
     mask: u32,
 ) -> u32 {
     let p0 = block_vertex::<B>(block, 0, k);
@@ -259,7 +281,7 @@ unsafe fn watertight<B: Backend<K>, const K: usize>(
     (p1x, p1y, p1z): (B::F, B::F, B::F),
     (p2x, p2y, p2z): (B::F, B::F, B::F),
     t_max: B::F,
-    out: &mut TriangleHitLanes<K>,
+    out: Option<&mut TriangleHitLanes<K>>,
     mask: u32,
 ) -> u32 {
     // a = p0 - origin, per permuted coordinate: the same values as a[kx], ... in the scalar test.
@@ -334,9 +356,11 @@ unsafe fn watertight<B: Backend<K>, const K: usize>(
     if hit == 0 {
         return 0;
     }
-    store_masked::<B, K>(&mut out.t, t, hit);
-    store_masked::<B, K>(&mut out.u, B::mul(e1, inv_det), hit);
-    store_masked::<B, K>(&mut out.v, B::mul(e2, inv_det), hit);
+    if let Some(out) = out {
+        store_masked::<B, K>(&mut out.t, t, hit);
+        store_masked::<B, K>(&mut out.u, B::mul(e1, inv_det), hit);
+        store_masked::<B, K>(&mut out.v, B::mul(e2, inv_det), hit);
+    }
     hit
 }
 
@@ -516,6 +540,7 @@ mod tests {
                 let hit = intersect_triangle_lanes::<B, K>(&p.triangles, tri[0], tri[1], tri[2], B::load(&t_max), &mut out, mask);
                 let hit_s = intersect_triangle_lanes::<Scalar, K>(&ps.triangles, tri[0], tri[1], tri[2], t_max, &mut out_s, mask);
                 assert_eq!(hit, hit_s);
+                assert_eq!(hit, triangle_blocks_lanes::<B, K>(&p.triangles, tri[0], tri[1], tri[2], B::load(&t_max), mask));
                 assert_eq!(hit & !mask, 0);
                 for i in 0..K {
                     let want = intersect_triangle(&tr[i], tri[0], tri[1], tri[2], tr[i].t_max);
