@@ -26,6 +26,14 @@ use crate::bvh::{flatten_bvh2, Blas, Instance, SceneBvh};
 use crate::components::{is_degenerate_triangle, DeformingMesh, Material, Mesh, MeshData, WorldTransform};
 
 /// obvhs build presets (quality against build time). None of them changes what a ray hits.
+///
+/// `Medium`, the default, is obvhs's `medium_build` with its spatial pre-splits turned on (obvhs
+/// turns them on only from `slow_build`): a triangle whose box is much larger than its area is
+/// referenced from several leaves with smaller boxes, so a ray passing near a long thin triangle
+/// no longer enters its whole box (Embree's high-quality builder, the one the peers' figures use,
+/// splits spatially too). Measured with `raylit profile`, 1 thread, 1024×768, side by side: slivers
+/// packet primary 1.42 → 1.73 Mrays/s and shadow 1.22 → 1.34, whole frame 1175 → 1023 ms, build
+/// 95 → 93 ms; the sphere scenes within noise either way.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum BuildPreset {
     Fastest,
@@ -39,17 +47,10 @@ impl BuildPreset {
     pub const ALL: [BuildPreset; 4] = [BuildPreset::Fastest, BuildPreset::Fast, BuildPreset::Medium, BuildPreset::Slow];
 
     pub fn params(self) -> BvhBuildParams {
-        let mut p = self.params_raw();
-        if let Ok(v) = std::env::var("RAYLIT_EXP_LEAF") { p.max_prims_per_leaf = v.parse().unwrap(); }
-        if let Ok(v) = std::env::var("RAYLIT_EXP_COST") { p.collapse_traversal_cost = v.parse().unwrap(); }
-        if std::env::var("RAYLIT_EXP_SPLIT").is_ok() { p.pre_split = true; }
-        p
-    }
-    fn params_raw(self) -> BvhBuildParams {
         match self {
             BuildPreset::Fastest => BvhBuildParams::fastest_build(),
             BuildPreset::Fast => BvhBuildParams::fast_build(),
-            BuildPreset::Medium => BvhBuildParams::medium_build(),
+            BuildPreset::Medium => BvhBuildParams { pre_split: true, ..BvhBuildParams::medium_build() },
             BuildPreset::Slow => BvhBuildParams::slow_build(),
         }
     }
@@ -66,7 +67,7 @@ impl BuildPreset {
 
 /// Builds the bottom-level BVH of one mesh. Degenerate triangles ([`is_degenerate_triangle`]: a
 /// non-finite vertex or zero area) are left out of the tree: they can never be hit, and a NaN vertex
-/// makes obvhs's builder panic. `mesh.triangle_count() - blas.triangles.len()` says how many went.
+/// makes obvhs's builder panic. `mesh.triangle_count() - blas.distinct_triangles` says how many went.
 /// A mesh with no other triangle gives an empty `Blas` (its instance is then left out of the frame).
 /// The mesh must pass [`MeshData::validate`] (`build_bvh` checks).
 pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
@@ -321,7 +322,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     }).collect();
     cache.counters.blas_builds += built.len() as u64;
     for (m, b) in &built {
-        cache.counters.dropped_triangles += (m.triangle_count() - b.triangles.len()) as u64;
+        cache.counters.dropped_triangles += (m.triangle_count() - b.distinct_triangles) as u64;
     }
     for (m, b) in built {
         cache.blas.insert(Arc::as_ptr(&m) as usize, (Arc::downgrade(&m), Arc::new(b)));

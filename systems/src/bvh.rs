@@ -109,13 +109,16 @@ impl std::ops::AddAssign for TraversalCounts {
 #[derive(Debug, Default)]
 pub struct Blas {
     pub nodes: Vec<BvhNode>,
-    /// Triangle vertices in binary-tree order.
+    /// Triangle vertices in binary-tree order (a triangle the builder pre-split is listed once per
+    /// leaf that holds a piece of it).
     pub triangles: Vec<[Vec3; 3]>,
     /// Original triangle index of each entry of `triangles`.
     pub triangle_ids: Vec<u32>,
     /// Depth of the binary tree.
     pub depth: usize,
     pub wide: WideBvh,
+    /// How many different triangles the tree holds.
+    pub distinct_triangles: usize,
 }
 
 /// Stack size that needs no allocation; deeper trees use a heap stack.
@@ -139,7 +142,9 @@ impl Blas {
     /// A BLAS from a flattened binary tree (see [`flatten_bvh2`]); collapses the wide tree.
     pub fn new(nodes: Vec<BvhNode>, triangles: Vec<[Vec3; 3]>, triangle_ids: Vec<u32>, depth: usize) -> Blas {
         let wide = WideBvh::from_binary(&nodes, &triangles, &triangle_ids);
-        Blas { nodes, triangles, triangle_ids, depth, wide }
+        let mut seen = vec![false; triangle_ids.iter().max().map_or(0, |&m| m as usize + 1)];
+        let distinct_triangles = triangle_ids.iter().filter(|&&id| !std::mem::replace(&mut seen[id as usize], true)).count();
+        Blas { nodes, triangles, triangle_ids, depth, wide, distinct_triangles }
     }
 
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
@@ -294,6 +299,6 @@ impl SceneBvh {
     }
 
     pub fn triangle_count(&self) -> usize {
-        self.instances.iter().map(|i| i.blas.triangles.len()).sum()
+        self.instances.iter().map(|i| i.blas.distinct_triangles).sum()
     }
 }

@@ -252,26 +252,31 @@ impl WideBvh {
 
         // Work list: (binary node, wide node and slot to write its reference into, depth).
         let mut work: Vec<(usize, Option<(usize, usize)>, usize)> = vec![(0, None, 1)];
+        let mut scratch = (Vec::new(), Vec::new());
+        w.nodes.reserve(nodes.len() / 3 + 1);
+        w.blocks.reserve(triangles.len() / M + 1);
+        w.ids.reserve(triangles.len() + triangles.len() / 2);
         while let Some((i, parent, depth)) = work.pop() {
             let r = if is_leaf(i) {
-                w.push_leaf(nodes, triangles, ids, i)
+                w.push_leaf(nodes, triangles, ids, i, &mut scratch)
             } else {
                 w.depth = w.depth.max(depth);
-                let mut kids = vec![nodes[i].first as usize, nodes[i].first as usize + 1];
-                while kids.len() < N {
-                    let Some(j) = (0..kids.len())
-                        .filter(|&j| !is_leaf(kids[j]))
-                        .max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])))
+                let mut kids = [nodes[i].first as usize, nodes[i].first as usize + 1, 0, 0];
+                let mut n = 2;
+                while n < N {
+                    let Some(j) = (0..n).filter(|&j| !is_leaf(kids[j])).max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])))
                     else {
                         break;
                     };
                     let c = kids[j];
+                    kids.copy_within(j + 1..n, j + 2);
                     kids[j] = nodes[c].first as usize;
-                    kids.insert(j + 1, nodes[c].first as usize + 1);
+                    kids[j + 1] = nodes[c].first as usize + 1;
+                    n += 1;
                 }
                 let index = w.nodes.len();
                 w.nodes.push(WideNode::EMPTY);
-                for (slot, &c) in kids.iter().enumerate() {
+                for (slot, &c) in kids[..n].iter().enumerate() {
                     for axis in 0..3 {
                         w.nodes[index].lo[axis][slot] = nodes[c].lo[axis];
                         w.nodes[index].hi[axis][slot] = nodes[c].hi[axis];
@@ -288,11 +293,19 @@ impl WideBvh {
         w
     }
 
-    /// Appends the triangles under binary node `i` as one leaf.
-    fn push_leaf(&mut self, nodes: &[BvhNode], triangles: &[[Vec3; 3]], ids: &[u32], i: usize) -> NodeRef {
+    /// Appends the triangles under binary node `i` as one leaf (`scratch`: reused buffers).
+    fn push_leaf(
+        &mut self,
+        nodes: &[BvhNode],
+        triangles: &[[Vec3; 3]],
+        ids: &[u32],
+        i: usize,
+        (slots, stack): &mut (Vec<usize>, Vec<usize>),
+    ) -> NodeRef {
         let first = self.blocks.len();
-        let mut slots = Vec::new();
-        let mut stack = vec![i];
+        slots.clear();
+        stack.clear();
+        stack.push(i);
         while let Some(j) = stack.pop() {
             let n = nodes[j];
             if n.is_leaf() {
@@ -515,6 +528,8 @@ mod tests {
                 }
             }
             assert!(seen.iter().all(|&s| s == 1 || split && s > 1), "{preset:?}: every triangle in one leaf (pre-split: at least one)");
+            assert_eq!(blas.distinct_triangles, mesh.triangle_count(), "{preset:?}: pieces of a split triangle count once");
+            assert_eq!(split, blas.triangles.len() > mesh.triangle_count(), "{preset:?}: this soup has triangles worth splitting");
             assert!(w.depth < blas.depth);
         }
     }
