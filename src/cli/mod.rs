@@ -122,6 +122,9 @@ pub struct ProfileArgs {
     /// widest this CPU has; one it lacks is refused).
     #[arg(long)]
     pub isa: Option<String>,
+    /// BVH build preset: fastest, fast, medium or slow.
+    #[arg(long, default_value = "medium")]
+    pub bvh: String,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
     /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.

@@ -6,6 +6,7 @@ use raylit::profile::{profile, ProfileOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
 use raylit_systems::packet::Isa;
+use raylit_systems::BuildPreset;
 
 use super::{camera_entity, CliError, ProfileArgs};
 
@@ -18,7 +19,11 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     }
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
-    let settings = RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), ..Default::default() };
+    let build_preset = BuildPreset::ALL.into_iter().find(|p| p.name() == args.bvh).ok_or_else(|| {
+        CliError::usage(format!("--bvh {}: not one of {}", args.bvh, BuildPreset::ALL.map(|p| p.name()).join(", ")))
+    })?;
+    let settings =
+        RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), build_preset, ..Default::default() };
     let isa = match args.isa.as_deref() {
         None => None,
         Some(name) => {

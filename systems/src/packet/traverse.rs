@@ -19,7 +19,7 @@ use crate::intersect::TraversalRay;
 use crate::ray::Hit;
 
 use super::simd::{
-    self, intersect_box_lanes, intersect_triangle_lanes, Backend, PreparedRays, TriangleHitLanes,
+    self, intersect_box_lanes, Backend, PreparedRays, TriangleHitLanes,
 };
 use super::{HitPacket, Mask, RayPacket};
 
@@ -358,9 +358,10 @@ unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Ma
 }
 
 /// Tests the K lanes of `m` against the triangles of a leaf, block by block and triangle by triangle,
-/// each triangle against all the lanes at once. Returns the lanes hit, writing their hits to
-/// `tr.triangle_hits` one triangle at a time through `on_hit(hit lanes, triangle id, tr)`; `on_hit`
-/// returns the lanes that go on (closest hit: all; occlusion: those not yet blocked).
+/// each triangle against all the lanes at once, below the per-lane limits `t_max`.
+/// - `ANY` (occlusion): a lane stops at its first hit; returns the lanes hit.
+/// - otherwise (closest hit): `best` = (the lanes' best hits, instance) is updated under
+///   [`Hit::is_closer_than`], and the limits narrow as hits are found; returns 0.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const ANY: bool>(
@@ -379,12 +380,8 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
         let block = &wide.blocks[b];
         for lane in lanes(valid) {
             tr.count_triangle::<COUNT>(m);
-            let (p0, p1, p2) = (block.vertex(0, lane), block.vertex(1, lane), block.vertex(2, lane));
-            let hit = if ANY {
-                simd::triangle_blocks_lanes::<B, K>(rays, p0, p1, p2, limit, m)
-            } else {
-                intersect_triangle_lanes::<B, K>(rays, p0, p1, p2, limit, &mut tr.triangle_hits, m)
-            };
+            let out = if ANY { None } else { Some(&mut tr.triangle_hits) };
+            let hit = simd::intersect_block_triangle_lanes::<B, K>(rays, block, lane, limit, out, m);
             if hit == 0 {
                 continue;
             }

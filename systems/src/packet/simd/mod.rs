@@ -184,6 +184,20 @@ impl<B: Backend<K>, const K: usize> Axes<B, K> {
             }
         }
     }
+
+    /// [`Axes::permute`] of vertex `j` of triangle `t` of a block, read straight from the block (one
+    /// broadcast load per coordinate, no detour through a `Vec3`).
+    #[inline(always)]
+    unsafe fn permute_block(&self, block: &crate::wide_bvh::Triangle4, j: usize, t: usize) -> (B::F, B::F, B::F) {
+        let v = &block.v[j];
+        match self {
+            Axes::Uniform([kx, ky, kz]) => (B::splat(v[*kx][t]), B::splat(v[*ky][t]), B::splat(v[*kz][t])),
+            Axes::PerLane(m) => {
+                let (x, y, z) = (B::splat(v[0][t]), B::splat(v[1][t]), B::splat(v[2][t]));
+                (pick::<B, K>(m[0], x, y, z), pick::<B, K>(m[1], x, y, z), pick::<B, K>(m[2], x, y, z))
+            }
+        }
+    }
 }
 
 /// `x`, `y` or `z` per lane, by the masks `(axis == 0, axis == 1)`.
@@ -241,11 +255,19 @@ pub unsafe fn intersect_triangle_lanes<B: Backend<K>, const K: usize>(
     watertight::<B, K>(r, p0, p1, p2, t_max, Some(out), mask)
 }
 
-/// [`intersect_triangle_lanes`] for occlusion: the lanes that hit, with no hit written.
+/// [`intersect_triangle_lanes`] for triangle `t` of a leaf block, writing hits to `out` when given
+/// (occlusion passes `None`).
 #[inline(always)]
-pub unsafe fn triangle_blocks_lanes<B: Backend<K>, const K: usize>(r: &TriangleRays<B, K>, p0: Vec3, p1: Vec3, p2: Vec3, t_max: B::F, mask: u32) -> u32 {
-    let (p0, p1, p2) = (r.axes.permute(p0), r.axes.permute(p1), r.axes.permute(p2));
-    watertight::<B, K>(r, p0, p1, p2, t_max, None, mask)
+pub unsafe fn intersect_block_triangle_lanes<B: Backend<K>, const K: usize>(
+    r: &TriangleRays<B, K>,
+    block: &crate::wide_bvh::Triangle4,
+    t: usize,
+    t_max: B::F,
+    out: Option<&mut TriangleHitLanes<K>>,
+    mask: u32,
+) -> u32 {
+    let (p0, p1, p2) = (r.axes.permute_block(block, 0, t), r.axes.permute_block(block, 1, t), r.axes.permute_block(block, 2, t));
+    watertight::<B, K>(r, p0, p1, p2, t_max, out, mask)
 }
 
 /// One ray (the same in every lane of `r`, whose axes are [`Axes::Uniform`] `k`) against the M = 4
@@ -540,7 +562,17 @@ mod tests {
                 let hit = intersect_triangle_lanes::<B, K>(&p.triangles, tri[0], tri[1], tri[2], B::load(&t_max), &mut out, mask);
                 let hit_s = intersect_triangle_lanes::<Scalar, K>(&ps.triangles, tri[0], tri[1], tri[2], t_max, &mut out_s, mask);
                 assert_eq!(hit, hit_s);
-                assert_eq!(hit, triangle_blocks_lanes::<B, K>(&p.triangles, tri[0], tri[1], tri[2], B::load(&t_max), mask));
+                // The same triangle read from a leaf block (lane 2 of 4), with and without hits written.
+                let mut block = crate::wide_bvh::Triangle4::default();
+                for (j, v) in tri.iter().enumerate() {
+                    for axis in 0..3 {
+                        block.v[j][axis] = [rng.f32(), rng.f32(), v[axis], rng.f32()];
+                    }
+                }
+                let mut out_b = TriangleHitLanes::<K> { t: [SENTINEL; K], u: [SENTINEL; K], v: [SENTINEL; K] };
+                assert_eq!(hit, intersect_block_triangle_lanes::<B, K>(&p.triangles, &block, 2, B::load(&t_max), Some(&mut out_b), mask));
+                assert_eq!(out_b, out);
+                assert_eq!(hit, intersect_block_triangle_lanes::<B, K>(&p.triangles, &block, 2, B::load(&t_max), None, mask));
                 assert_eq!(hit & !mask, 0);
                 for i in 0..K {
                     let want = intersect_triangle(&tr[i], tri[0], tri[1], tri[2], tr[i].t_max);
