@@ -46,18 +46,19 @@ pub fn first_lanes(n: usize) -> Mask {
 /// Below this many active lanes, a packet hands its remaining lanes to the single-ray traversal for the
 /// rest of the subtree (Embree's hybrid traversal does the same).
 ///
-/// Measured with `benches/primary_single_vs_packet.rs` (1 thread, AVX-512 K = 16, 320×240, on a shared
-/// and busy 2-core Xeon; Mrays/s, criterion median; single rays for scale):
+/// Re-measured on the 4-wide BVH with `raylit profile S.glb --threads 1 --repeat 3 --fallback-below N`
+/// (AVX-512 K = 16, 1024×768, peers' scenes; packet Mrays/s, primary / shadow; shared 2-core Xeon,
+/// rounds ±5 %):
 ///
-/// | fallback below | 1 (never) | 2 | 3 | 4 | 6 | 8 | 16 | single rays |
-/// |---|---:|---:|---:|---:|---:|---:|---:|---:|
-/// | spheres (48k tris) | 5.09 | 5.91 | 5.70 | 4.12 | 4.06 | 3.19 | 1.74 | 1.14 |
-/// | spheres, 36 instances | 5.77 | 5.13 | 5.70 | 5.15 | 4.18 | 3.20 | 2.14 | 1.11 |
-/// | slivers (25k needles) | 1.21 | 1.28 | 1.05 | 0.99 | 0.79 | 0.60 | 0.19 | 0.23 |
+/// | fallback below | 1 (never) | 2 | 3 | 4 | 6 |
+/// |---|---:|---:|---:|---:|---:|
+/// | spheres1m | 7.69 / 5.48 | 7.68 / 6.58 | 7.29 / 6.36 | 6.80 / 6.20 | 6.41 / 5.68 |
+/// | slivers | 1.38 / 1.25 | 1.44 / 1.23 | 1.22 / 1.11 | 1.35 / 1.06 | 0.89 / 0.87 |
 ///
-/// Dropping out early never paid: a packet node visit with 2–3 live lanes is still cheaper than 2–3
-/// single-ray visits here (the single-ray path re-derives per-ray state per instance and tests one
-/// box at a time). 2 is the best or within noise of the best on all three; see NOTES-packet.md.
+/// 2 is the best or within noise of it on both, as it was on the binary tree before (criterion, 320×240:
+/// 5.91 against 5.09 never / 4.12 at 4 lanes on 48k-triangle spheres, 1.28 against 1.21 / 0.99 on slivers).
+/// Also tried: a higher threshold at leaves only (single rays test 4 triangles at once there), 3–6
+/// lanes: 2–12 % slower on both scenes, since each single-ray walk re-derives its ray's set-up.
 pub const FALLBACK_LANES: u32 = 2;
 
 /// K rays, structure of arrays. Lanes outside the mask that goes with a packet hold arbitrary values.
