@@ -482,6 +482,9 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
 }
 
 /// Occlusion of the lanes of `mask`: returns the lanes that something blocks (a subset of `mask`).
+///
+/// Tried and dropped: testing each packet first against the triangle that last blocked a shadow ray
+/// of the stream (an occluder cache): +1.5 % on slivers, +3 % on the sphere scenes, within noise.
 /// Any-hit: a lane stops at the first blocker it finds. Identical, lane by lane, to
 /// [`SceneBvh::occluded`].
 #[inline(always)]
