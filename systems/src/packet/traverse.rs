@@ -359,6 +359,11 @@ unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Ma
 
 /// Tests the K lanes of `m` against the triangles of a leaf, block by block and triangle by triangle,
 /// each triangle against all the lanes at once, below the per-lane limits `t_max`.
+///
+/// Tried and dropped: when few lanes reach a leaf, testing each lane against 4 triangles at a time
+/// with the single-ray kernel (lane values stored once per bottom-level walk). Used whenever lanes ×
+/// blocks < triangles it was 2–5 % slower on all three peers' scenes, and more so used more eagerly:
+/// one 16-lane AVX-512 triangle test costs about what one 4-triangle SSE test does.
 /// - `ANY` (occlusion): a lane stops at its first hit; returns the lanes hit.
 /// - otherwise (closest hit): `best` = (the lanes' best hits, instance) is updated under
 ///   [`Hit::is_closer_than`], and the limits narrow as hits are found; returns 0.
