@@ -33,7 +33,8 @@ use crate::components::{is_degenerate_triangle, DeformingMesh, Material, Mesh, M
 /// no longer enters its whole box (Embree's high-quality builder, the one the peers' figures use,
 /// splits spatially too). Measured with `raylit profile`, 1 thread, 1024×768, side by side: slivers
 /// packet primary 1.42 → 1.73 Mrays/s and shadow 1.22 → 1.34, whole frame 1175 → 1023 ms, build
-/// 95 → 93 ms; the sphere scenes within noise either way.
+/// 95 → 93 ms; the sphere scenes within noise either way. Also tried: obvhs leaves of at most 4
+/// triangles (one block each) instead of 8: 5–15 % slower packets on all three scenes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum BuildPreset {
     Fastest,

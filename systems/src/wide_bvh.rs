@@ -421,7 +421,8 @@ impl WideBvh {
     }
 
     /// Whether any triangle under `root` blocks `ray` for `t` in `(t_min, t_max)`; stops at the first
-    /// one found. `root`'s own box is not tested.
+    /// one found. `root`'s own box is not tested. Children are visited in slot order: nearest first
+    /// measured within noise (spheres1m, slivers).
     #[inline]
     pub fn occluded_from(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         // SAFETY: as in `intersect_closest_from`.
