@@ -21,6 +21,7 @@ use glam::Vec3;
 use crate::bvh::{cull_distance, BvhNode, TraversalCounts};
 use crate::intersect::TraversalRay;
 use crate::packet::simd::{self, Axes, Backend, BoxRays, TriangleHitLanes, TriangleRays};
+use crate::packet::traverse::lanes as bits;
 use crate::ray::Hit;
 
 /// Children per node.
@@ -192,19 +193,6 @@ fn stack_ptr<T>(inline: &mut MaybeUninit<[T; INLINE_STACK]>, heap: &mut Vec<T>, 
         heap.reserve_exact(size);
         heap.as_mut_ptr()
     }
-}
-
-/// Iterates over the set bits of a mask, lowest first.
-#[inline(always)]
-fn bits(mut mask: u32) -> impl Iterator<Item = usize> {
-    std::iter::from_fn(move || {
-        if mask == 0 {
-            return None;
-        }
-        let i = mask.trailing_zeros() as usize;
-        mask &= mask - 1;
-        Some(i)
-    })
 }
 
 impl WideBvh {
