@@ -336,6 +336,9 @@ unsafe fn enter_children<B: Backend<K>, const K: usize>(
 
 /// Sorts the first `n` entered children nearest first for the first lane of `m` (the lanes of a packet
 /// are neighbouring rays); children that lane misses go after the ones it enters, in slot order.
+/// Measured against slot order (1T, primary packets): spheres1m 6.99 → 8.28 Mrays/s, spheres100k
+/// 12.01 → 13.68, but slivers 2.08 → 1.92 (its needle boxes overlap, so order saves few visits: 81.5 →
+/// 73.2 nodes per ray, and the key costs more than that). Sorting indices instead of entries: no gain.
 #[inline(always)]
 unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Mask, B::F); N], n: usize, m: Mask) {
     let first = m.trailing_zeros();
