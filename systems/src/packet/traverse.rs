@@ -339,6 +339,9 @@ unsafe fn enter_children<B: Backend<K>, const K: usize>(
 /// Measured against slot order (1T, primary packets): spheres1m 6.99 → 8.28 Mrays/s, spheres100k
 /// 12.01 → 13.68, but slivers 2.08 → 1.92 (its needle boxes overlap, so order saves few visits: 81.5 →
 /// 73.2 nodes per ray, and the key costs more than that). Sorting indices instead of entries: no gain.
+/// Ordering by direction sign alone (children sorted by centre along their widest axis when the tree
+/// is collapsed, visited backwards where the first lane runs towards −axis): spheres1m 8.33 → 7.30,
+/// spheres100k 13.89 → 12.93, slivers 1.90 → 1.95 (noise).
 #[inline(always)]
 unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Mask, B::F); N], n: usize, m: Mask) {
     let first = m.trailing_zeros();
