@@ -134,3 +134,24 @@ fn info_lists_what_the_scene_contains() {
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("default light"), "{s}");
 }
+
+#[test]
+fn profile_takes_the_packet_width_fallback_and_preset_it_is_asked_for() {
+    let d = temp_dir("profile");
+    let json = d.join("p.json");
+    let o = raylit(&[
+        "profile", "--width", "32", "--height", "24", "--repeat", "1", "--threads", "1", "--isa", "scalar", "--fallback-below", "1",
+        "--bvh", "fast", "--json", json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["isa"], "scalar");
+    assert_eq!(report["lanes"], 8);
+    assert_eq!(report["fallback_below"], 1);
+    assert_eq!(report["images_identical"], true);
+    for args in [&["profile", "--isa", "mmx"][..], &["profile", "--bvh", "best"], &["profile", "--fallback-below", "0"]] {
+        let o = raylit(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(args[1]), "{args:?} names the option: {}", stderr(&o));
+    }
+}
