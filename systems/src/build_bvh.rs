@@ -22,7 +22,7 @@ use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
-use crate::bvh::{flatten_bvh2, Blas, Instance, SceneBvh};
+use crate::bvh::{flatten_bvh2, preorder, Blas, Instance, SceneBvh};
 use crate::components::{is_degenerate_triangle, DeformingMesh, Material, Mesh, MeshData, WorldTransform};
 
 /// obvhs build presets (quality against build time). None of them changes what a ray hits.
@@ -188,18 +188,7 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
     let triangles: Vec<[glam::Vec3; 3]> =
         old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize])).collect();
     let mut nodes = old.nodes.clone();
-    let mut preorder = Vec::with_capacity(nodes.len());
-    if !nodes.is_empty() {
-        let mut stack = vec![0usize];
-        while let Some(i) = stack.pop() {
-            preorder.push(i);
-            if !nodes[i].is_leaf() {
-                stack.push(nodes[i].first as usize);
-                stack.push(nodes[i].first as usize + 1);
-            }
-        }
-    }
-    for &i in preorder.iter().rev() {
+    for i in preorder(&nodes).into_iter().rev() {
         let n = nodes[i];
         let (lo, hi) = if n.is_leaf() {
             triangles[n.first as usize..(n.first + n.count) as usize].iter().flatten().fold(

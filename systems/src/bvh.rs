@@ -55,6 +55,21 @@ pub fn flatten_bvh2(bvh: &Bvh2) -> (Vec<BvhNode>, Vec<u32>, usize) {
     (nodes, order, depth)
 }
 
+/// The nodes of the tree rooted at node 0 in pre-order (a parent before its children); reversed, every
+/// child comes before its parent, which is the order bottom-up passes need. Empty for an empty tree.
+pub fn preorder(nodes: &[BvhNode]) -> Vec<usize> {
+    let mut order = Vec::with_capacity(nodes.len());
+    let mut stack = if nodes.is_empty() { vec![] } else { vec![0usize] };
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        if !nodes[i].is_leaf() {
+            stack.push(nodes[i].first as usize);
+            stack.push(nodes[i].first as usize + 1);
+        }
+    }
+    order
+}
+
 /// Depth of the tree rooted at node 0 (a single leaf has depth 1; an empty tree 0).
 pub fn tree_depth(nodes: &[BvhNode]) -> usize {
     if nodes.is_empty() {

@@ -18,7 +18,7 @@ use std::mem::MaybeUninit;
 
 use glam::Vec3;
 
-use crate::bvh::{cull_distance, BvhNode, TraversalCounts};
+use crate::bvh::{cull_distance, preorder, BvhNode, TraversalCounts};
 use crate::intersect::TraversalRay;
 use crate::packet::simd::{self, Axes, Backend, BoxRays, TriangleHitLanes, TriangleRays};
 use crate::packet::traverse::lanes as bits;
@@ -216,19 +216,9 @@ impl WideBvh {
         if nodes.is_empty() {
             return w;
         }
-        // Triangles under each binary node (children have larger indices than their parent in
-        // obvhs's layout, but do not rely on it: a post-order walk).
+        // Triangles under each binary node, children before parents.
         let mut size = vec![0u32; nodes.len()];
-        let mut order = Vec::with_capacity(nodes.len());
-        let mut stack = vec![0usize];
-        while let Some(i) = stack.pop() {
-            order.push(i);
-            if !nodes[i].is_leaf() {
-                stack.push(nodes[i].first as usize);
-                stack.push(nodes[i].first as usize + 1);
-            }
-        }
-        for &i in order.iter().rev() {
+        for i in preorder(nodes).into_iter().rev() {
             let n = nodes[i];
             size[i] = if n.is_leaf() { n.count } else { size[n.first as usize] + size[n.first as usize + 1] };
         }
