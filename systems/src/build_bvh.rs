@@ -15,7 +15,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Weak};
 use std::time::{Duration, Instant};
 
-use glam::{Affine3A, DAffine3, DVec3, Mat3A, Vec3A};
+use glam::{Affine3A, DAffine3, DVec3, Mat3A, Vec3, Vec3A};
 use hecs::World;
 use obvhs::aabb::Aabb;
 use obvhs::triangle::Triangle;
@@ -88,13 +88,13 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
         return Blas::default();
     }
     let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, preset.params(), &mut Duration::default());
-    let (nodes, order, depth) = flatten_bvh2(&bvh);
-    let triangles = order.iter().map(|&i| {
+    let (nodes, order, _) = flatten_bvh2(&bvh);
+    let triangles: Vec<[Vec3; 3]> = order.iter().map(|&i| {
         let t = &tris[i as usize];
         [t.v0.into(), t.v1.into(), t.v2.into()]
-    });
+    }).collect();
     let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
-    Blas::new(nodes, triangles.collect(), triangle_ids, depth)
+    Blas::new(nodes, &triangles, triangle_ids)
 }
 
 /// Counters a caller can check to see that unchanged work was skipped.
@@ -185,7 +185,7 @@ pub fn sah_cost(blas: &Blas) -> f32 {
 /// from, only its positions may differ. Triangles are re-read in BVH order and every node box is
 /// recomputed from its children, leaves first (reverse pre-order visits children before parents).
 pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
-    let triangles: Vec<[glam::Vec3; 3]> =
+    let triangles: Vec<[Vec3; 3]> =
         old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize])).collect();
     let mut nodes = old.nodes.clone();
     for i in preorder(&nodes).into_iter().rev() {
@@ -202,7 +202,7 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
         nodes[i].lo = lo;
         nodes[i].hi = hi;
     }
-    Blas::new(nodes, triangles, old.triangle_ids.clone(), old.depth)
+    Blas::new(nodes, &triangles, old.triangle_ids.clone())
 }
 
 /// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same
@@ -439,8 +439,8 @@ mod tests {
         assert_eq!(refit.bounds(), Some((lo, hi)));
         for n in &refit.nodes {
             if n.is_leaf() {
-                for t in &refit.triangles[n.first as usize..(n.first + n.count) as usize] {
-                    for p in t {
+                for &id in &refit.triangle_ids[n.first as usize..(n.first + n.count) as usize] {
+                    for p in bent.triangle(id as usize).map(|i| bent.positions[i as usize]) {
                         assert!(p.cmpge(n.lo).all() && p.cmple(n.hi).all());
                     }
                 }

@@ -124,13 +124,10 @@ impl std::ops::AddAssign for TraversalCounts {
 #[derive(Debug, Default)]
 pub struct Blas {
     pub nodes: Vec<BvhNode>,
-    /// Triangle vertices in binary-tree order (a triangle the builder pre-split is listed once per
-    /// leaf that holds a piece of it).
-    pub triangles: Vec<[Vec3; 3]>,
-    /// Original triangle index of each entry of `triangles`.
+    /// Original triangle index of each primitive slot of the binary tree's leaves (a triangle the
+    /// builder pre-split is listed once per leaf that holds a piece of it). The vertices themselves
+    /// are kept only in the wide tree's blocks; a refit re-reads them from the mesh.
     pub triangle_ids: Vec<u32>,
-    /// Depth of the binary tree.
-    pub depth: usize,
     pub wide: WideBvh,
     /// How many different triangles the tree holds.
     pub distinct_triangles: usize,
@@ -154,12 +151,13 @@ macro_rules! with_stack {
 }
 
 impl Blas {
-    /// A BLAS from a flattened binary tree (see [`flatten_bvh2`]); collapses the wide tree.
-    pub fn new(nodes: Vec<BvhNode>, triangles: Vec<[Vec3; 3]>, triangle_ids: Vec<u32>, depth: usize) -> Blas {
-        let wide = WideBvh::from_binary(&nodes, &triangles, &triangle_ids);
+    /// A BLAS from a flattened binary tree (see [`flatten_bvh2`]) and the vertices of each primitive
+    /// slot (`triangles[i]` is triangle `triangle_ids[i]`); collapses the wide tree.
+    pub fn new(nodes: Vec<BvhNode>, triangles: &[[Vec3; 3]], triangle_ids: Vec<u32>) -> Blas {
+        let wide = WideBvh::from_binary(&nodes, triangles, &triangle_ids);
         let mut seen = vec![false; triangle_ids.iter().max().map_or(0, |&m| m as usize + 1)];
         let distinct_triangles = triangle_ids.iter().filter(|&&id| !std::mem::replace(&mut seen[id as usize], true)).count();
-        Blas { nodes, triangles, triangle_ids, depth, wide, distinct_triangles }
+        Blas { nodes, triangle_ids, wide, distinct_triangles }
     }
 
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {

@@ -508,8 +508,8 @@ mod tests {
             }
             assert!(seen.iter().all(|&s| s == 1 || split && s > 1), "{preset:?}: every triangle in one leaf (pre-split: at least one)");
             assert_eq!(blas.distinct_triangles, mesh.triangle_count(), "{preset:?}: pieces of a split triangle count once");
-            assert_eq!(split, blas.triangles.len() > mesh.triangle_count(), "{preset:?}: this soup has triangles worth splitting");
-            assert!(w.depth < blas.depth);
+            assert_eq!(split, blas.triangle_ids.len() > mesh.triangle_count(), "{preset:?}: this soup has triangles worth splitting");
+            assert!(w.depth < crate::bvh::tree_depth(&blas.nodes));
         }
     }
 
