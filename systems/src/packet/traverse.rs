@@ -8,9 +8,13 @@
 //! `bvh_intersector_hybrid`). Lanes whose rays cannot be fed to the kernels (see
 //! [`simd::prepare_rays`]) are traced by the single-ray code from the start.
 //!
+//! The bottom levels are the 4-wide trees of [`crate::wide_bvh`]: each of a node's children is tested
+//! against all the lanes, and the single-ray fallback starts at any node of the same tree.
+//!
 //! Order of visits: the top level pops left before right, like [`SceneBvh::intersect`]; a bottom-level
-//! inner node descends first into the child that is nearer for most of the lanes that enter both. The
-//! result never depends on that order (see [`crate::bvh::CULL_PAD`]): packet hits equal single-ray hits.
+//! node's children are visited nearest first for the packet's first lane (closest hit) or in slot
+//! order (occlusion). The result never depends on that order (see [`crate::bvh::CULL_PAD`]): packet
+//! hits equal single-ray hits.
 
 use crate::bvh::{cull_distance, SceneBvh, TraversalCounts};
 use crate::wide_bvh::{NodeRef, WideBvh, WideNode, N};
@@ -365,14 +369,14 @@ unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Ma
 
 /// Tests the K lanes of `m` against the triangles of a leaf, block by block and triangle by triangle,
 /// each triangle against all the lanes at once, below the per-lane limits `t_max`.
+/// - `ANY` (occlusion): a lane stops at its first hit; returns the lanes hit.
+/// - otherwise (closest hit): `best` = (the lanes' best hits, instance) is updated under
+///   [`Hit::is_closer_than`], and the limits narrow as hits are found; returns 0.
 ///
 /// Tried and dropped: when few lanes reach a leaf, testing each lane against 4 triangles at a time
 /// with the single-ray kernel (lane values stored once per bottom-level walk). Used whenever lanes ×
 /// blocks < triangles it was 2–5 % slower on all three peers' scenes, and more so used more eagerly:
 /// one 16-lane AVX-512 triangle test costs about what one 4-triangle SSE test does.
-/// - `ANY` (occlusion): a lane stops at its first hit; returns the lanes hit.
-/// - otherwise (closest hit): `best` = (the lanes' best hits, instance) is updated under
-///   [`Hit::is_closer_than`], and the limits narrow as hits are found; returns 0.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const ANY: bool>(
@@ -493,11 +497,11 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
 }
 
 /// Occlusion of the lanes of `mask`: returns the lanes that something blocks (a subset of `mask`).
+/// Any-hit: a lane stops at the first blocker it finds. Identical, lane by lane, to
+/// [`SceneBvh::occluded`].
 ///
 /// Tried and dropped: testing each packet first against the triangle that last blocked a shadow ray
 /// of the stream (an occluder cache): +1.5 % on slivers, +3 % on the sphere scenes, within noise.
-/// Any-hit: a lane stops at the first blocker it finds. Identical, lane by lane, to
-/// [`SceneBvh::occluded`].
 #[inline(always)]
 pub unsafe fn occluded_packet<B: Backend<K>, const K: usize, const COUNT: bool>(
     scene: &SceneBvh,
