@@ -148,6 +148,7 @@ impl<B: Backend<4>> RayLanes<B> {
                 iy: B::splat(inv.y),
                 iz: B::splat(inv.z),
                 t_min,
+                signs: (o.is_finite() && inv.is_finite()).then(|| [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0]),
             },
             triangles: TriangleRays {
                 okx: B::splat(o[kx]),

@@ -107,6 +107,9 @@ pub struct BoxRays<F> {
     pub iy: F,
     pub iz: F,
     pub t_min: F,
+    /// Per axis, whether the direction is negative, when that is the same in every lane the box test
+    /// is given (`None` when the lanes differ on some axis, or a lane's values are not finite).
+    pub signs: Option<[bool; 3]>,
 }
 
 /// Slab test of the box `[lo, hi]` against the lanes in `mask`, with the far distance capped per lane by
@@ -127,7 +130,14 @@ pub unsafe fn intersect_box_lanes<B: Backend<K>, const K: usize>(
 
 /// The slab test with one box per lane (`lo[axis]`, `hi[axis]`): one ray against the N children of a
 /// [`crate::wide_bvh::WideNode`] when `r` holds that ray in every lane, K rays against one box when the
-/// box is splatted ([`intersect_box_lanes`]). Same operations as [`crate::intersect::intersect_box`].
+/// box is splatted ([`intersect_box_lanes`]). Same operations as [`crate::intersect::intersect_box`],
+/// except that when every lane's direction has the same sign on each axis (`r.signs`) the near and far
+/// planes are chosen once instead of by a `min` and a `max` per axis (Williams et al., "An efficient
+/// and robust ray–box intersection algorithm", JGT 2005). That gives the same hits and entry distances:
+/// with `inv > 0`, `lo ≤ hi` gives `(lo − o)·inv ≤ (hi − o)·inv` because IEEE rounding is monotonic,
+/// so `min` and `max` return those two (mirrored for `inv < 0`; a reciprocal is never zero, and with
+/// finite rays no NaN arises). Only a zero's sign may differ, and entry distances are only ever
+/// compared. Measured in the notes of the packet traversal.
 #[inline(always)]
 pub unsafe fn slab<B: Backend<K>, const K: usize>(
     r: &BoxRays<B::F>,
@@ -136,14 +146,26 @@ pub unsafe fn slab<B: Backend<K>, const K: usize>(
     t_max: B::F,
     mask: u32,
 ) -> (u32, B::F) {
-    let t0x = B::mul(B::sub(lo[0], r.ox), r.ix);
-    let t0y = B::mul(B::sub(lo[1], r.oy), r.iy);
-    let t0z = B::mul(B::sub(lo[2], r.oz), r.iz);
-    let t1x = B::mul(B::sub(hi[0], r.ox), r.ix);
-    let t1y = B::mul(B::sub(hi[1], r.oy), r.iy);
-    let t1z = B::mul(B::sub(hi[2], r.oz), r.iz);
-    let near = (B::min(t0x, t1x), B::min(t0y, t1y), B::min(t0z, t1z));
-    let far = (B::max(t0x, t1x), B::max(t0y, t1y), B::max(t0z, t1z));
+    let (near, far) = match r.signs {
+        Some([nx, ny, nz]) => {
+            let (near_x, far_x) = if nx { (hi[0], lo[0]) } else { (lo[0], hi[0]) };
+            let (near_y, far_y) = if ny { (hi[1], lo[1]) } else { (lo[1], hi[1]) };
+            let (near_z, far_z) = if nz { (hi[2], lo[2]) } else { (lo[2], hi[2]) };
+            (
+                (B::mul(B::sub(near_x, r.ox), r.ix), B::mul(B::sub(near_y, r.oy), r.iy), B::mul(B::sub(near_z, r.oz), r.iz)),
+                (B::mul(B::sub(far_x, r.ox), r.ix), B::mul(B::sub(far_y, r.oy), r.iy), B::mul(B::sub(far_z, r.oz), r.iz)),
+            )
+        }
+        None => {
+            let t0x = B::mul(B::sub(lo[0], r.ox), r.ix);
+            let t0y = B::mul(B::sub(lo[1], r.oy), r.iy);
+            let t0z = B::mul(B::sub(lo[2], r.oz), r.iz);
+            let t1x = B::mul(B::sub(hi[0], r.ox), r.ix);
+            let t1y = B::mul(B::sub(hi[1], r.oy), r.iy);
+            let t1z = B::mul(B::sub(hi[2], r.oz), r.iz);
+            ((B::min(t0x, t1x), B::min(t0y, t1y), B::min(t0z, t1z)), (B::max(t0x, t1x), B::max(t0y, t1y), B::max(t0z, t1z)))
+        }
+    };
     let t_near = B::max(B::max(B::max(near.0, near.1), near.2), r.t_min);
     let t_far = B::min(B::mul(B::min(B::min(far.0, far.1), far.2), B::splat(BOX_FAR_PAD)), t_max);
     (B::bits(B::le(t_near, t_far)) & mask, t_near)
@@ -452,8 +474,11 @@ pub unsafe fn prepare_rays<B: Backend<K>, const K: usize>(
     } else {
         Axes::PerLane([kx, ky, (m_z0, m_z1)])
     };
+    let zero = B::splat(0.0);
+    let neg = [B::bits(B::lt(ix, zero)), B::bits(B::lt(iy, zero)), B::bits(B::lt(iz, zero))];
+    let signs = (good != 0 && neg.iter().all(|&b| uniform(b))).then(|| neg.map(|b| b & good != 0));
     let prepared = PreparedRays {
-        boxes: BoxRays { ox, oy, oz, ix, iy, iz, t_min },
+        boxes: BoxRays { ox, oy, oz, ix, iy, iz, t_min, signs },
         triangles: TriangleRays { okx, oky, okz, sx, sy, sz, t_min, axes },
     };
     (prepared, good)
@@ -502,7 +527,17 @@ mod tests {
     unsafe fn check<B: Backend<K>, const K: usize>(seed: u64) {
         let mut rng = Rng(seed);
         for round in 0..400 {
-            let rays: Vec<Ray> = (0..K).map(|_| random_ray(&mut rng)).collect();
+            let mut rays: Vec<Ray> = (0..K).map(|_| random_ray(&mut rng)).collect();
+            // Every other round, all directions in the first ray's octant (zero components given its
+            // sign too): the box test then picks its planes by sign instead of by min and max.
+            let same_octant = round % 2 == 0;
+            if same_octant {
+                let s = rays[0].direction;
+                for r in &mut rays {
+                    let d = r.direction;
+                    r.direction = Vec3::new(d.x.abs().copysign(s.x), d.y.abs().copysign(s.y), d.z.abs().copysign(s.z));
+                }
+            }
             let tr: Vec<TraversalRay> = rays.iter().map(TraversalRay::new).collect();
             let mask = (rng.next_u64() as u32) & if K == 32 { u32::MAX } else { (1 << K) - 1 };
             let arr = |f: &dyn Fn(&Ray) -> f32| -> [f32; K] { std::array::from_fn(|i| f(&rays[i])) };
@@ -519,6 +554,10 @@ mod tests {
             let (ps, good_s) = prepare_rays::<Scalar, K>([ox, oy, oz], [dx, dy, dz], t_min, mask);
             assert_eq!(good, good_s);
             assert_eq!(good, mask, "all random rays are finite");
+            assert_eq!(p.boxes.signs, ps.boxes.signs);
+            if same_octant && mask != 0 {
+                assert!(p.boxes.signs.is_some(), "one octant: planes chosen by sign");
+            }
             // The precomputation equals TraversalRay::new lane by lane.
             let mut tmp = [0f32; K];
             for (v, pick) in [
