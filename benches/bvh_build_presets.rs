@@ -7,7 +7,7 @@ mod common;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::{prepare_frame, trace_primary_pass};
 use raylit_systems::build_bvh::build_blas;
-use raylit_systems::packet::{Isa, FALLBACK_LANES};
+use raylit_systems::packet::{Isa, Tuning};
 use raylit_systems::{BuildPreset, Mesh, TracePath};
 
 fn bench(c: &mut Criterion) {
@@ -27,8 +27,8 @@ fn bench(c: &mut Criterion) {
             let (mut world, _) = common::scene(name);
             settings.build_preset = preset;
             let frame = prepare_frame(&mut world, &settings).unwrap();
-            let s = pool.install(|| trace_primary_pass(&frame, TracePath::Single, 0, false));
-            let p = pool.install(|| trace_primary_pass(&frame, TracePath::PacketIsa(Isa::detect()), FALLBACK_LANES, false));
+            let s = pool.install(|| trace_primary_pass(&frame, TracePath::Single, Tuning::default(), false));
+            let p = pool.install(|| trace_primary_pass(&frame, TracePath::PacketIsa(Isa::detect()), Tuning::default(), false));
             println!(
                 "{name} {:>8}: primary single {:.2} Mrays/s, packet ({}) {:.2} Mrays/s (one pass each)",
                 preset.name(),

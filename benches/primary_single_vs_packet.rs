@@ -5,7 +5,7 @@ mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::trace_primary_pass;
-use raylit_systems::packet::{Isa, FALLBACK_LANES};
+use raylit_systems::packet::{Isa, Tuning, FALLBACK_LANES};
 use raylit_systems::TracePath;
 
 fn bench(c: &mut Criterion) {
@@ -16,7 +16,7 @@ fn bench(c: &mut Criterion) {
         let mut g = c.benchmark_group(format!("primary/{name}"));
         g.throughput(Throughput::Elements(frame.primary_rays() as u64));
         g.sample_size(10);
-        g.bench_function("single", |b| b.iter(|| pool.install(|| trace_primary_pass(&frame, TracePath::Single, 0, false))));
+        g.bench_function("single", |b| b.iter(|| pool.install(|| trace_primary_pass(&frame, TracePath::Single, Tuning::default(), false))));
         for isa in Isa::available() {
             let k = isa.lanes() as u32;
             let mut thresholds = vec![FALLBACK_LANES];
@@ -25,9 +25,15 @@ fn bench(c: &mut Criterion) {
                 thresholds.sort();
                 thresholds.dedup();
             }
+            if isa == Isa::detect() {
+                let tuning = Tuning { grouped_leaves: false, ..Tuning::default() };
+                g.bench_function(format!("packet_{}_per_triangle_leaves", isa.name()), |b| {
+                    b.iter(|| pool.install(|| trace_primary_pass(&frame, TracePath::PacketIsa(isa), tuning, false)))
+                });
+            }
             for t in thresholds {
                 g.bench_function(format!("packet_{}_fallback_below_{t}", isa.name()), |b| {
-                    b.iter(|| pool.install(|| trace_primary_pass(&frame, TracePath::PacketIsa(isa), t, false)))
+                    b.iter(|| pool.install(|| trace_primary_pass(&frame, TracePath::PacketIsa(isa), Tuning { fallback_below: t, ..Tuning::default() }, false)))
                 });
             }
         }

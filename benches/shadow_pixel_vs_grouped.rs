@@ -5,7 +5,7 @@ mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::trace_shadow_pass;
-use raylit_systems::packet::{Isa, FALLBACK_LANES};
+use raylit_systems::packet::{Isa, Tuning};
 use raylit_systems::trace_shadow_rays::grouped_order;
 use raylit_systems::{ShadowOrder, TracePath};
 
@@ -20,7 +20,7 @@ fn bench(c: &mut Criterion) {
         for (label, path) in [("single", TracePath::Single), ("packet", TracePath::PacketIsa(Isa::detect()))] {
             for (o, order) in [("pixel", ShadowOrder::Pixel), ("grouped", ShadowOrder::Grouped)] {
                 g.bench_function(format!("{label}_{o}"), |b| {
-                    b.iter(|| pool.install(|| trace_shadow_pass(&frame, path, order, FALLBACK_LANES, false)))
+                    b.iter(|| pool.install(|| trace_shadow_pass(&frame, path, order, Tuning::default(), false)))
                 });
             }
         }

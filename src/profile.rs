@@ -36,7 +36,7 @@ use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{tiles, PacketStats, RayBatch, ShadowRays, SkipCounters, Tile, TraversalCounts64};
 use raylit_systems::gather_lights::gather_lights;
 use raylit_systems::generate_camera_rays::generate_camera_rays;
-use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, FALLBACK_LANES};
+use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::ray::Hit;
 use raylit_systems::schedule::{camera_block, resolve_view};
@@ -53,13 +53,13 @@ pub struct ProfileOptions {
     pub repeat: u32,
     /// Packet instruction set; `None`: the widest this CPU has.
     pub isa: Option<Isa>,
-    /// Lanes below which packets drop to single rays.
-    pub fallback_below: u32,
+    /// The packet tracer's trade-offs (fallback threshold, grouped leaf tests).
+    pub tuning: Tuning,
 }
 
 impl Default for ProfileOptions {
     fn default() -> Self {
-        Self { threads: None, repeat: 3, isa: None, fallback_below: FALLBACK_LANES }
+        Self { threads: None, repeat: 3, isa: None, tuning: Tuning::default() }
     }
 }
 
@@ -205,7 +205,7 @@ fn cpu_since(start: Option<Duration>) -> Duration {
 }
 
 /// Traces every tile's camera rays on `path` (in parallel over tiles, on the current rayon pool).
-pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, fallback_below: u32, count: bool) -> Pass {
+pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, tuning: Tuning, count: bool) -> Pass {
     let scene = frame.scene();
     let start = Instant::now();
     let parts: Vec<_> = frame
@@ -232,7 +232,7 @@ pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, fallback_below: u3
                 }
                 Some(isa) => {
                     let c = count.then_some(&mut counts[..]);
-                    intersect_rays(isa, scene, rays, &t.camera.blocks, &mut hits, c, &mut stats, &mut totals, fallback_below);
+                    intersect_rays(isa, scene, rays, &t.camera.blocks, &mut hits, c, &mut stats, &mut totals, tuning);
                 }
             }
             ((t0.elapsed(), cpu_since(c0)), stats, totals, hits, counts)
@@ -245,7 +245,7 @@ pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, fallback_below: u3
 }
 
 /// Traces every tile's shadow-ray stream on `path` in `order`.
-pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder, fallback_below: u32, count: bool) -> Pass {
+pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder, tuning: Tuning, count: bool) -> Pass {
     let scene = frame.scene();
     let start = Instant::now();
     let parts: Vec<_> = frame
@@ -279,7 +279,7 @@ pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder,
                 }
                 Some(isa) => {
                     let c = count.then_some(&mut counts[..]);
-                    occluded_rays(isa, scene, rays, sequence, &mut visible, c, &mut stats, &mut totals, fallback_below);
+                    occluded_rays(isa, scene, rays, sequence, &mut visible, c, &mut stats, &mut totals, tuning);
                 }
             }
             ((t0.elapsed(), cpu_since(c0)), stats, totals, visible, counts)
@@ -454,6 +454,8 @@ pub struct ProfileReport {
     pub isa: String,
     pub lanes: usize,
     pub fallback_below: u32,
+    /// Whether leaf blocks that few lanes reach were tested K / 4 lanes × 4 triangles at a time.
+    pub grouped_leaves: bool,
     pub single: PathReport,
     pub packet: PathReport,
     /// Packet / single, traversal alone.
@@ -486,7 +488,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
     let isa = options.isa.unwrap_or_else(Isa::detect).or_detected();
     let packet_path = TracePath::PacketIsa(isa);
     let paths = [TracePath::Single, packet_path];
-    let fallback = options.fallback_below;
+    let tuning = options.tuning;
     let frame_rays = prepare_frame(world, settings)?;
     let default_order = ShadowOrder::default();
 
@@ -515,12 +517,12 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
                 s.stages[i].push(ms(d));
             }
             films[p] = Some(frame.film);
-            let primary = trace_primary_pass(&frame_rays, path, fallback, false);
+            let primary = trace_primary_pass(&frame_rays, path, tuning, false);
             s.primary.push(primary.mrays_per_s());
             s.primary_thread.push(primary.mrays_per_s_per_thread());
             s.primary_cpu.push(primary.mrays_per_cpu_s());
             for (o, order) in ShadowOrder::ALL.into_iter().enumerate() {
-                let shadow = trace_shadow_pass(&frame_rays, path, order, fallback, false);
+                let shadow = trace_shadow_pass(&frame_rays, path, order, tuning, false);
                 s.shadow[o].push(shadow.mrays_per_s());
                 s.shadow_thread[o].push(shadow.mrays_per_s_per_thread());
                 s.shadow_cpu[o].push(shadow.mrays_per_cpu_s());
@@ -531,7 +533,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
     // Untimed: per-ray counts, identity of results, heat maps.
     let counted: Vec<(Pass, Pass)> = paths
         .iter()
-        .map(|&path| (trace_primary_pass(&frame_rays, path, fallback, true), trace_shadow_pass(&frame_rays, path, default_order, fallback, true)))
+        .map(|&path| (trace_primary_pass(&frame_rays, path, tuning, true), trace_shadow_pass(&frame_rays, path, default_order, tuning, true)))
         .collect();
     let key = |h: &Hit| (h.instance, h.triangle, h.t.to_bits(), h.u.to_bits(), h.v.to_bits());
     let hits_identical = counted[0].0.hits.iter().flatten().map(key).eq(counted[1].0.hits.iter().flatten().map(key));
@@ -595,7 +597,8 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
         repeat: options.repeat.max(1),
         isa: isa.name().into(),
         lanes: isa.lanes(),
-        fallback_below: fallback,
+        fallback_below: tuning.fallback_below,
+        grouped_leaves: tuning.grouped_leaves,
         primary_speedup: ratio(packet.primary_mrays_per_s, single.primary_mrays_per_s),
         shadow_speedup: ratio(packet.shadow_mrays_per_s, single.shadow_mrays_per_s),
         frame_speedup: ratio(single.stages_ms.frame_wall.median, packet.stages_ms.frame_wall.median),
@@ -680,8 +683,9 @@ impl std::fmt::Display for ProfileReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{}×{}: {} triangles in {} instances; {} primary + {} shadow rays; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes",
-            self.width, self.height, self.triangles, self.instances, self.primary_rays, self.shadow_rays, self.threads, self.repeat, self.isa, self.lanes, self.fallback_below
+            "{}×{}: {} triangles in {} instances; {} primary + {} shadow rays; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}",
+            self.width, self.height, self.triangles, self.instances, self.primary_rays, self.shadow_rays, self.threads, self.repeat, self.isa, self.lanes, self.fallback_below,
+            if self.grouped_leaves { "on" } else { "off" }
         )?;
         writeln!(f, "\n{:<32}{:>14}{:>14}", "", "single", "packet")?;
         let row = |f: &mut std::fmt::Formatter<'_>, name: &str, a: String, b: String| writeln!(f, "{name:<32}{a:>14}{b:>14}");
@@ -779,5 +783,39 @@ mod tests {
         assert!(dir.join("report.json").exists());
         assert!(!format!("{report}").is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Grouped leaf tests (K / 4 lanes × 4 triangles) must find what per-triangle tests find, and do
+    /// the same (lane, triangle) tests, on every instruction set, with and without single-ray fallback.
+    #[test]
+    fn grouped_leaf_tests_change_no_hit_and_no_count() {
+        let mut world = raylit_systems::scenes::spheres_on_ground(3, 2, true);
+        let settings = RenderSettings { width: 96, height: 64, ..Default::default() };
+        let frame = prepare_frame(&mut world, &settings).unwrap();
+        let key = |p: &Pass| -> Vec<_> { p.hits.iter().flatten().map(|h| (h.instance, h.triangle, h.t.to_bits(), h.u.to_bits(), h.v.to_bits())).collect() };
+        let single = trace_primary_pass(&frame, TracePath::Single, Tuning::default(), false);
+        let single_shadow = trace_shadow_pass(&frame, TracePath::Single, ShadowOrder::default(), Tuning::default(), false);
+        for isa in Isa::available() {
+            let path = TracePath::PacketIsa(isa);
+            for fallback_below in [1, raylit_systems::packet::FALLBACK_LANES] {
+                let on = Tuning { fallback_below, grouped_leaves: true };
+                let off = Tuning { grouped_leaves: false, ..on };
+                let (a, b) = (trace_primary_pass(&frame, path, on, true), trace_primary_pass(&frame, path, off, true));
+                assert_eq!(key(&a), key(&single), "{isa:?}: grouped packets against single rays");
+                assert_eq!(key(&b), key(&single), "{isa:?}: per-triangle packets against single rays");
+                assert_eq!(a.counts, b.counts, "{isa:?}: the same tests per ray");
+                let order = ShadowOrder::default();
+                let (c, d) = (trace_shadow_pass(&frame, path, order, on, true), trace_shadow_pass(&frame, path, order, off, true));
+                assert_eq!(c.visible, single_shadow.visible, "{isa:?}: grouped shadows");
+                assert_eq!(d.visible, single_shadow.visible, "{isa:?}: per-triangle shadows");
+                if isa.lanes() >= 8 {
+                    // The grouped test ran: fewer SIMD tests for the same pairs.
+                    assert!(a.packets.triangle_tests < b.packets.triangle_tests, "{isa:?}: {:?} {:?}", a.packets, b.packets);
+                    assert!(c.packets.triangle_tests < d.packets.triangle_tests, "{isa:?}: shadows {:?} {:?}", c.packets, d.packets);
+                } else {
+                    assert_eq!(a.packets, b.packets, "{isa:?}: K < 8 never groups");
+                }
+            }
+        }
     }
 }

@@ -136,18 +136,19 @@ fn info_lists_what_the_scene_contains() {
 }
 
 #[test]
-fn profile_takes_the_packet_width_fallback_and_preset_it_is_asked_for() {
+fn profile_takes_the_packet_width_fallback_leaf_test_and_preset_it_is_asked_for() {
     let d = temp_dir("profile");
     let json = d.join("p.json");
     let o = raylit(&[
         "profile", "--width", "32", "--height", "24", "--repeat", "1", "--threads", "1", "--isa", "scalar", "--fallback-below", "1",
-        "--bvh", "fast", "--json", json.to_str().unwrap(),
+        "--bvh", "fast", "--no-grouped-leaves", "--json", json.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(report["isa"], "scalar");
     assert_eq!(report["lanes"], 8);
     assert_eq!(report["fallback_below"], 1);
+    assert_eq!(report["grouped_leaves"], false);
     assert_eq!(report["images_identical"], true);
     for args in [&["profile", "--isa", "mmx"][..], &["profile", "--bvh", "best"], &["profile", "--fallback-below", "0"]] {
         let o = raylit(args);

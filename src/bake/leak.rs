@@ -9,7 +9,7 @@
 
 use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{PacketStats, TraversalCounts64};
-use raylit_systems::packet::{intersect_rays, FALLBACK_LANES};
+use raylit_systems::packet::{intersect_rays, Tuning};
 use raylit_systems::ray::{Hit, Ray};
 use raylit_systems::surface::{offset_ray_origin, SurfacePoint};
 use raylit_systems::TracePath;
@@ -42,7 +42,7 @@ pub(crate) fn inside_geometry(scene: &SceneBvh, path: TracePath, points: &[(Surf
     match path.isa() {
         Some(isa) => {
             let (mut stats, mut totals) = (PacketStats::default(), TraversalCounts64::default());
-            intersect_rays(isa, scene, &probes, &[], &mut hits, None, &mut stats, &mut totals, FALLBACK_LANES);
+            intersect_rays(isa, scene, &probes, &[], &mut hits, None, &mut stats, &mut totals, Tuning::default());
         }
         None => {
             let mut counts = TraversalCounts::default();

@@ -118,6 +118,10 @@ pub struct ProfileArgs {
     /// Packets hand their lanes to single rays below this many active lanes (1: never).
     #[arg(long, default_value_t = raylit_systems::packet::FALLBACK_LANES)]
     pub fallback_below: u32,
+    /// Test every leaf triangle against all of a packet's lanes, never K / 4 lanes × 4 triangles at a
+    /// time (to see what the grouped test saves).
+    #[arg(long)]
+    pub no_grouped_leaves: bool,
     /// Packet instruction set (and so width K): scalar, sse2, avx2, avx512f or neon (default: the
     /// widest this CPU has; one it lacks is refused).
     #[arg(long)]

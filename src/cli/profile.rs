@@ -5,7 +5,7 @@ use raylit::import::LoadOptions;
 use raylit::profile::{profile, ProfileOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
-use raylit_systems::packet::Isa;
+use raylit_systems::packet::{Isa, Tuning};
 use raylit_systems::BuildPreset;
 
 use super::{camera_entity, CliError, ProfileArgs};
@@ -39,7 +39,12 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     if args.fallback_below == 0 {
         return Err(CliError::usage("--fallback-below must be at least 1"));
     }
-    let options = ProfileOptions { threads: args.threads, repeat: args.repeat, fallback_below: args.fallback_below, isa };
+    let options = ProfileOptions {
+        threads: args.threads,
+        repeat: args.repeat,
+        tuning: Tuning { fallback_below: args.fallback_below, grouped_leaves: !args.no_grouped_leaves },
+        isa,
+    };
     let report = profile(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     println!("{report}");
     if let Some(path) = &args.json {

@@ -7,7 +7,7 @@
 
 use crate::bvh::{SceneBvh, TraversalCounts};
 use crate::frame::{PacketStats, RayBatch, TracePath, TraversalCounts64};
-use crate::packet::{intersect_rays, FALLBACK_LANES};
+use crate::packet::{intersect_rays, Tuning};
 use crate::ray::Hit;
 
 pub fn trace_rays(
@@ -37,12 +37,12 @@ pub fn trace_rays(
             match pixel_nodes {
                 Some(p) => {
                     let mut counts = vec![TraversalCounts::default(); batch.rays.len()];
-                    intersect_rays(isa, scene, &batch.rays, &batch.blocks, hits, Some(&mut counts), packets, totals, FALLBACK_LANES);
+                    intersect_rays(isa, scene, &batch.rays, &batch.blocks, hits, Some(&mut counts), packets, totals, Tuning::default());
                     for (i, c) in counts.iter().enumerate() {
                         p[batch.pixel[i] as usize] += c.nodes;
                     }
                 }
-                None => intersect_rays(isa, scene, &batch.rays, &batch.blocks, hits, None, packets, totals, FALLBACK_LANES),
+                None => intersect_rays(isa, scene, &batch.rays, &batch.blocks, hits, None, packets, totals, Tuning::default()),
             }
         }
     }

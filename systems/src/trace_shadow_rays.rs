@@ -8,7 +8,7 @@ use glam::Vec3;
 
 use crate::bvh::{SceneBvh, TraversalCounts};
 use crate::frame::{PacketStats, ShadowOrder, ShadowRays, TracePath, TraversalCounts64};
-use crate::packet::{occluded_rays, FALLBACK_LANES};
+use crate::packet::{occluded_rays, Tuning};
 
 /// Traces the tile's shadow rays in `order` (one at a time, or in packets of K consecutive rays of
 /// that order on the packet path) and accumulates the light of the unblocked ones. Returns how many
@@ -50,12 +50,12 @@ pub fn trace_shadow_rays(
             match pixel_nodes {
                 Some(p) => {
                     let mut counts = vec![TraversalCounts::default(); n];
-                    occluded_rays(isa, scene, rays, &sequence, &mut visible, Some(&mut counts), packets, totals, FALLBACK_LANES);
+                    occluded_rays(isa, scene, rays, &sequence, &mut visible, Some(&mut counts), packets, totals, Tuning::default());
                     for (i, c) in counts.iter().enumerate() {
                         p[rays.pixel[i] as usize] += c.nodes;
                     }
                 }
-                None => occluded_rays(isa, scene, rays, &sequence, &mut visible, None, packets, totals, FALLBACK_LANES),
+                None => occluded_rays(isa, scene, rays, &sequence, &mut visible, None, packets, totals, Tuning::default()),
             }
             rays.visible = visible;
         }

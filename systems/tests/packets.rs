@@ -1,6 +1,7 @@
 //! Packet tracing against single rays: identical closest hits (instance, triangle, t, u, v bits) and
 //! identical occlusion on scenes built in code, for every instruction set this CPU has (and the scalar
-//! twin), at several fallback thresholds; and whole frames identical for `Single` vs `Packet`.
+//! twin), at several fallback thresholds, with grouped leaf tests on and off; and whole frames identical
+//! for `Single` vs `Packet`.
 
 use std::sync::Arc;
 
@@ -8,7 +9,7 @@ use raylit_systems::build_bvh::build_bvh;
 use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
 use raylit_systems::glam::{DVec3, Quat, Vec3};
-use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, FALLBACK_LANES};
+use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning, FALLBACK_LANES};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::ray::{Hit, Ray};
 use raylit_systems::scenes::{self, Rng};
@@ -46,18 +47,22 @@ fn check_rays(scene: &SceneBvh, rays: &[Ray], what: &str) -> usize {
     let want_occluded: Vec<bool> = (0..shadow.len()).map(|i| scene.occluded(&shadow.ray(i), &mut TraversalCounts::default())).collect();
     let order: Vec<u32> = (0..shadow.len() as u32).collect();
     for isa in isas() {
-        for fallback in [1, 2, FALLBACK_LANES, isa.lanes() as u32 / 2, isa.lanes() as u32] {
+        for (fallback, grouped_leaves) in [1, 2, FALLBACK_LANES, isa.lanes() as u32 / 2, isa.lanes() as u32]
+            .into_iter()
+            .flat_map(|f| [(f, true), (f, false)])
+        {
+            let tuning = Tuning { fallback_below: fallback, grouped_leaves };
             let mut hits = vec![Hit::MISS; rays.len()];
             let mut counts = vec![TraversalCounts::default(); rays.len()];
             let (mut stats, mut totals) = (PacketStats::default(), TraversalCounts64::default());
-            intersect_rays(isa, scene, rays, &[], &mut hits, Some(&mut counts), &mut stats, &mut totals, fallback);
+            intersect_rays(isa, scene, rays, &[], &mut hits, Some(&mut counts), &mut stats, &mut totals, tuning);
             for (i, (g, w)) in hits.iter().zip(&want).enumerate() {
-                assert_eq!(key(g), key(w), "{what}: {isa} fallback {fallback}: ray {i} {:?}: packet {g:?} single {w:?}", rays[i]);
+                assert_eq!(key(g), key(w), "{what}: {isa} {tuning:?}: ray {i} {:?}: packet {g:?} single {w:?}", rays[i]);
             }
             let mut visible = vec![false; shadow.len()];
-            occluded_rays(isa, scene, &shadow, &order, &mut visible, None, &mut stats, &mut totals, fallback);
+            occluded_rays(isa, scene, &shadow, &order, &mut visible, None, &mut stats, &mut totals, tuning);
             for i in 0..shadow.len() {
-                assert_eq!(!visible[i], want_occluded[i], "{what}: {isa} fallback {fallback}: shadow ray {i} {:?}", shadow.ray(i));
+                assert_eq!(!visible[i], want_occluded[i], "{what}: {isa} {tuning:?}: shadow ray {i} {:?}", shadow.ray(i));
             }
         }
     }

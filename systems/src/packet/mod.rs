@@ -61,6 +61,23 @@ pub fn first_lanes(n: usize) -> Mask {
 /// lanes: 2–12 % slower on both scenes, since each single-ray walk re-derives its ray's set-up.
 pub const FALLBACK_LANES: u32 = 2;
 
+/// The packet tracer's two trade-offs between packet work and other work, which `raylit profile` can
+/// vary to show what each saves. The default is what every caller uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tuning {
+    /// Below this many active lanes a packet drops to single rays ([`FALLBACK_LANES`]; 1: never).
+    pub fallback_below: u32,
+    /// Whether a leaf block that few lanes reach is tested K / 4 lanes × 4 triangles at a time
+    /// instead of triangle by triangle against all lanes (see [`traverse`]'s notes for what it saves).
+    pub grouped_leaves: bool,
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Self { fallback_below: FALLBACK_LANES, grouped_leaves: true }
+    }
+}
+
 /// K rays, structure of arrays. Lanes outside the mask that goes with a packet hold arbitrary values.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
@@ -265,9 +282,9 @@ mod batch {
         counts: &mut [TraversalCounts],
         stats: &mut PacketStats,
         totals: &mut TraversalCounts64,
-        fallback_below: u32,
+        tuning: Tuning,
     ) {
-        let mut tr = Traversal::<K>::new(scene, fallback_below);
+        let mut tr = Traversal::<K>::new(scene, tuning);
         let mut out = HitPacket::<K>::default();
         // Plain loops, no closures: a closure's body is a function of its own, compiled without the
         // entry point's target features, and the SIMD intrinsics inlined into it would become calls.
@@ -295,9 +312,9 @@ mod batch {
         counts: &mut [TraversalCounts],
         stats: &mut PacketStats,
         totals: &mut TraversalCounts64,
-        fallback_below: u32,
+        tuning: Tuning,
     ) {
-        let mut tr = Traversal::<K>::new(scene, fallback_below);
+        let mut tr = Traversal::<K>::new(scene, tuning);
         for chunk in order.chunks(K) {
             let mut packet = RayPacket::<K>::default();
             for (lane, &i) in chunk.iter().enumerate() {
@@ -345,17 +362,17 @@ macro_rules! entry_points {
         mod $name {
             use super::*;
             $($feature)*
-            pub unsafe fn intersect(scene: &SceneBvh, rays: &[Ray], groups: &[u32], hits: &mut [Hit], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, fallback_below: u32) {
+            pub unsafe fn intersect(scene: &SceneBvh, rays: &[Ray], groups: &[u32], hits: &mut [Hit], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, tuning: Tuning) {
                 match counts {
-                    Some(c) => batch::intersect::<$backend, $k, true>(scene, rays, groups, hits, c, stats, totals, fallback_below),
-                    None => batch::intersect::<$backend, $k, false>(scene, rays, groups, hits, &mut [], stats, totals, fallback_below),
+                    Some(c) => batch::intersect::<$backend, $k, true>(scene, rays, groups, hits, c, stats, totals, tuning),
+                    None => batch::intersect::<$backend, $k, false>(scene, rays, groups, hits, &mut [], stats, totals, tuning),
                 }
             }
             $($feature)*
-            pub unsafe fn occluded(scene: &SceneBvh, rays: &ShadowRays, order: &[u32], visible: &mut [bool], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, fallback_below: u32) {
+            pub unsafe fn occluded(scene: &SceneBvh, rays: &ShadowRays, order: &[u32], visible: &mut [bool], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, tuning: Tuning) {
                 match counts {
-                    Some(c) => batch::occluded::<$backend, $k, true>(scene, rays, order, visible, c, stats, totals, fallback_below),
-                    None => batch::occluded::<$backend, $k, false>(scene, rays, order, visible, &mut [], stats, totals, fallback_below),
+                    Some(c) => batch::occluded::<$backend, $k, true>(scene, rays, order, visible, c, stats, totals, tuning),
+                    None => batch::occluded::<$backend, $k, false>(scene, rays, order, visible, &mut [], stats, totals, tuning),
                 }
             }
         }
@@ -386,7 +403,7 @@ pub fn intersect_rays(
     counts: RayCounts,
     stats: &mut PacketStats,
     totals: &mut TraversalCounts64,
-    fallback_below: u32,
+    tuning: Tuning,
 ) {
     assert_eq!(hits.len(), rays.len());
     if let Some(c) = &counts {
@@ -396,14 +413,14 @@ pub fn intersect_rays(
     unsafe {
         match isa.or_detected() {
             #[cfg(target_arch = "x86_64")]
-            Isa::Sse2 => sse2_entry::intersect(scene, rays, groups, hits, counts, stats, totals, fallback_below),
+            Isa::Sse2 => sse2_entry::intersect(scene, rays, groups, hits, counts, stats, totals, tuning),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => avx2_entry::intersect(scene, rays, groups, hits, counts, stats, totals, fallback_below),
+            Isa::Avx2 => avx2_entry::intersect(scene, rays, groups, hits, counts, stats, totals, tuning),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => avx512_entry::intersect(scene, rays, groups, hits, counts, stats, totals, fallback_below),
+            Isa::Avx512 => avx512_entry::intersect(scene, rays, groups, hits, counts, stats, totals, tuning),
             #[cfg(target_arch = "aarch64")]
-            Isa::Neon => neon_entry::intersect(scene, rays, groups, hits, counts, stats, totals, fallback_below),
-            _ => scalar_entry::intersect(scene, rays, groups, hits, counts, stats, totals, fallback_below),
+            Isa::Neon => neon_entry::intersect(scene, rays, groups, hits, counts, stats, totals, tuning),
+            _ => scalar_entry::intersect(scene, rays, groups, hits, counts, stats, totals, tuning),
         }
     }
 }
@@ -420,21 +437,21 @@ pub fn occluded_rays(
     counts: RayCounts,
     stats: &mut PacketStats,
     totals: &mut TraversalCounts64,
-    fallback_below: u32,
+    tuning: Tuning,
 ) {
     assert!(visible.len() >= rays.len());
     // SAFETY: as in `intersect_rays`.
     unsafe {
         match isa.or_detected() {
             #[cfg(target_arch = "x86_64")]
-            Isa::Sse2 => sse2_entry::occluded(scene, rays, order, visible, counts, stats, totals, fallback_below),
+            Isa::Sse2 => sse2_entry::occluded(scene, rays, order, visible, counts, stats, totals, tuning),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => avx2_entry::occluded(scene, rays, order, visible, counts, stats, totals, fallback_below),
+            Isa::Avx2 => avx2_entry::occluded(scene, rays, order, visible, counts, stats, totals, tuning),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => avx512_entry::occluded(scene, rays, order, visible, counts, stats, totals, fallback_below),
+            Isa::Avx512 => avx512_entry::occluded(scene, rays, order, visible, counts, stats, totals, tuning),
             #[cfg(target_arch = "aarch64")]
-            Isa::Neon => neon_entry::occluded(scene, rays, order, visible, counts, stats, totals, fallback_below),
-            _ => scalar_entry::occluded(scene, rays, order, visible, counts, stats, totals, fallback_below),
+            Isa::Neon => neon_entry::occluded(scene, rays, order, visible, counts, stats, totals, tuning),
+            _ => scalar_entry::occluded(scene, rays, order, visible, counts, stats, totals, tuning),
         }
     }
 }

@@ -3,7 +3,8 @@
 //!
 //! A packet walks the tree together: each node's box is tested against all active lanes at once, and
 //! the lanes whose test passes form the mask the node's subtree is traversed with; a leaf's triangles
-//! are tested across those lanes. When fewer than `fallback_below` lanes remain active at a node, the
+//! are tested across those lanes (or, when few lanes reach it, a group of K / 4 lanes against 4
+//! triangles at a time). When fewer than `fallback_below` lanes remain active at a node, the
 //! packet hands them to the single-ray traversal for that subtree ("hybrid" traversal, as Embree's
 //! `bvh_intersector_hybrid`). Lanes whose rays cannot be fed to the kernels (see
 //! [`simd::prepare_rays`]) are traced by the single-ray code from the start.
@@ -49,6 +50,8 @@ pub struct Traversal<const K: usize> {
     pub lane_counts: [TraversalCounts; K],
     /// Lanes below which a packet drops to single rays.
     pub fallback_below: u32,
+    /// See [`super::Tuning::grouped_leaves`].
+    pub grouped_leaves: bool,
     fell_back: bool,
     tlas_stack: Vec<(u32, Mask)>,
     blas_stack: Vec<(NodeRef, Mask)>,
@@ -57,13 +60,14 @@ pub struct Traversal<const K: usize> {
 }
 
 impl<const K: usize> Traversal<K> {
-    pub fn new(scene: &SceneBvh, fallback_below: u32) -> Self {
+    pub fn new(scene: &SceneBvh, tuning: super::Tuning) -> Self {
         let blas_stack = scene.instances.iter().map(|i| i.blas.wide.stack_size()).max().unwrap_or(0);
         Self {
             stats: PacketStats { lanes: K as u32, ..Default::default() },
             totals: TraversalCounts64::default(),
             lane_counts: [TraversalCounts::default(); K],
-            fallback_below,
+            fallback_below: tuning.fallback_below,
+            grouped_leaves: tuning.grouped_leaves,
             fell_back: false,
             tlas_stack: Vec::with_capacity(2 * scene.tlas_depth + 2),
             blas_stack: vec![(NodeRef::default(), 0); blas_stack],
@@ -104,6 +108,15 @@ impl<const K: usize> Traversal<K> {
                 self.lane_counts[i].triangles += 1;
             }
         }
+    }
+
+    /// One grouped triangle test ([`simd::intersect_block_grouped`]) of the (lane, triangle) pairs in
+    /// `pairs` (per-lane counts are added by the caller, who knows the lanes).
+    #[inline(always)]
+    fn count_triangle_pairs(&mut self, pairs: Mask) {
+        self.stats.triangle_tests += 1;
+        self.stats.triangle_active_lanes += pairs.count_ones() as u64;
+        self.totals.triangles += pairs.count_ones() as u64;
     }
 
     /// Counters of lane `i`'s single-ray work.
@@ -367,16 +380,26 @@ unsafe fn order_children<B: Backend<K>, const K: usize>(kids: &mut [(NodeRef, Ma
     }
 }
 
-/// Tests the K lanes of `m` against the triangles of a leaf, block by block and triangle by triangle,
-/// each triangle against all the lanes at once, below the per-lane limits `t_max`.
+/// Tests the K lanes of `m` against the triangles of a leaf, block by block, below the per-lane
+/// limits `t_max`, in one of two ways per block:
+/// - each triangle against all the lanes at once (one test per triangle);
+/// - when the lanes are few (fewer groups of K / 4 lanes than the block has triangles) and share their
+///   shear axes, each group of K / 4 lanes against the block's 4 triangles at once
+///   ([`simd::intersect_block_grouped`]: one test per group).
+///
+/// Both give each (lane, triangle) pair the same operations, so which one runs never changes a hit.
+/// Measured side by side (`raylit profile --no-grouped-leaves`, 1 thread, AVX-512, packet Mrays/s
+/// primary / shadow): spheres1m 7.76 → 8.01 / 6.43 → 6.92 (and 8.04 → 8.09 / 6.65 → 6.98), slivers
+/// 1.82 → 1.91 / 1.32 → 1.44 (1.89 → 1.88 / 1.34 → 1.38), spheres100k within noise (13.1–13.3 /
+/// 12.3–12.6 either way). The first version built the lane permutation in scalar code and was 4–7 %
+/// slower than per-triangle tests: the lane compress of [`Backend::group_index`] is what made it pay.
+/// Triangle-lane utilisation goes from 31 % to 66 % on spheres1m, so the triangle tests were not most
+/// of the time there.
 /// - `ANY` (occlusion): a lane stops at its first hit; returns the lanes hit.
 /// - otherwise (closest hit): `best` = (the lanes' best hits, instance) is updated under
-///   [`Hit::is_closer_than`], and the limits narrow as hits are found; returns 0.
-///
-/// Tried and dropped: when few lanes reach a leaf, testing each lane against 4 triangles at a time
-/// with the single-ray kernel (lane values stored once per bottom-level walk). Used whenever lanes ×
-/// blocks < triangles it was 2–5 % slower on all three peers' scenes, and more so used more eagerly:
-/// one 16-lane AVX-512 triangle test costs about what one 4-triangle SSE test does.
+///   [`Hit::is_closer_than`], and the limits narrow as hits are found; returns 0. Within a grouped
+///   test each lane's limit is the one it had before the block, and its hits are taken in triangle
+///   order, which ends in the same best hit as narrowing after each triangle.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const ANY: bool>(
@@ -391,8 +414,56 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
     let mut blocked = 0;
     let mut best = best;
     let mut limit = B::load(t_max);
+    let per_group = K / 4;
+    let uniform = match rays.axes {
+        simd::Axes::Uniform(k) if K >= 8 && K % 4 == 0 && tr.grouped_leaves => Some(k),
+        _ => None,
+    };
     for (b, valid) in leaf.blocks() {
         let block = &wide.blocks[b];
+        let n = m.count_ones() as usize;
+        let groups = n.div_ceil(per_group.max(1));
+        if let Some(k) = uniform.filter(|_| groups < valid.count_ones() as usize) {
+            let active = m;
+            let repeated = valid * 0x1111_1111 & if K >= 32 { u32::MAX } else { (1 << K) - 1 };
+            for g in 0..groups {
+                let rays_here = (n - g * per_group).min(per_group);
+                let pairs = repeated & ((1u32 << (4 * rays_here)) - 1);
+                tr.count_triangle_pairs(pairs);
+                let from = B::group_index(active, g);
+                let out = if ANY { None } else { Some(&mut tr.triangle_hits) };
+                let hit = simd::intersect_block_grouped::<B, K>(rays, k, block, limit, from, out, pairs);
+                if COUNT {
+                    for j in 0..rays_here {
+                        tr.lane_counts[nth_lane(active, g * per_group + j)].triangles += valid.count_ones();
+                    }
+                }
+                if hit == 0 {
+                    continue;
+                }
+                for i in lanes(hit) {
+                    let lane = nth_lane(active, g * per_group + i / 4);
+                    if ANY {
+                        blocked |= 1 << lane;
+                    } else if let Some((best, instance)) = best.as_mut() {
+                        let id = wide.ids[b * crate::wide_bvh::M + i % 4];
+                        let (t, u, v) = (tr.triangle_hits.t[i], tr.triangle_hits.u[i], tr.triangle_hits.v[i]);
+                        if Hit::is_closer_than(t, *instance, id, &best.hits.get(lane)) {
+                            best.set(lane, Hit { t, instance: *instance, triangle: id, u, v });
+                        }
+                    }
+                }
+            }
+            if ANY {
+                m &= !blocked;
+                if m == 0 {
+                    return blocked;
+                }
+            } else if let Some((best, _)) = best.as_ref() {
+                limit = B::load(&best.t_limit);
+            }
+            continue;
+        }
         for lane in lanes(valid) {
             tr.count_triangle::<COUNT>(m);
             let out = if ANY { None } else { Some(&mut tr.triangle_hits) };
@@ -419,6 +490,15 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
         }
     }
     blocked
+}
+
+/// The lane of the `n`-th set bit of `mask` (counting from 0).
+#[inline(always)]
+fn nth_lane(mut mask: Mask, n: usize) -> usize {
+    for _ in 0..n {
+        mask &= mask - 1;
+    }
+    mask.trailing_zeros() as usize
 }
 
 #[allow(clippy::too_many_arguments)]

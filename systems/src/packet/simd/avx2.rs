@@ -97,4 +97,19 @@ impl Backend<8> for Avx2 {
     unsafe fn select(m: __m256, a: __m256, b: __m256) -> __m256 {
         _mm256_blendv_ps(b, a, m)
     }
+    type I = __m256i;
+    #[inline(always)]
+    unsafe fn group_index(active: u32, g: usize) -> __m256i {
+        let from: [u32; 8] = super::group_lanes(active, g);
+        _mm256_loadu_si256(from.as_ptr() as *const __m256i)
+    }
+    #[inline(always)]
+    unsafe fn permute(v: __m256, from: __m256i) -> __m256 {
+        _mm256_permutevar8x32_ps(v, from)
+    }
+    #[inline(always)]
+    unsafe fn repeat4(a: &[f32; 4]) -> __m256 {
+        let x = _mm_loadu_ps(a.as_ptr());
+        _mm256_set_m128(x, x)
+    }
 }

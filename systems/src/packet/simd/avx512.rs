@@ -97,4 +97,22 @@ impl Backend<16> for Avx512 {
     unsafe fn select(m: __mmask16, a: __m512, b: __m512) -> __m512 {
         _mm512_mask_blend_ps(m, b, a)
     }
+    type I = __m512i;
+    #[inline(always)]
+    unsafe fn group_index(active: u32, g: usize) -> __m512i {
+        // The active lanes' numbers packed to the bottom, then each of the group's K/4 repeated 4×.
+        let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let packed = _mm512_maskz_compress_epi32(active as __mmask16, iota);
+        let spread = _mm512_add_epi32(_mm512_srli_epi32::<2>(iota), _mm512_set1_epi32(4 * g as i32));
+        // Lanes past the last active one read lane 0 (the compress fills with zeros).
+        _mm512_permutexvar_epi32(spread, packed)
+    }
+    #[inline(always)]
+    unsafe fn permute(v: __m512, from: __m512i) -> __m512 {
+        _mm512_permutexvar_ps(from, v)
+    }
+    #[inline(always)]
+    unsafe fn repeat4(a: &[f32; 4]) -> __m512 {
+        _mm512_broadcast_f32x4(_mm_loadu_ps(a.as_ptr()))
+    }
 }

@@ -1,6 +1,7 @@
-//! The lane backends of the packet tracer and the two kernels written once over them: the slab test of
+//! The lane backends of the packet tracer and the kernels written once over them: the slab test of
 //! one box against K rays ([`intersect_box_lanes`]) and the watertight triangle test of one triangle
-//! against K rays ([`intersect_triangle_lanes`]).
+//! against K rays ([`intersect_triangle_lanes`]), with its forms for leaf blocks (one block triangle
+//! against K rays, K / 4 rays against a block's 4 triangles, one ray against 4 triangles).
 //!
 //! | backend | K | built on | chosen when |
 //! |---|---|---|---|
@@ -74,6 +75,35 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
     unsafe fn from_bits(bits: u32) -> Self::M;
     /// `m ? a : b` per lane.
     unsafe fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
+    /// A lane permutation in the backend's own form ([`Backend::permute`]).
+    type I: Copy;
+    /// The permutation of group `g` of [`intersect_block_grouped`]: lane `4·j + i` (`i < 4`) reads the
+    /// lane of the `(K/4·g + j)`-th set bit of `active` (lane 0 past the last one).
+    unsafe fn group_index(active: u32, g: usize) -> Self::I;
+    /// Lane `i` of the result is lane `from[i]` of `v`.
+    unsafe fn permute(v: Self::F, from: Self::I) -> Self::F;
+    /// The four values of `a` repeated across the lanes: lane `i` gets `a[i % 4]`.
+    unsafe fn repeat4(a: &[f32; 4]) -> Self::F;
+}
+
+/// [`Backend::group_index`] in plain code, for backends without a lane compress.
+#[inline(always)]
+pub fn group_lanes<const K: usize>(active: u32, g: usize) -> [u32; K] {
+    let per = K / 4;
+    let mut bits = active;
+    for _ in 0..per * g {
+        bits &= bits.wrapping_sub(1);
+    }
+    let mut from = [0u32; K];
+    for j in 0..per {
+        if bits == 0 {
+            break;
+        }
+        let lane = bits.trailing_zeros();
+        bits &= bits - 1;
+        from[4 * j..4 * j + 4].fill(lane);
+    }
+    from
 }
 
 /// Asks for the `lines` 64-byte cache lines from `p` on to be loaded into cache (a hint; no-op where
@@ -137,7 +167,7 @@ pub unsafe fn intersect_box_lanes<B: Backend<K>, const K: usize>(
 /// with `inv > 0`, `lo ≤ hi` gives `(lo − o)·inv ≤ (hi − o)·inv` because IEEE rounding is monotonic,
 /// so `min` and `max` return those two (mirrored for `inv < 0`; a reciprocal is never zero, and with
 /// finite rays no NaN arises). Only a zero's sign may differ, and entry distances are only ever
-/// compared. Measured in the notes of the packet traversal.
+/// compared. Measured side by side (1 thread, peers' scenes): single rays 3–9 % faster, packets 1–3 %.
 #[inline(always)]
 pub unsafe fn slab<B: Backend<K>, const K: usize>(
     r: &BoxRays<B::F>,
@@ -309,6 +339,44 @@ pub unsafe fn intersect_triangle4<B: Backend<4>>(
     let p1 = block_vertex::<B>(block, 1, k);
     let p2 = block_vertex::<B>(block, 2, k);
     watertight::<B, 4>(r, p0, p1, p2, t_max, out, mask)
+}
+
+/// Up to K / 4 rays against the M = 4 triangles of a leaf block in one test, for leaves that few lanes
+/// reach: lane `4·j + i` pairs the ray of lane `from[4·j + i]` (the same for `i = 0..4`) with
+/// triangle `i` of the block ([`Backend::group_index`] makes `from`). `r` holds the packet's rays with
+/// [`Axes::Uniform`] `k`; `t_max` is per packet lane (permuted here like the rays). Each pair gets the
+/// operations of [`intersect_triangle_lanes`] for its ray and triangle, so its hit is bit-identical to
+/// that test's. Returns the pair lanes of `mask` that hit; writes those lanes of `out` when given. K
+/// must be a multiple of 4.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub unsafe fn intersect_block_grouped<B: Backend<K>, const K: usize>(
+    r: &TriangleRays<B, K>,
+    k: [usize; 3],
+    block: &crate::wide_bvh::Triangle4,
+    t_max: B::F,
+    from: B::I,
+    out: Option<&mut TriangleHitLanes<K>>,
+    mask: u32,
+) -> u32 {
+    let g = TriangleRays::<B, K> {
+        okx: B::permute(r.okx, from),
+        oky: B::permute(r.oky, from),
+        okz: B::permute(r.okz, from),
+        sx: B::permute(r.sx, from),
+        sy: B::permute(r.sy, from),
+        sz: B::permute(r.sz, from),
+        t_min: B::permute(r.t_min, from),
+        axes: Axes::Uniform(k),
+    };
+    let (p0, p1, p2) = (repeat_vertex::<B, K>(block, 0, k), repeat_vertex::<B, K>(block, 1, k), repeat_vertex::<B, K>(block, 2, k));
+    watertight::<B, K>(&g, p0, p1, p2, B::permute(t_max, from), out, mask)
+}
+
+/// Vertex `j` of the four triangles of a block, permuted by `k`, repeated in each group of four lanes.
+#[inline(always)]
+unsafe fn repeat_vertex<B: Backend<K>, const K: usize>(block: &crate::wide_bvh::Triangle4, j: usize, [kx, ky, kz]: [usize; 3]) -> (B::F, B::F, B::F) {
+    (B::repeat4(&block.v[j][kx]), B::repeat4(&block.v[j][ky]), B::repeat4(&block.v[j][kz]))
 }
 
 /// Vertex `j` of the four triangles of a block, permuted by `k` (no closure: see [`pick`]).
@@ -534,7 +602,11 @@ mod tests {
             if same_octant {
                 let s = rays[0].direction;
                 for r in &mut rays {
-                    let d = r.direction;
+                    let mut d = r.direction;
+                    if round % 4 == 0 {
+                        // z the largest component too: one shear permutation for every lane.
+                        d = Vec3::new(d.x * 0.5, d.y * 0.5, 1.0);
+                    }
                     r.direction = Vec3::new(d.x.abs().copysign(s.x), d.y.abs().copysign(s.y), d.z.abs().copysign(s.z));
                 }
             }
@@ -629,6 +701,64 @@ mod tests {
                     }
                 }
                 assert_eq!(out, out_s);
+            }
+            if round % 4 == 0 && K % 4 == 0 && mask != 0 {
+                check_grouped::<B, K>(&mut rng, &p.triangles, &ps.triangles, &tr, t_max, mask);
+            }
+        }
+    }
+
+    /// [`intersect_block_grouped`] for every group of a random subset of lanes against a random block:
+    /// each (lane, triangle) pair as [`intersect_triangle`] finds it, bit for bit; other lanes untouched.
+    #[inline(always)]
+    unsafe fn check_grouped<B: Backend<K>, const K: usize>(
+        rng: &mut Rng,
+        p: &TriangleRays<B, K>,
+        ps: &TriangleRays<Scalar, K>,
+        tr: &[TraversalRay],
+        t_max: [f32; K],
+        mask: u32,
+    ) {
+        let Axes::Uniform(k) = p.axes else { panic!("one octant with z largest: uniform axes") };
+        let per = K / 4;
+        for _ in 0..8 {
+            let mut block = crate::wide_bvh::Triangle4::default();
+            let c = Vec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
+            let tris: [[Vec3; 3]; 4] = std::array::from_fn(|_| std::array::from_fn(|_| c + rng.unit() * 2.0));
+            for (lane, tri) in tris.iter().enumerate() {
+                for (j, v) in tri.iter().enumerate() {
+                    for axis in 0..3 {
+                        block.v[j][axis][lane] = v[axis];
+                    }
+                }
+            }
+            let valid = 1 + (rng.next_u64() % 15) as u32;
+            let active = mask & rng.next_u64() as u32;
+            let lanes: Vec<usize> = (0..K).filter(|&i| active >> i & 1 != 0).collect();
+            for g in 0..lanes.len().div_ceil(per) {
+                let here = &lanes[g * per..lanes.len().min(g * per + per)];
+                let pairs = (0..here.len()).fold(0u32, |m, j| m | valid << (4 * j));
+                let mut out = TriangleHitLanes::<K> { t: [SENTINEL; K], u: [SENTINEL; K], v: [SENTINEL; K] };
+                let mut out_s = out;
+                let hit = intersect_block_grouped::<B, K>(p, k, &block, B::load(&t_max), B::group_index(active, g), Some(&mut out), pairs);
+                let hit_s = intersect_block_grouped::<Scalar, K>(ps, k, &block, t_max, Scalar::group_index(active, g), Some(&mut out_s), pairs);
+                assert_eq!((hit, out), (hit_s, out_s), "backend against the scalar twin");
+                for i in 0..K {
+                    let want = (pairs >> i & 1 != 0).then(|| {
+                        let (lane, t) = (here[i / 4], &tris[i % 4]);
+                        intersect_triangle(&tr[lane], t[0], t[1], t[2], tr[lane].t_max)
+                    });
+                    match want.flatten() {
+                        Some(h) => {
+                            assert!(hit >> i & 1 != 0, "pair {i} missed");
+                            assert_eq!((out.t[i].to_bits(), out.u[i].to_bits(), out.v[i].to_bits()), (h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
+                        }
+                        None => {
+                            assert_eq!(hit >> i & 1, 0, "pair {i} hit");
+                            assert_eq!((out.t[i], out.u[i], out.v[i]), (SENTINEL, SENTINEL, SENTINEL), "pair {i} written");
+                        }
+                    }
+                }
             }
         }
     }

@@ -100,4 +100,21 @@ impl Backend<4> for Neon {
     unsafe fn select(m: uint32x4_t, a: float32x4_t, b: float32x4_t) -> float32x4_t {
         vbslq_f32(m, a, b)
     }
+    // A group is one ray at this width: a broadcast of one lane, through memory.
+    type I = [u32; 4];
+    #[inline(always)]
+    unsafe fn group_index(active: u32, g: usize) -> [u32; 4] {
+        super::group_lanes(active, g)
+    }
+    #[inline(always)]
+    unsafe fn permute(v: float32x4_t, from: [u32; 4]) -> float32x4_t {
+        let mut a = [0f32; 4];
+        Self::store(&mut a, v);
+        let b = [a[from[0] as usize & 3], a[from[1] as usize & 3], a[from[2] as usize & 3], a[from[3] as usize & 3]];
+        vld1q_f32(b.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn repeat4(a: &[f32; 4]) -> float32x4_t {
+        vld1q_f32(a.as_ptr())
+    }
 }

@@ -116,4 +116,17 @@ impl<const K: usize> Backend<K> for Scalar {
         }
         r
     }
+    type I = [u32; K];
+    #[inline(always)]
+    unsafe fn group_index(active: u32, g: usize) -> [u32; K] {
+        super::group_lanes(active, g)
+    }
+    #[inline(always)]
+    unsafe fn permute(v: [f32; K], from: [u32; K]) -> [f32; K] {
+        std::array::from_fn(|i| v[from[i] as usize])
+    }
+    #[inline(always)]
+    unsafe fn repeat4(a: &[f32; 4]) -> [f32; K] {
+        std::array::from_fn(|i| a[i % 4])
+    }
 }

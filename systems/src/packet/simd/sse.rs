@@ -96,4 +96,21 @@ impl Backend<4> for Sse {
     unsafe fn select(m: __m128, a: __m128, b: __m128) -> __m128 {
         _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b))
     }
+    // A group is one ray at this width: a broadcast of one lane, through memory (SSE2 has no
+    // variable permute).
+    type I = [u32; 4];
+    #[inline(always)]
+    unsafe fn group_index(active: u32, g: usize) -> [u32; 4] {
+        super::group_lanes(active, g)
+    }
+    #[inline(always)]
+    unsafe fn permute(v: __m128, from: [u32; 4]) -> __m128 {
+        let mut a = [0f32; 4];
+        Self::store(&mut a, v);
+        _mm_setr_ps(a[from[0] as usize & 3], a[from[1] as usize & 3], a[from[2] as usize & 3], a[from[3] as usize & 3])
+    }
+    #[inline(always)]
+    unsafe fn repeat4(a: &[f32; 4]) -> __m128 {
+        _mm_loadu_ps(a.as_ptr())
+    }
 }
