@@ -425,7 +425,7 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
         let groups = n.div_ceil(per_group.max(1));
         if let Some(k) = uniform.filter(|_| groups < valid.count_ones() as usize) {
             let active = m;
-            let repeated = valid * 0x1111_1111 & if K >= 32 { u32::MAX } else { (1 << K) - 1 };
+            let repeated = (valid * 0x1111_1111) & if K >= 32 { u32::MAX } else { (1 << K) - 1 };
             for g in 0..groups {
                 let rays_here = (n - g * per_group).min(per_group);
                 let pairs = repeated & ((1u32 << (4 * rays_here)) - 1);
