@@ -748,6 +748,9 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
             let n = enter_children::<B, K>(wide, &local.boxes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
             // Slot order: sorting the children nearest (or farthest) first for the packet's first lane
             // measured 14% slower on slivers and no faster on the sphere scenes (1T, AVX-512).
+            // Also tried: when few lanes reach the node, K / 4 lanes × 4 child boxes per test (as the
+            // grouped leaf test does, entry distances not needed here): 8–30 % slower on all three
+            // peers' scenes, the per-child lane masks costing more than the box tests saved.
             if sp + n > tr.blas_stack.len() {
                 tr.blas_stack.resize(sp + n, (NodeRef::default(), 0));
             }
