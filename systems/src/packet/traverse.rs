@@ -173,39 +173,32 @@ unsafe fn load3<B: Backend<K>, const K: usize>(a: &[f32; K], b: &[f32; K], c: &[
 }
 
 /// How a packet's lanes are traced, decided once for both queries: untraceable lanes in neither mask
-/// (they miss), lanes with a NaN `t_max` or non-finite set-up values traced one at a time (`single`),
-/// the rest by the packet kernels with their prepared values (`prepared`, `None` when no lane is left).
+/// (they miss), lanes whose set-up values are not finite traced one at a time (`single`), the rest by
+/// the packet kernels with the top level's box-test values (`prepared`, `None` when no lane is left).
 struct LaneSplit<B: Backend<K>, const K: usize> {
     /// Every lane the packet kernels start with (before set-up dropped any to `single`).
     packet: Mask,
     single: Mask,
-    prepared: Option<([B::F; 3], [B::F; 3], PreparedRays<B, K>, Mask)>,
+    prepared: Option<([B::F; 3], [B::F; 3], simd::BoxRays<B::F>, Mask)>,
 }
 
 #[inline(always)]
 unsafe fn split_lanes<B: Backend<K>, const K: usize>(scene: &SceneBvh, rays: &RayPacket<K>, mask: Mask) -> LaneSplit<B, K> {
-    let (mut packet, mut single) = (0, 0);
-    if !scene.tlas.is_empty() {
-        for i in lanes(mask) {
-            let r = rays.ray(i);
-            if !r.is_traceable() {
-                continue;
-            }
-            if r.t_max.is_nan() {
-                single |= 1 << i;
-            } else {
-                packet |= 1 << i;
-            }
-        }
+    let mut split = LaneSplit { packet: 0, single: 0, prepared: None };
+    if scene.tlas.is_empty() || mask == 0 {
+        return split;
     }
-    let mut split = LaneSplit { packet, single, prepared: None };
+    let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
+    let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
+    let t_min = B::load(&rays.t_min);
+    // Ray::is_traceable excludes a NaN t_max, so no lane is left for the single-ray code here.
+    let packet = simd::traceable_lanes::<B, K>(origin, direction, t_min, B::load(&rays.t_max), mask);
+    split.packet = packet;
     if packet != 0 {
-        let origin = load3::<B, K>(&rays.ox, &rays.oy, &rays.oz);
-        let direction = load3::<B, K>(&rays.dx, &rays.dy, &rays.dz);
-        let (top, good) = simd::prepare_rays::<B, K>(origin, direction, B::load(&rays.t_min), packet);
-        split.single |= packet & !good;
-        if packet & good != 0 {
-            split.prepared = Some((origin, direction, top, packet & good));
+        let (top, good) = simd::prepare_box_rays::<B, K>(origin, direction, t_min, packet);
+        split.single = packet & !good;
+        if good != 0 {
+            split.prepared = Some((origin, direction, top, good));
         }
     }
     split
@@ -229,7 +222,7 @@ pub unsafe fn intersect_packet<B: Backend<K>, const K: usize, const COUNT: bool>
     let mut best = Closest::<K>::new();
     let split = split_lanes::<B, K>(scene, rays, mask);
     for i in lanes(split.packet | split.single) {
-        best.set(i, Hit { t: rays.ray(i).t_max, ..Hit::MISS });
+        best.set(i, Hit { t: rays.t_max[i], ..Hit::MISS });
     }
     let single = split.single;
     if let Some((origin, direction, top, packet)) = split.prepared {
@@ -260,7 +253,7 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
     rays: &RayPacket<K>,
     origin: [B::F; 3],
     direction: [B::F; 3],
-    top: &PreparedRays<B, K>,
+    top: &simd::BoxRays<B::F>,
     best: &mut Closest<K>,
     tr: &mut Traversal<K>,
     mask: Mask,
@@ -283,7 +276,7 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
         }
         tr.count_nodes::<COUNT>(m);
         let n = &scene.tlas[node as usize];
-        let (hit, _) = intersect_box_lanes::<B, K>(&top.boxes, n.lo, n.hi, B::load(&best.t_cull), m);
+        let (hit, _) = intersect_box_lanes::<B, K>(top, n.lo, n.hi, B::load(&best.t_cull), m);
         if hit == 0 {
             continue;
         }
@@ -297,7 +290,7 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
             let inst = &scene.instances[id as usize];
             let lo = simd::transform_lanes::<B, K>(&inst.local_from_render, origin, true);
             let ld = simd::transform_lanes::<B, K>(&inst.local_from_render, direction, false);
-            let (local, good) = simd::prepare_rays::<B, K>(lo, ld, top.boxes.t_min, hit);
+            let (local, good) = simd::prepare_rays::<B, K>(lo, ld, top.t_min, hit);
             let mut single = hit & !good;
             let mut packet = hit & good;
             if packet != 0 && tr.below_threshold(packet) {
@@ -619,7 +612,7 @@ unsafe fn tlas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
     rays: &RayPacket<K>,
     origin: [B::F; 3],
     direction: [B::F; 3],
-    top: &PreparedRays<B, K>,
+    top: &simd::BoxRays<B::F>,
     tr: &mut Traversal<K>,
     mask: Mask,
 ) -> Mask {
@@ -647,7 +640,7 @@ unsafe fn tlas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
         }
         tr.count_nodes::<COUNT>(m);
         let n = &scene.tlas[node as usize];
-        let (hit, _) = intersect_box_lanes::<B, K>(&top.boxes, n.lo, n.hi, t_max, m);
+        let (hit, _) = intersect_box_lanes::<B, K>(top, n.lo, n.hi, t_max, m);
         if hit == 0 {
             continue;
         }
@@ -664,7 +657,7 @@ unsafe fn tlas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
             let inst = &scene.instances[scene.tlas_instances[slot as usize] as usize];
             let lo = simd::transform_lanes::<B, K>(&inst.local_from_render, origin, true);
             let ld = simd::transform_lanes::<B, K>(&inst.local_from_render, direction, false);
-            let (local, good) = simd::prepare_rays::<B, K>(lo, ld, top.boxes.t_min, hit);
+            let (local, good) = simd::prepare_rays::<B, K>(lo, ld, top.t_min, hit);
             let mut single = hit & !good;
             let mut packet = hit & good;
             if packet != 0 && tr.below_threshold(packet) {

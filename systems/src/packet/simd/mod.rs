@@ -522,13 +522,9 @@ pub unsafe fn prepare_rays<B: Backend<K>, const K: usize>(
     let okx = pick::<B, K>(kx, ox, oy, oz);
     let oky = pick::<B, K>(ky, ox, oy, oz);
     let okz = B::select(m_z0, ox, B::select(m_z1, oy, oz));
-    let (ix, iy, iz) = (clamped_reciprocal::<B, K>(dx), clamped_reciprocal::<B, K>(dy), clamped_reciprocal::<B, K>(dz));
+    let (boxes, box_good) = prepare_box_rays::<B, K>(origin, direction, t_min, mask);
     let finite = is_finite::<B, K>;
-    let mut ok = B::and(B::and(finite(ox), finite(oy)), finite(oz));
-    ok = B::and(ok, B::and(B::and(finite(ix), finite(iy)), finite(iz)));
-    ok = B::and(ok, B::and(B::and(finite(sx), finite(sy)), finite(sz)));
-    ok = B::and(ok, B::eq(t_min, t_min));
-    let good = B::bits(ok) & mask;
+    let good = box_good & B::bits(B::and(B::and(finite(sx), finite(sy)), finite(sz)));
     let uniform = |bits: u32| bits & good == 0 || bits & good == good; // integers only: no SIMD inside
     let axes = if good != 0 && uniform(z0) && uniform(z1) && uniform(n) {
         let lane = good.trailing_zeros();
@@ -542,14 +538,62 @@ pub unsafe fn prepare_rays<B: Backend<K>, const K: usize>(
     } else {
         Axes::PerLane([kx, ky, (m_z0, m_z1)])
     };
-    let zero = B::splat(0.0);
-    let neg = [B::bits(B::lt(ix, zero)), B::bits(B::lt(iy, zero)), B::bits(B::lt(iz, zero))];
-    let signs = (good != 0 && neg.iter().all(|&b| uniform(b))).then(|| neg.map(|b| b & good != 0));
-    let prepared = PreparedRays {
-        boxes: BoxRays { ox, oy, oz, ix, iy, iz, t_min, signs },
-        triangles: TriangleRays { okx, oky, okz, sx, sy, sz, t_min, axes },
-    };
+    let mut boxes = boxes;
+    if good != box_good {
+        boxes.signs = box_signs::<B, K>(&boxes, good);
+    }
+    let prepared = PreparedRays { boxes, triangles: TriangleRays { okx, oky, okz, sx, sy, sz, t_min, axes } };
     (prepared, good)
+}
+
+/// The box-test half of [`prepare_rays`] (clamped reciprocals; what the top level needs): the rays and
+/// the lanes of `mask` whose origin and reciprocals are finite and whose `t_min` is not NaN.
+#[inline(always)]
+pub unsafe fn prepare_box_rays<B: Backend<K>, const K: usize>(
+    [ox, oy, oz]: [B::F; 3],
+    [dx, dy, dz]: [B::F; 3],
+    t_min: B::F,
+    mask: u32,
+) -> (BoxRays<B::F>, u32) {
+    let (ix, iy, iz) = (clamped_reciprocal::<B, K>(dx), clamped_reciprocal::<B, K>(dy), clamped_reciprocal::<B, K>(dz));
+    let finite = is_finite::<B, K>;
+    let mut ok = B::and(B::and(finite(ox), finite(oy)), finite(oz));
+    ok = B::and(ok, B::and(B::and(finite(ix), finite(iy)), finite(iz)));
+    ok = B::and(ok, B::eq(t_min, t_min));
+    let good = B::bits(ok) & mask;
+    let mut boxes = BoxRays { ox, oy, oz, ix, iy, iz, t_min, signs: None };
+    boxes.signs = box_signs::<B, K>(&boxes, good);
+    (boxes, good)
+}
+
+/// [`BoxRays::signs`] for the lanes `good`.
+#[inline(always)]
+unsafe fn box_signs<B: Backend<K>, const K: usize>(r: &BoxRays<B::F>, good: u32) -> Option<[bool; 3]> {
+    let zero = B::splat(0.0);
+    let neg = [B::bits(B::lt(r.ix, zero)), B::bits(B::lt(r.iy, zero)), B::bits(B::lt(r.iz, zero))];
+    let uniform = |bits: u32| bits & good == 0 || bits & good == good; // integers only: no SIMD inside
+    (good != 0 && neg.iter().all(|&b| uniform(b))).then(|| neg.map(|b| b & good != 0))
+}
+
+/// The lanes of `mask` whose rays [`crate::ray::Ray::is_traceable`] accepts, tested across the lanes:
+/// finite origin and direction, a direction component of at least `f32::MIN_POSITIVE` in magnitude, and
+/// `t_min ≤ t_max` with neither NaN.
+#[inline(always)]
+pub unsafe fn traceable_lanes<B: Backend<K>, const K: usize>(
+    [ox, oy, oz]: [B::F; 3],
+    [dx, dy, dz]: [B::F; 3],
+    t_min: B::F,
+    t_max: B::F,
+    mask: u32,
+) -> u32 {
+    let finite = is_finite::<B, K>;
+    let mut ok = B::and(B::and(finite(ox), finite(oy)), finite(oz));
+    ok = B::and(ok, B::and(B::and(finite(dx), finite(dy)), finite(dz)));
+    // Finite components, so the x86 max rule equals f32::max here.
+    let largest = B::max(B::max(B::abs(dx), B::abs(dy)), B::abs(dz));
+    ok = B::and(ok, B::le(B::splat(f32::MIN_POSITIVE), largest));
+    ok = B::and(ok, B::and(B::eq(t_min, t_min), B::eq(t_max, t_max)));
+    B::bits(ok) & !B::bits(B::gt(t_min, t_max)) & mask
 }
 
 /// `local_from_render` applied to K points (`translate`) or directions, as glam's
@@ -591,9 +635,47 @@ mod tests {
         Ray::new(o, d, rng.range(0.0, 0.1), if rng.f32() < 0.5 { f32::INFINITY } else { rng.range(0.5, 6.0) })
     }
 
+    /// [`traceable_lanes`] against [`Ray::is_traceable`] on rays with NaN, infinite, zero and tiny
+    /// components and reversed or NaN ranges.
+    #[inline(always)]
+    unsafe fn check_traceable<B: Backend<K>, const K: usize>(rng: &mut Rng) {
+        let (mut yes, mut no) = (0, 0);
+        let odd = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, 1e-39, f32::MIN_POSITIVE, -f32::MIN_POSITIVE, f32::MAX, 1.0];
+        for _ in 0..200 {
+            let rays: Vec<Ray> = (0..K)
+                .map(|_| {
+                    let mut v = [rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(0.0, 1.0), rng.range(0.0, 9.0)];
+                    if rng.f32() < 0.3 {
+                        v[3..6].fill(if rng.f32() < 0.5 { 0.0 } else { 1e-39 });
+                    }
+                    for _ in 0..(rng.next_u64() % 3) {
+                        let i = (rng.next_u64() % 8) as usize;
+                        v[i] = odd[(rng.next_u64() % odd.len() as u64) as usize];
+                    }
+                    Ray::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]), v[6], v[7])
+                })
+                .collect();
+            let arr = |f: &dyn Fn(&Ray) -> f32| -> [f32; K] { std::array::from_fn(|i| f(&rays[i])) };
+            let mask = (rng.next_u64() as u32) & if K == 32 { u32::MAX } else { (1 << K) - 1 };
+            let got = traceable_lanes::<B, K>(
+                [B::load(&arr(&|r| r.origin.x)), B::load(&arr(&|r| r.origin.y)), B::load(&arr(&|r| r.origin.z))],
+                [B::load(&arr(&|r| r.direction.x)), B::load(&arr(&|r| r.direction.y)), B::load(&arr(&|r| r.direction.z))],
+                B::load(&arr(&|r| r.t_min)),
+                B::load(&arr(&|r| r.t_max)),
+                mask,
+            );
+            let want = (0..K).filter(|&i| mask >> i & 1 != 0 && rays[i].is_traceable()).fold(0u32, |m, i| m | 1 << i);
+            assert_eq!(got, want, "{rays:?}");
+            yes += want.count_ones();
+            no += (mask & !want).count_ones();
+        }
+        assert!(yes >= 10 * K as u32 && no >= 10 * K as u32, "both kinds of lane: {yes} traceable, {no} not");
+    }
+
     #[inline(always)]
     unsafe fn check<B: Backend<K>, const K: usize>(seed: u64) {
         let mut rng = Rng(seed);
+        check_traceable::<B, K>(&mut rng);
         for round in 0..400 {
             let mut rays: Vec<Ray> = (0..K).map(|_| random_ray(&mut rng)).collect();
             // Every other round, all directions in the first ray's octant (zero components given its
