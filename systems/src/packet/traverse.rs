@@ -146,10 +146,17 @@ struct Closest<const K: usize> {
 }
 
 impl<const K: usize> Closest<K> {
-    fn new() -> Self {
-        let mut s = Self { hits: HitPacket::default(), t_limit: [0.0; K], t_cull: [0.0; K] };
-        for i in 0..K {
-            s.set(i, Hit::MISS);
+    /// Every lane a miss: lanes of `traced` with the ray's `t_max` as their limit (what
+    /// `set(i, Hit { t: t_max[i], ..Hit::MISS })` gives), the others at `t = ∞`.
+    #[inline(always)]
+    fn new(t_max: &[f32; K], traced: Mask) -> Self {
+        debug_assert_eq!((Hit::MISS.t.next_up(), cull_distance(Hit::MISS.t)), (f32::INFINITY, f32::INFINITY));
+        let mut s = Self { hits: HitPacket::default(), t_limit: [f32::INFINITY; K], t_cull: [f32::INFINITY; K] };
+        for i in lanes(traced) {
+            let t = t_max[i];
+            s.hits.t[i] = t;
+            s.t_limit[i] = t.next_up();
+            s.t_cull[i] = cull_distance(t);
         }
         s
     }
@@ -219,11 +226,8 @@ pub unsafe fn intersect_packet<B: Backend<K>, const K: usize, const COUNT: bool>
     if COUNT {
         tr.lane_counts = [TraversalCounts::default(); K];
     }
-    let mut best = Closest::<K>::new();
     let split = split_lanes::<B, K>(scene, rays, mask);
-    for i in lanes(split.packet | split.single) {
-        best.set(i, Hit { t: rays.t_max[i], ..Hit::MISS });
-    }
+    let mut best = Closest::<K>::new(&rays.t_max, split.packet | split.single);
     let single = split.single;
     if let Some((origin, direction, top, packet)) = split.prepared {
         tlas_closest::<B, K, COUNT>(scene, rays, origin, direction, &top, &mut best, tr, packet);
