@@ -86,6 +86,15 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
     unsafe fn repeat4(a: &[f32; 4]) -> Self::F;
 }
 
+/// [`Backend::permute`] through memory, for 4-lane backends without a variable permute (a group is
+/// one ray there: the permutation is a broadcast of one lane).
+#[inline(always)]
+pub unsafe fn permute_through_memory<B: Backend<4>>(v: B::F, from: [u32; 4]) -> B::F {
+    let mut a = [0f32; 4];
+    B::store(&mut a, v);
+    B::load(&[a[from[0] as usize & 3], a[from[1] as usize & 3], a[from[2] as usize & 3], a[from[3] as usize & 3]])
+}
+
 /// [`Backend::group_index`] in plain code, for backends without a lane compress.
 #[inline(always)]
 pub fn group_lanes<const K: usize>(active: u32, g: usize) -> [u32; K] {

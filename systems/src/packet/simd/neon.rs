@@ -108,10 +108,7 @@ impl Backend<4> for Neon {
     }
     #[inline(always)]
     unsafe fn permute(v: float32x4_t, from: [u32; 4]) -> float32x4_t {
-        let mut a = [0f32; 4];
-        Self::store(&mut a, v);
-        let b = [a[from[0] as usize & 3], a[from[1] as usize & 3], a[from[2] as usize & 3], a[from[3] as usize & 3]];
-        vld1q_f32(b.as_ptr())
+        super::permute_through_memory::<Self>(v, from)
     }
     #[inline(always)]
     unsafe fn repeat4(a: &[f32; 4]) -> float32x4_t {

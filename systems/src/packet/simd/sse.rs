@@ -105,9 +105,7 @@ impl Backend<4> for Sse {
     }
     #[inline(always)]
     unsafe fn permute(v: __m128, from: [u32; 4]) -> __m128 {
-        let mut a = [0f32; 4];
-        Self::store(&mut a, v);
-        _mm_setr_ps(a[from[0] as usize & 3], a[from[1] as usize & 3], a[from[2] as usize & 3], a[from[3] as usize & 3])
+        super::permute_through_memory::<Self>(v, from)
     }
     #[inline(always)]
     unsafe fn repeat4(a: &[f32; 4]) -> __m128 {
