@@ -48,10 +48,8 @@ pub struct Traversal<const K: usize> {
     pub totals: TraversalCounts64,
     /// Per-lane counters of the current packet (filled when counting is on).
     pub lane_counts: [TraversalCounts; K],
-    /// Lanes below which a packet drops to single rays.
-    pub fallback_below: u32,
-    /// See [`super::Tuning::grouped_leaves`].
-    pub grouped_leaves: bool,
+    /// The fallback threshold and whether leaves are tested in groups.
+    pub tuning: super::Tuning,
     fell_back: bool,
     tlas_stack: Vec<(u32, Mask)>,
     blas_stack: Vec<(NodeRef, Mask)>,
@@ -66,8 +64,7 @@ impl<const K: usize> Traversal<K> {
             stats: PacketStats { lanes: K as u32, ..Default::default() },
             totals: TraversalCounts64::default(),
             lane_counts: [TraversalCounts::default(); K],
-            fallback_below: tuning.fallback_below,
-            grouped_leaves: tuning.grouped_leaves,
+            tuning,
             fell_back: false,
             tlas_stack: Vec::with_capacity(2 * scene.tlas_depth + 2),
             blas_stack: vec![(NodeRef::default(), 0); blas_stack],
@@ -132,7 +129,7 @@ impl<const K: usize> Traversal<K> {
 
     #[inline(always)]
     fn below_threshold(&self, mask: Mask) -> bool {
-        mask.count_ones() < self.fallback_below
+        mask.count_ones() < self.tuning.fallback_below
     }
 }
 
@@ -413,7 +410,7 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
     let mut limit = B::load(t_max);
     let per_group = K / 4;
     let uniform = match rays.axes {
-        simd::Axes::Uniform(k) if K >= 8 && K % 4 == 0 && tr.grouped_leaves => Some(k),
+        simd::Axes::Uniform(k) if K >= 8 && K % 4 == 0 && tr.tuning.grouped_leaves => Some(k),
         _ => None,
     };
     for (b, valid) in leaf.blocks() {
@@ -421,25 +418,26 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
         let n = m.count_ones() as usize;
         let groups = n.div_ceil(per_group.max(1));
         if let Some(k) = uniform.filter(|_| groups < valid.count_ones() as usize) {
-            let active = m;
             let repeated = (valid * 0x1111_1111) & if K >= 32 { u32::MAX } else { (1 << K) - 1 };
             for g in 0..groups {
                 let rays_here = (n - g * per_group).min(per_group);
                 let pairs = repeated & ((1u32 << (4 * rays_here)) - 1);
                 tr.count_triangle_pairs(pairs);
-                let from = B::group_index(active, g);
                 let out = if ANY { None } else { Some(&mut tr.triangle_hits) };
-                let hit = simd::intersect_block_grouped::<B, K>(rays, k, block, limit, from, out, pairs);
+                let hit = simd::intersect_block_grouped::<B, K>(rays, k, block, limit, B::group_index(m, g), out, pairs);
                 if COUNT {
                     for j in 0..rays_here {
-                        tr.lane_counts[nth_lane(active, g * per_group + j)].triangles += valid.count_ones();
+                        tr.lane_counts[nth_lane(m, g * per_group + j)].triangles += valid.count_ones();
                     }
                 }
                 if hit == 0 {
                     continue;
                 }
+                // A pair's lane is looked up only when it hits (hits are rare beside tests): listing
+                // each group's lanes up front measured 4–8 % slower in two side-by-side pairs on
+                // spheres1m and slivers (on a noisy machine).
                 for i in lanes(hit) {
-                    let lane = nth_lane(active, g * per_group + i / 4);
+                    let lane = nth_lane(m, g * per_group + i / 4);
                     if ANY {
                         blocked |= 1 << lane;
                     } else if let Some((best, instance)) = best.as_mut() {
