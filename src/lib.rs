@@ -22,6 +22,8 @@ pub mod import;
 pub mod info;
 pub mod output;
 pub mod profile;
+pub mod profile_rays;
+pub mod ray_file;
 pub mod scene;
 pub mod sequence;
 

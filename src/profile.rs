@@ -344,7 +344,7 @@ pub struct CountsReport {
 }
 
 impl CountsReport {
-    fn of(counts: &[TraversalCounts]) -> Self {
+    pub(crate) fn of(counts: &[TraversalCounts]) -> Self {
         CountsReport {
             nodes: Dist::of(counts.iter().map(|c| c.nodes).collect()),
             leaves: Dist::of(counts.iter().map(|c| c.leaves).collect()),
@@ -371,7 +371,7 @@ pub struct PacketReport {
 }
 
 impl PacketReport {
-    fn of(s: &PacketStats) -> Self {
+    pub(crate) fn of(s: &PacketStats) -> Self {
         let k = s.lanes.max(1) as f64;
         let ratio = |a: u64, b: u64| if b > 0 { a as f64 / b as f64 } else { 0.0 };
         PacketReport {

@@ -156,3 +156,48 @@ fn profile_takes_the_packet_width_fallback_leaf_test_and_preset_it_is_asked_for(
         assert!(stderr(&o).contains(args[1]), "{args:?} names the option: {}", stderr(&o));
     }
 }
+
+#[test]
+fn profile_rays_traces_a_ray_file_and_refuses_bad_files_and_options() {
+    use raylit::ray_file::{write_hits, write_rays, RaySlots, ReferenceHits};
+    use raylit::systems::glam::Vec3;
+    use raylit::systems::ray::Ray;
+    let d = temp_dir("profile-rays");
+    let rays = d.join("r.rays");
+    let mut slots = RaySlots::default();
+    for i in 0..40 {
+        let target = Vec3::new(-2.0 + 0.1 * i as f32, 0.5, 0.0);
+        let eye = Vec3::new(0.0, 1.5, 6.0);
+        slots.rays.push(if i % 7 == 3 { RaySlots::EMPTY } else { Ray::new(eye, (target - eye).normalize(), 0.0, f32::INFINITY) });
+    }
+    write_rays(&rays, &slots).unwrap();
+    let json = d.join("r.json");
+    let o = raylit(&["profile-rays", "--rays", rays.to_str().unwrap(), "--repeat", "1", "--threads", "1", "--order", "grouped", "--json", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["rays"], slots.ray_count());
+    assert_eq!(report["slots"], 40);
+    assert_eq!(report["order"], "grouped");
+    assert_eq!(report["query"], "closest");
+    assert_eq!(report["paths_identical"], true);
+    assert!(report["packet"]["mrays_per_s"].as_f64().unwrap() > 0.0);
+
+    // Occlusion answers given for a closest-hit run: a usage error naming the file.
+    let hits = d.join("r.hits");
+    write_hits(&hits, &ReferenceHits::Occlusion(vec![Some(false); 40])).unwrap();
+    let o = raylit(&["profile-rays", "--rays", rays.to_str().unwrap(), "--hits", hits.to_str().unwrap(), "--repeat", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("r.hits") && stderr(&o).contains("--occlusion"), "{}", stderr(&o));
+    let o = raylit(&["profile-rays", "--rays", rays.to_str().unwrap(), "--hits", hits.to_str().unwrap(), "--repeat", "1", "--occlusion"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // A truncated ray file: exit code 1, the file and the problem named.
+    let bytes = std::fs::read(&rays).unwrap();
+    std::fs::write(&rays, &bytes[..bytes.len() - 3]).unwrap();
+    let o = raylit(&["profile-rays", "--rays", rays.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("r.rays") && stderr(&o).contains("header announces 40 slots"), "{}", stderr(&o));
+    let o = raylit(&["profile-rays", "--rays", rays.to_str().unwrap(), "--order", "zigzag"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--order zigzag"), "{}", stderr(&o));
+}

@@ -4,11 +4,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use raylit_systems::packet::{Isa, Tuning};
+use raylit_systems::BuildPreset;
 
 mod accuracy;
 mod bake;
 mod info;
 mod profile;
+mod profile_rays;
 mod render;
 
 #[derive(Parser, Debug)]
@@ -26,6 +29,9 @@ pub enum Command {
     Info(InfoArgs),
     /// Trace the same frame one ray at a time and in SIMD packets; report where the time goes.
     Profile(ProfileArgs),
+    /// Trace a ray file (another tracer's rays) one ray at a time and in SIMD packets; compare the
+    /// answers with each other and with that tracer's.
+    ProfileRays(ProfileRaysArgs),
     /// Run time against error: a grid of settings compared with the f64 reference renderer.
     Accuracy(AccuracyArgs),
     /// Bake direct light and shadows into lightmaps (EXR) or vertex colours.
@@ -115,6 +121,18 @@ pub struct ProfileArgs {
     /// Timed rounds; medians and spreads are reported.
     #[arg(long, default_value_t = 3)]
     pub repeat: u32,
+    #[command(flatten)]
+    pub tracer: TracerArgs,
+    #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
+    pub falloff: FalloffArg,
+    /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// The tracer's settings that both profilers take.
+#[derive(Args, Debug, Clone)]
+pub struct TracerArgs {
     /// Packets hand their lanes to single rays below this many active lanes (1: never).
     #[arg(long, default_value_t = raylit_systems::packet::FALLBACK_LANES)]
     pub fallback_below: u32,
@@ -129,9 +147,36 @@ pub struct ProfileArgs {
     /// BVH build preset: fastest, fast, medium or slow.
     #[arg(long, default_value = "medium")]
     pub bvh: String,
-    #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
-    pub falloff: FalloffArg,
-    /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ProfileRaysArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Ray file to trace (the peers' format: `embree_bench --dump-rays P` writes `P.primary.rays` and
+    /// `P.shadow.rays`).
+    #[arg(long, value_name = "FILE")]
+    pub rays: PathBuf,
+    /// Another tracer's answers for the same rays (`P.primary.hits`, `P.shadow.hits`), to compare with.
+    #[arg(long, value_name = "FILE")]
+    pub hits: Option<PathBuf>,
+    /// Ask whether anything is hit (shadow rays), not for the closest hit.
+    #[arg(long)]
+    pub occlusion: bool,
+    /// Packets from: `slots` (the file's runs of K slots, holes as inactive lanes), `compact` (each
+    /// 256-slot job's rays without the holes) or `grouped` (those grouped by direction octant and
+    /// origin, as raylit groups shadow rays).
+    #[arg(long, default_value = "slots")]
+    pub order: String,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Timed rounds; medians and spreads are reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
+    #[command(flatten)]
+    pub tracer: TracerArgs,
+    /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
 }
@@ -224,6 +269,32 @@ pub fn camera_entity(scene: &raylit::import::LoadedScene, wanted: Option<&str>) 
     }
 }
 
+impl TracerArgs {
+    /// The packet instruction set (`None`: the widest this CPU has), the packet tuning and the BVH
+    /// preset these arguments ask for; usage errors for names that are not known or not available.
+    pub fn parse(&self) -> Result<(Option<Isa>, Tuning, BuildPreset), CliError> {
+        let preset = BuildPreset::ALL.into_iter().find(|p| p.name() == self.bvh).ok_or_else(|| {
+            CliError::usage(format!("--bvh {}: not one of {}", self.bvh, BuildPreset::ALL.map(|p| p.name()).join(", ")))
+        })?;
+        let isa = match self.isa.as_deref() {
+            None => None,
+            Some(name) => {
+                let isa = Isa::ALL.into_iter().find(|i| i.name() == name).ok_or_else(|| {
+                    CliError::usage(format!("--isa {name}: not one of {}", Isa::ALL.map(|i| i.name()).join(", ")))
+                })?;
+                if !isa.is_available() {
+                    return Err(CliError::usage(format!("--isa {name}: this CPU does not have it")));
+                }
+                Some(isa)
+            }
+        };
+        if self.fallback_below == 0 {
+            return Err(CliError::usage("--fallback-below must be at least 1"));
+        }
+        Ok((isa, Tuning { fallback_below: self.fallback_below, grouped_leaves: !self.no_grouped_leaves }, preset))
+    }
+}
+
 /// An error on its way to the user: a message and the exit code.
 pub struct CliError {
     pub message: String,
@@ -267,6 +338,7 @@ pub fn main() -> ExitCode {
         Some(Command::Render(a)) => render::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Profile(a)) => profile::run(a),
+        Some(Command::ProfileRays(a)) => profile_rays::run(a),
         Some(Command::Accuracy(a)) => accuracy::run(a),
         Some(Command::Bake(a)) => bake::run(a),
     };

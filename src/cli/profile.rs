@@ -5,8 +5,6 @@ use raylit::import::LoadOptions;
 use raylit::profile::{profile, ProfileOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
-use raylit_systems::packet::{Isa, Tuning};
-use raylit_systems::BuildPreset;
 
 use super::{camera_entity, CliError, ProfileArgs};
 
@@ -17,34 +15,12 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     if args.threads == Some(0) {
         return Err(CliError::usage("--threads must be at least 1"));
     }
+    let (isa, tuning, build_preset) = args.tracer.parse()?;
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
-    let build_preset = BuildPreset::ALL.into_iter().find(|p| p.name() == args.bvh).ok_or_else(|| {
-        CliError::usage(format!("--bvh {}: not one of {}", args.bvh, BuildPreset::ALL.map(|p| p.name()).join(", ")))
-    })?;
     let settings =
         RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), build_preset, ..Default::default() };
-    let isa = match args.isa.as_deref() {
-        None => None,
-        Some(name) => {
-            let isa = Isa::ALL.into_iter().find(|i| i.name() == name).ok_or_else(|| {
-                CliError::usage(format!("--isa {name}: not one of {}", Isa::ALL.map(|i| i.name()).join(", ")))
-            })?;
-            if !isa.is_available() {
-                return Err(CliError::usage(format!("--isa {name}: this CPU does not have it")));
-            }
-            Some(isa)
-        }
-    };
-    if args.fallback_below == 0 {
-        return Err(CliError::usage("--fallback-below must be at least 1"));
-    }
-    let options = ProfileOptions {
-        threads: args.threads,
-        repeat: args.repeat,
-        tuning: Tuning { fallback_below: args.fallback_below, grouped_leaves: !args.no_grouped_leaves },
-        isa,
-    };
+    let options = ProfileOptions { threads: args.threads, repeat: args.repeat, tuning, isa };
     let report = profile(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     println!("{report}");
     if let Some(path) = &args.json {

@@ -222,6 +222,17 @@ impl ShadowRays {
     }
 }
 
+impl crate::ray::RaySource for ShadowRays {
+    #[inline]
+    fn ray_count(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn ray_at(&self, i: usize) -> Ray {
+        self.ray(i)
+    }
+}
+
 /// Shadow rays that shading did not emit, by the rule that saved them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SkipCounters {

@@ -43,6 +43,24 @@ impl Ray {
     }
 }
 
+/// Rays addressed by index, for the occlusion tracers: a shading stream ([`crate::frame::ShadowRays`],
+/// whose rays start at `t = 0`) or a plain slice (a ray file, a test's rays).
+pub trait RaySource: Sync {
+    fn ray_count(&self) -> usize;
+    fn ray_at(&self, i: usize) -> Ray;
+}
+
+impl RaySource for [Ray] {
+    #[inline]
+    fn ray_count(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn ray_at(&self, i: usize) -> Ray {
+        self[i]
+    }
+}
+
 /// The closest hit of a ray: which triangle of which instance, where along the ray and where on the
 /// triangle. `instance == Hit::NONE` means a miss.
 #[derive(Clone, Copy, Debug, PartialEq)]

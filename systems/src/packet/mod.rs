@@ -24,8 +24,8 @@
 use std::sync::OnceLock;
 
 use crate::bvh::{SceneBvh, TraversalCounts};
-use crate::frame::{PacketStats, ShadowRays, TraversalCounts64};
-use crate::ray::{Hit, Ray};
+use crate::frame::{PacketStats, TraversalCounts64};
+use crate::ray::{Hit, Ray, RaySource};
 
 pub mod simd;
 pub mod traverse;
@@ -304,9 +304,9 @@ mod batch {
 
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub unsafe fn occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
+    pub unsafe fn occluded<B: Backend<K>, const K: usize, const COUNT: bool, S: RaySource + ?Sized>(
         scene: &SceneBvh,
-        rays: &ShadowRays,
+        rays: &S,
         order: &[u32],
         visible: &mut [bool],
         counts: &mut [TraversalCounts],
@@ -318,7 +318,7 @@ mod batch {
         for chunk in order.chunks(K) {
             let mut packet = RayPacket::<K>::default();
             for (lane, &i) in chunk.iter().enumerate() {
-                packet.set(lane, &rays.ray(i as usize));
+                packet.set(lane, &rays.ray_at(i as usize));
             }
             let blocked = occluded_packet::<B, K, COUNT>(scene, &packet, &mut tr, first_lanes(chunk.len()));
             for (lane, &i) in chunk.iter().enumerate() {
@@ -369,10 +369,10 @@ macro_rules! entry_points {
                 }
             }
             $($feature)*
-            pub unsafe fn occluded(scene: &SceneBvh, rays: &ShadowRays, order: &[u32], visible: &mut [bool], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, tuning: Tuning) {
+            pub unsafe fn occluded<S: RaySource + ?Sized>(scene: &SceneBvh, rays: &S, order: &[u32], visible: &mut [bool], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, tuning: Tuning) {
                 match counts {
-                    Some(c) => batch::occluded::<$backend, $k, true>(scene, rays, order, visible, c, stats, totals, tuning),
-                    None => batch::occluded::<$backend, $k, false>(scene, rays, order, visible, &mut [], stats, totals, tuning),
+                    Some(c) => batch::occluded::<$backend, $k, true, S>(scene, rays, order, visible, c, stats, totals, tuning),
+                    None => batch::occluded::<$backend, $k, false, S>(scene, rays, order, visible, &mut [], stats, totals, tuning),
                 }
             }
         }
@@ -425,13 +425,14 @@ pub fn intersect_rays(
     }
 }
 
-/// Occlusion of the shadow rays `order[..]` in packets of K consecutive entries of `order`: writes
-/// `visible[i]` (and `counts[i]`) for each `i` in `order`. Results equal [`SceneBvh::occluded`]'s.
+/// Occlusion of the rays `order[..]` (a shadow-ray stream or any [`RaySource`]) in packets of K
+/// consecutive entries of `order`: writes `visible[i]` (and `counts[i]`) for each `i` in `order`.
+/// Results equal [`SceneBvh::occluded`]'s.
 #[allow(clippy::too_many_arguments)]
-pub fn occluded_rays(
+pub fn occluded_rays<S: RaySource + ?Sized>(
     isa: Isa,
     scene: &SceneBvh,
-    rays: &ShadowRays,
+    rays: &S,
     order: &[u32],
     visible: &mut [bool],
     counts: RayCounts,
@@ -439,7 +440,7 @@ pub fn occluded_rays(
     totals: &mut TraversalCounts64,
     tuning: Tuning,
 ) {
-    assert!(visible.len() >= rays.len());
+    assert!(visible.len() >= rays.ray_count());
     // SAFETY: as in `intersect_rays`.
     unsafe {
         match isa.or_detected() {

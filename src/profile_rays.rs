@@ -1,0 +1,500 @@
+//! The profiler on given rays: traces the slots of a [ray file](crate::ray_file) one ray at a time and
+//! in SIMD packets, and compares both with each other and, when given, with another tracer's answers
+//! for the same rays (the peers' Embree harness writes both files with `--dump-rays`).
+//!
+//! Packets are runs of K consecutive slots, as the other tracer's were, with empty slots as inactive
+//! lanes; the single-ray path skips empty slots. Work is split into jobs of [`JOB_SLOTS`] slots that
+//! the threads take in turn. Mrays/s counts the non-empty slots over the wall time of a pass that
+//! only traces (rays in, answers out), as the harness measures. The BVH is built in the file's
+//! coordinates (no camera-relative origin), so the rays are traced exactly as written.
+//!
+//! ```no_run
+//! use raylit::profile::ProfileOptions;
+//! use raylit::profile_rays::{profile_rays, Query, SlotOrder};
+//! use raylit::ray_file::{read_hits, read_rays};
+//! let mut scene = raylit::scene::load_scene(Some("spheres1m.glb".as_ref()), &Default::default()).unwrap();
+//! let rays = read_rays("spheres1m.shadow.rays".as_ref()).unwrap();
+//! let embree = read_hits("spheres1m.shadow.hits".as_ref()).unwrap();
+//! let report = profile_rays(&mut scene.world, &rays, Query::Occlusion, SlotOrder::Grouped, Some(&embree), Default::default(), &ProfileOptions::default()).unwrap();
+//! println!("{report}");
+//! ```
+
+use std::time::{Duration, Instant};
+
+use glam::{DVec3, Vec3};
+use hecs::World;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use raylit_systems::build_bvh::build_bvh;
+use raylit_systems::bvh::{SceneBvh, TraversalCounts};
+use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
+use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
+use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::ray::{Hit, Ray};
+use raylit_systems::trace_shadow_rays::grouped_order;
+use raylit_systems::{BuildPreset, BvhCache};
+
+use crate::profile::{thread_cpu_time, CountsReport, PacketReport, ProfileOptions, Stat};
+use crate::ray_file::{RaySlots, ReferenceHits, SlotHit};
+
+/// Slots per job: a 16 × 16 pixel block of the harness's slot order, which is also its job size.
+pub const JOB_SLOTS: usize = 256;
+
+/// The harness's tolerance on t when it compares two tracers: `|Δt| ≤ 1e-5 · max(1, t)`.
+pub const T_TOLERANCE: f32 = 1e-5;
+
+/// What the rays ask.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Query {
+    /// The closest hit (camera rays).
+    Closest,
+    /// Any hit (shadow rays).
+    Occlusion,
+}
+
+/// In what order, and so in which packets, the slots are traced. Orders are computed before timing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlotOrder {
+    /// File order: packets are the file's runs of K slots, empty slots as inactive lanes (what the
+    /// other tracer's packet modes were given).
+    #[default]
+    Slots,
+    /// Each job's non-empty slots in file order, so packets have no holes (what a stream call such as
+    /// Embree's `rtcOccluded1M` is given: the active rays of one block).
+    Compact,
+    /// Each job's non-empty slots grouped as raylit groups a shadow-ray stream
+    /// ([`grouped_order`]: direction octant, then the origin's Morton code).
+    Grouped,
+}
+
+impl SlotOrder {
+    pub const ALL: [SlotOrder; 3] = [SlotOrder::Slots, SlotOrder::Compact, SlotOrder::Grouped];
+    pub fn name(self) -> &'static str {
+        match self {
+            SlotOrder::Slots => "slots",
+            SlotOrder::Compact => "compact",
+            SlotOrder::Grouped => "grouped",
+        }
+    }
+}
+
+/// One job's rays in the order they are traced, and the slot each came from.
+struct Job {
+    rays: Vec<Ray>,
+    slots: Vec<u32>,
+}
+
+fn jobs(slots: &RaySlots, order: SlotOrder) -> Vec<Job> {
+    slots
+        .rays
+        .chunks(JOB_SLOTS)
+        .enumerate()
+        .map(|(j, chunk)| {
+            let base = (j * JOB_SLOTS) as u32;
+            let mut index: Vec<u32> = match order {
+                SlotOrder::Slots => (0..chunk.len() as u32).collect(),
+                _ => (0..chunk.len() as u32).filter(|&i| !RaySlots::is_empty_slot(&chunk[i as usize])).collect(),
+            };
+            if order == SlotOrder::Grouped {
+                let mut stream = ShadowRays::default();
+                for &i in &index {
+                    let r = &chunk[i as usize];
+                    stream.push(r.origin, r.direction, r.t_max, i, Vec3::ZERO, 0);
+                }
+                index = grouped_order(&stream).into_iter().map(|k| index[k as usize]).collect();
+            }
+            Job { rays: index.iter().map(|&i| chunk[i as usize]).collect(), slots: index.into_iter().map(|i| base + i).collect() }
+        })
+        .collect()
+}
+
+/// Why [`profile_rays`] could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ProfileRaysError {
+    /// The reference answers fewer or more slots than the ray file has.
+    #[error("the reference answers {reference} slots, the ray file has {rays}")]
+    SlotCount { rays: usize, reference: usize },
+    /// The reference answers another query than the one asked.
+    #[error("the reference holds {reference:?} answers, but {asked:?} was asked")]
+    Kind { asked: Query, reference: Query },
+}
+
+/// One path's figures.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RaysPathReport {
+    pub path: String,
+    /// Wall clock, all threads (median over rounds).
+    pub mrays_per_s: f64,
+    pub mrays_per_s_stat: Stat,
+    /// Rays / summed job time.
+    pub mrays_per_s_per_thread: f64,
+    /// Rays / summed thread CPU time.
+    pub mrays_per_cpu_s: f64,
+    pub counts: CountsReport,
+    pub packets: Option<PacketReport>,
+}
+
+/// How raylit's answers compare with the reference's, over the non-empty slots.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct ReferenceReport {
+    pub slots_compared: u64,
+    /// Slots whose answers differ in any way below.
+    pub mismatches: u64,
+    /// One hits and the other misses (closest), or occluded against unoccluded (occlusion).
+    pub hit_or_miss: u64,
+    /// Both hit, with t further apart than [`T_TOLERANCE`].
+    pub t: u64,
+    /// Both hit, t within tolerance, another triangle (an edge both triangles share, as a rule).
+    pub triangle: u64,
+    /// Whether triangles were compared: only when the scene is one instance, whose triangle index is
+    /// the file's primitive index.
+    pub triangles_compared: bool,
+    /// Hits (closest) or occluded slots, raylit's and the reference's.
+    pub raylit_hits: u64,
+    pub reference_hits: u64,
+}
+
+/// What [`profile_rays`] found. JSON through `serde`, text through `Display`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RaysReport {
+    pub query: Query,
+    pub order: SlotOrder,
+    pub slots: usize,
+    pub rays: usize,
+    pub triangles: usize,
+    pub instances: usize,
+    pub threads: usize,
+    pub repeat: u32,
+    pub isa: String,
+    pub lanes: usize,
+    pub fallback_below: u32,
+    pub grouped_leaves: bool,
+    pub single: RaysPathReport,
+    pub packet: RaysPathReport,
+    /// Packet / single Mrays/s.
+    pub speedup: f64,
+    /// Both paths gave the same answer on every slot (closest: instance, triangle, t, u, v bits).
+    pub paths_identical: bool,
+    pub reference: Option<ReferenceReport>,
+}
+
+/// Answers for every slot of a pass.
+enum Answers {
+    Closest(Vec<Hit>),
+    Occlusion(Vec<bool>),
+}
+
+struct PassResult {
+    wall: Duration,
+    thread_time: Duration,
+    cpu_time: Duration,
+    packets: PacketStats,
+    answers: Answers,
+    counts: Vec<TraversalCounts>,
+}
+
+fn cpu_since(start: Option<Duration>) -> Duration {
+    match (start, thread_cpu_time()) {
+        (Some(a), Some(b)) => b.saturating_sub(a),
+        _ => Duration::ZERO,
+    }
+}
+
+/// One pass over all jobs on `isa` (`None`: single rays), in parallel over jobs. Answers and counts
+/// are scattered back to slot order after the timed part.
+fn trace_pass(scene: &SceneBvh, jobs: &[Job], slot_count: usize, query: Query, isa: Option<Isa>, tuning: Tuning, count: bool) -> PassResult {
+    let start = Instant::now();
+    let done: Vec<_> = jobs
+        .par_iter()
+        .map(|job| {
+            let t0 = Instant::now();
+            let c0 = thread_cpu_time();
+            let rays = &job.rays[..];
+            let mut stats = PacketStats::default();
+            let mut totals = TraversalCounts64::default();
+            let mut counts = if count { vec![TraversalCounts::default(); rays.len()] } else { Vec::new() };
+            let answers = match (query, isa) {
+                (Query::Closest, None) => {
+                    let mut hits = vec![Hit::MISS; rays.len()];
+                    for (i, r) in rays.iter().enumerate().filter(|(_, r)| !RaySlots::is_empty_slot(r)) {
+                        let mut c = TraversalCounts::default();
+                        hits[i] = scene.intersect(r, &mut c);
+                        if count {
+                            counts[i] = c;
+                        }
+                    }
+                    Answers::Closest(hits)
+                }
+                (Query::Occlusion, None) => {
+                    let mut blocked = vec![false; rays.len()];
+                    for (i, r) in rays.iter().enumerate().filter(|(_, r)| !RaySlots::is_empty_slot(r)) {
+                        let mut c = TraversalCounts::default();
+                        blocked[i] = scene.occluded(r, &mut c);
+                        if count {
+                            counts[i] = c;
+                        }
+                    }
+                    Answers::Occlusion(blocked)
+                }
+                (Query::Closest, Some(isa)) => {
+                    let mut hits = vec![Hit::MISS; rays.len()];
+                    let c = count.then_some(&mut counts[..]);
+                    intersect_rays(isa, scene, rays, &[], &mut hits, c, &mut stats, &mut totals, tuning);
+                    Answers::Closest(hits)
+                }
+                (Query::Occlusion, Some(isa)) => {
+                    let mut visible = vec![true; rays.len()];
+                    let order: Vec<u32> = (0..rays.len() as u32).collect();
+                    let c = count.then_some(&mut counts[..]);
+                    occluded_rays(isa, scene, rays, &order, &mut visible, c, &mut stats, &mut totals, tuning);
+                    Answers::Occlusion(visible.into_iter().map(|v| !v).collect())
+                }
+            };
+            (t0.elapsed(), cpu_since(c0), stats, answers, counts)
+        })
+        .collect();
+    let wall = start.elapsed();
+    let mut out = PassResult {
+        wall,
+        thread_time: Duration::ZERO,
+        cpu_time: Duration::ZERO,
+        packets: PacketStats::default(),
+        answers: match query {
+            Query::Closest => Answers::Closest(vec![Hit::MISS; slot_count]),
+            Query::Occlusion => Answers::Occlusion(vec![false; slot_count]),
+        },
+        counts: if count { vec![TraversalCounts::default(); slot_count] } else { Vec::new() },
+    };
+    for (job, (t, cpu, stats, answers, counts)) in jobs.iter().zip(done) {
+        out.thread_time += t;
+        out.cpu_time += cpu;
+        out.packets += stats;
+        for (k, &slot) in job.slots.iter().enumerate() {
+            if count {
+                out.counts[slot as usize] = counts[k];
+            }
+            match (&mut out.answers, &answers) {
+                (Answers::Closest(all), Answers::Closest(a)) => all[slot as usize] = a[k],
+                (Answers::Occlusion(all), Answers::Occlusion(a)) => all[slot as usize] = a[k],
+                _ => unreachable!("one query per pass"),
+            }
+        }
+    }
+    out
+}
+
+fn compare_with_reference(slots: &RaySlots, answers: &Answers, reference: &ReferenceHits, triangles_compared: bool) -> ReferenceReport {
+    let mut r = ReferenceReport { triangles_compared, ..Default::default() };
+    for (i, ray) in slots.rays.iter().enumerate() {
+        if RaySlots::is_empty_slot(ray) {
+            continue;
+        }
+        r.slots_compared += 1;
+        let (hit_or_miss, t, triangle) = match (answers, reference) {
+            (Answers::Closest(hits), ReferenceHits::Closest(reference)) => {
+                let h = hits[i];
+                r.raylit_hits += h.is_hit() as u64;
+                match reference[i] {
+                    SlotHit::Hit { t, triangle } => {
+                        r.reference_hits += 1;
+                        if !h.is_hit() {
+                            (true, false, false)
+                        } else if (h.t - t).abs() > T_TOLERANCE * t.max(1.0) {
+                            (false, true, false)
+                        } else {
+                            (false, false, triangles_compared && h.triangle != triangle)
+                        }
+                    }
+                    SlotHit::Miss | SlotHit::Empty => (h.is_hit(), false, false),
+                }
+            }
+            (Answers::Occlusion(blocked), ReferenceHits::Occlusion(reference)) => {
+                r.raylit_hits += blocked[i] as u64;
+                r.reference_hits += (reference[i] == Some(true)) as u64;
+                (reference[i] != Some(blocked[i]), false, false)
+            }
+            _ => unreachable!("kinds checked by profile_rays"),
+        };
+        r.hit_or_miss += hit_or_miss as u64;
+        r.t += t as u64;
+        r.triangle += triangle as u64;
+        r.mismatches += (hit_or_miss || t || triangle) as u64;
+    }
+    r
+}
+
+fn answers_identical(a: &Answers, b: &Answers) -> bool {
+    let key = |h: &Hit| (h.instance, h.triangle, h.t.to_bits(), h.u.to_bits(), h.v.to_bits());
+    match (a, b) {
+        (Answers::Closest(a), Answers::Closest(b)) => a.iter().map(key).eq(b.iter().map(key)),
+        (Answers::Occlusion(a), Answers::Occlusion(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Profiles `query` on the slots of `rays` against the scene in `world` (see the module doc), on
+/// `options.threads` threads, `options.repeat` rounds with the two paths alternating inside each.
+pub fn profile_rays(
+    world: &mut World,
+    rays: &RaySlots,
+    query: Query,
+    order: SlotOrder,
+    reference: Option<&ReferenceHits>,
+    preset: BuildPreset,
+    options: &ProfileOptions,
+) -> Result<RaysReport, ProfileRaysError> {
+    if let Some(r) = reference {
+        if r.slots() != rays.rays.len() {
+            return Err(ProfileRaysError::SlotCount { rays: rays.rays.len(), reference: r.slots() });
+        }
+        let kind = match r {
+            ReferenceHits::Closest(_) => Query::Closest,
+            ReferenceHits::Occlusion(_) => Query::Occlusion,
+        };
+        if kind != query {
+            return Err(ProfileRaysError::Kind { asked: query, reference: kind });
+        }
+    }
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = options.threads {
+        builder = builder.num_threads(n.max(1));
+    }
+    match builder.build() {
+        Ok(pool) => Ok(pool.install(|| profile_here(world, rays, query, order, reference, preset, options))),
+        Err(_) => Ok(profile_here(world, rays, query, order, reference, preset, options)),
+    }
+}
+
+fn profile_here(
+    world: &mut World,
+    slots: &RaySlots,
+    query: Query,
+    order: SlotOrder,
+    reference: Option<&ReferenceHits>,
+    preset: BuildPreset,
+    options: &ProfileOptions,
+) -> RaysReport {
+    let isa = options.isa.unwrap_or_else(Isa::detect).or_detected();
+    let tuning = options.tuning;
+    propagate_transforms(world);
+    let mut cache = BvhCache::new(preset);
+    build_bvh(world, DVec3::ZERO, &mut cache);
+    let scene = &cache.scene;
+    let ray_count = slots.ray_count();
+    let paths = [None, Some(isa)];
+    let jobs = jobs(slots, order);
+    let n = slots.rays.len();
+
+    let mut samples: [[Vec<f64>; 3]; 2] = Default::default();
+    for _ in 0..options.repeat.max(1) {
+        for (p, &path) in paths.iter().enumerate() {
+            let pass = trace_pass(scene, &jobs, n, query, path, tuning, false);
+            let rate = |d: Duration| ray_count as f64 / d.as_secs_f64().max(1e-12) / 1e6;
+            samples[p][0].push(rate(pass.wall));
+            samples[p][1].push(rate(pass.thread_time));
+            samples[p][2].push(rate(pass.cpu_time));
+        }
+    }
+    let counted: Vec<PassResult> = paths.iter().map(|&path| trace_pass(scene, &jobs, n, query, path, tuning, true)).collect();
+    let triangles_compared = scene.instances.len() == 1;
+    let reference = reference.map(|r| compare_with_reference(slots, &counted[0].answers, r, triangles_compared));
+    let non_empty: Vec<bool> = slots.rays.iter().map(|r| !RaySlots::is_empty_slot(r)).collect();
+    let report = |p: usize| {
+        let counts: Vec<TraversalCounts> =
+            counted[p].counts.iter().zip(&non_empty).filter(|(_, &n)| n).map(|(c, _)| *c).collect();
+        RaysPathReport {
+            path: if p == 0 { "single".into() } else { format!("packet ({isa})") },
+            mrays_per_s: Stat::of(&samples[p][0]).median,
+            mrays_per_s_stat: Stat::of(&samples[p][0]),
+            mrays_per_s_per_thread: Stat::of(&samples[p][1]).median,
+            mrays_per_cpu_s: Stat::of(&samples[p][2]).median,
+            counts: CountsReport::of(&counts),
+            packets: (p == 1).then(|| PacketReport::of(&counted[1].packets)),
+        }
+    };
+    let (single, packet) = (report(0), report(1));
+    RaysReport {
+        query,
+        order,
+        slots: slots.rays.len(),
+        rays: ray_count,
+        triangles: scene.triangle_count(),
+        instances: scene.instances.len(),
+        threads: rayon::current_num_threads(),
+        repeat: options.repeat.max(1),
+        isa: isa.name().into(),
+        lanes: isa.lanes(),
+        fallback_below: tuning.fallback_below,
+        grouped_leaves: tuning.grouped_leaves,
+        speedup: if single.mrays_per_s > 0.0 { packet.mrays_per_s / single.mrays_per_s } else { 0.0 },
+        single,
+        packet,
+        paths_identical: answers_identical(&counted[0].answers, &counted[1].answers),
+        reference,
+    }
+}
+
+impl RaysReport {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("the report serialises")
+    }
+}
+
+impl std::fmt::Display for RaysReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self.query {
+            Query::Closest => "closest hit",
+            Query::Occlusion => "occlusion",
+        };
+        writeln!(
+            f,
+            "{} rays in {} slots ({what}, {} order); {} triangles in {} instances; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}",
+            self.rays, self.slots, self.order.name(), self.triangles, self.instances, self.threads, self.repeat, self.isa, self.lanes, self.fallback_below,
+            if self.grouped_leaves { "on" } else { "off" }
+        )?;
+        writeln!(f, "\n{:<32}{:>22}{:>22}", "", "single", "packet")?;
+        let (s, p) = (&self.single, &self.packet);
+        let row = |f: &mut std::fmt::Formatter<'_>, name: &str, a: String, b: String| writeln!(f, "{name:<32}{a:>22}{b:>22}");
+        let stat = |x: &Stat| format!("{:.2} ±{:.0}%", x.median, 50.0 * x.spread);
+        row(f, "Mrays/s (all threads)", stat(&s.mrays_per_s_stat), stat(&p.mrays_per_s_stat))?;
+        row(f, "Mrays/s per thread", format!("{:.2}", s.mrays_per_s_per_thread), format!("{:.2}", p.mrays_per_s_per_thread))?;
+        row(f, "Mrays/s per CPU second", format!("{:.2}", s.mrays_per_cpu_s), format!("{:.2}", p.mrays_per_cpu_s))?;
+        writeln!(f, "per ray (mean / p50 / p90 / p99 / max)")?;
+        let d = |x: &crate::profile::Dist| format!("{:.1}/{}/{}/{}/{}", x.mean, x.p50, x.p90, x.p99, x.max);
+        row(f, "  nodes", d(&s.counts.nodes), d(&p.counts.nodes))?;
+        row(f, "  leaves", d(&s.counts.leaves), d(&p.counts.leaves))?;
+        row(f, "  triangle tests", d(&s.counts.triangles), d(&p.counts.triangles))?;
+        if let Some(r) = &p.packets {
+            writeln!(
+                f,
+                "packets: {} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays \
+                 ({:.1} single-ray walks per packet, making {:.0}% of node visits)",
+                r.packets,
+                100.0 * r.node_lane_utilisation,
+                100.0 * r.triangle_lane_utilisation,
+                100.0 * r.fallback_share,
+                r.single_walks_per_packet,
+                100.0 * r.single_node_share
+            )?;
+        }
+        writeln!(f, "speed-up packet/single: {:.2}×", self.speedup)?;
+        if let Some(r) = &self.reference {
+            writeln!(
+                f,
+                "against the reference: {} of {} slots differ (hit/miss {}, t beyond 1e-5·max(1, t) {}, triangle {}{}); hits: raylit {}, reference {}",
+                r.mismatches,
+                r.slots_compared,
+                r.hit_or_miss,
+                r.t,
+                r.triangle,
+                if r.triangles_compared { "" } else { " (not compared: several instances)" },
+                r.raylit_hits,
+                r.reference_hits
+            )?;
+        }
+        write!(f, "paths identical: {}", self.paths_identical)
+    }
+}

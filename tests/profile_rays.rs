@@ -1,0 +1,177 @@
+//! `profile_rays` on ray files: both paths against a brute-force oracle that tests every triangle
+//! with the shared watertight test, in every slot order, with empty slots in the file; and the
+//! comparison with a reference really reports what differs.
+
+use glam::Vec3;
+use raylit::profile::ProfileOptions;
+use raylit::profile_rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
+use raylit::ray_file::{RaySlots, ReferenceHits, SlotHit};
+use raylit::systems::components::{Mesh, Transform};
+use raylit::systems::intersect::{intersect_triangle, TraversalRay};
+use raylit::systems::ray::Ray;
+use raylit::systems::scenes::{spheres_on_ground, Rng};
+use raylit::systems::BuildPreset;
+
+/// The scene's triangles (one mesh at the identity, as `spheres_on_ground(.., false)` builds it).
+fn triangles(world: &hecs::World) -> Vec<[Vec3; 3]> {
+    let mut out = Vec::new();
+    for (t, mesh) in world.query::<(&Transform, &Mesh)>().iter() {
+        assert_eq!(*t, Transform::IDENTITY);
+        for f in mesh.0.indices.chunks(3) {
+            out.push([0, 1, 2].map(|k| mesh.0.positions[f[k] as usize]));
+        }
+    }
+    out
+}
+
+/// Closest hit by testing every triangle: (t, triangle), ties to the lower index.
+fn brute_closest(tris: &[[Vec3; 3]], ray: &Ray) -> Option<(f32, u32)> {
+    let tr = TraversalRay::new(ray);
+    let mut best: Option<(f32, u32)> = None;
+    for (i, [a, b, c]) in tris.iter().enumerate() {
+        if let Some(h) = intersect_triangle(&tr, *a, *b, *c, ray.t_max) {
+            if best.is_none_or(|(t, _)| h.t < t) {
+                best = Some((h.t, i as u32));
+            }
+        }
+    }
+    best
+}
+
+/// Rays over the scene: a camera fan (16 × 16 pixel jobs, like the harness's blocks), a few random
+/// rays, and empty slots scattered among them.
+fn camera_slots(n: usize) -> RaySlots {
+    let mut rng = Rng(7);
+    let eye = Vec3::new(-9.0, 7.0, -10.0);
+    let mut rays = Vec::new();
+    for i in 0..n {
+        if i % 37 == 5 {
+            rays.push(RaySlots::EMPTY);
+            continue;
+        }
+        let (x, y) = ((i % 64) as f32 / 64.0, (i / 64) as f32 / (n / 64) as f32);
+        let target = Vec3::new(-6.0 + 12.0 * x + rng.range(-0.05, 0.05), 0.5 + 2.0 * (1.0 - y), -6.0 + 12.0 * y);
+        rays.push(Ray::new(eye, (target - eye).normalize(), 0.0, f32::INFINITY));
+    }
+    RaySlots { rays }
+}
+
+fn options() -> ProfileOptions {
+    ProfileOptions { threads: Some(2), repeat: 1, ..Default::default() }
+}
+
+#[test]
+fn closest_hits_from_a_ray_file_match_brute_force_in_every_order() {
+    let mut world = spheres_on_ground(3, 1, false);
+    let tris = triangles(&world);
+    let slots = camera_slots(1024);
+    let reference = ReferenceHits::Closest(
+        slots
+            .rays
+            .iter()
+            .map(|r| {
+                if RaySlots::is_empty_slot(r) {
+                    SlotHit::Empty
+                } else {
+                    brute_closest(&tris, r).map_or(SlotHit::Miss, |(t, triangle)| SlotHit::Hit { t, triangle })
+                }
+            })
+            .collect(),
+    );
+    let ReferenceHits::Closest(expected) = &reference else { unreachable!() };
+    let hits = expected.iter().filter(|h| matches!(h, SlotHit::Hit { .. })).count() as u64;
+    assert!(hits > 100 && hits + 100 < slots.ray_count() as u64, "the rays must both hit and miss: {hits}");
+    for order in SlotOrder::ALL {
+        let report = profile_rays(&mut world, &slots, Query::Closest, order, Some(&reference), BuildPreset::Medium, &options()).unwrap();
+        assert!(report.paths_identical, "{order:?}");
+        assert_eq!(report.rays, slots.ray_count());
+        assert_eq!(report.slots, 1024);
+        let r = report.reference.unwrap();
+        assert!(r.triangles_compared);
+        assert_eq!(r.slots_compared, slots.ray_count() as u64);
+        assert_eq!((r.mismatches, r.raylit_hits, r.reference_hits), (0, hits, hits), "{order:?}: {r:?}");
+        assert!(report.single.counts.nodes.mean > 0.0 && report.packet.packets.unwrap().packets > 0);
+    }
+
+    // A reference that disagrees in three known ways is reported as such.
+    let mut wrong = expected.clone();
+    let hit_slots: Vec<usize> = (0..wrong.len()).filter(|&i| matches!(wrong[i], SlotHit::Hit { .. })).collect();
+    wrong[hit_slots[0]] = SlotHit::Miss;
+    if let SlotHit::Hit { t, triangle } = wrong[hit_slots[1]] {
+        wrong[hit_slots[1]] = SlotHit::Hit { t: t * 1.01 + 0.01, triangle };
+    }
+    if let SlotHit::Hit { t, triangle } = wrong[hit_slots[2]] {
+        wrong[hit_slots[2]] = SlotHit::Hit { t, triangle: triangle ^ 1 };
+    }
+    let report =
+        profile_rays(&mut world, &slots, Query::Closest, SlotOrder::Slots, Some(&ReferenceHits::Closest(wrong)), BuildPreset::Medium, &options())
+            .unwrap();
+    let r = report.reference.unwrap();
+    assert_eq!((r.mismatches, r.hit_or_miss, r.t, r.triangle), (3, 1, 1, 1), "{r:?}");
+}
+
+#[test]
+fn occlusion_from_a_ray_file_matches_brute_force_in_every_order() {
+    let mut world = spheres_on_ground(3, 1, false);
+    let tris = triangles(&world);
+    let light = Vec3::new(3.0, 9.0, 2.0);
+    // Shadow rays from the camera rays' hit points (pushed off along the flipped normal, as the
+    // harness does), empty where the camera ray missed or its slot was empty.
+    let camera = camera_slots(1024);
+    let rays = camera
+        .rays
+        .iter()
+        .map(|r| {
+            let Some((t, i)) = (!RaySlots::is_empty_slot(r)).then(|| brute_closest(&tris, r)).flatten() else {
+                return RaySlots::EMPTY;
+            };
+            let [a, b, c] = tris[i as usize];
+            let mut n = (b - a).cross(c - a).normalize();
+            if n.dot(r.direction) > 0.0 {
+                n = -n;
+            }
+            let p = r.origin + t * r.direction + 1e-3 * n;
+            let to_light = light - p;
+            Ray::new(p, to_light.normalize(), 0.0, to_light.length())
+        })
+        .collect();
+    let slots = RaySlots { rays };
+    let blocked: Vec<Option<bool>> = slots
+        .rays
+        .iter()
+        .map(|r| {
+            (!RaySlots::is_empty_slot(r)).then(|| {
+                let tr = TraversalRay::new(r);
+                tris.iter().any(|[a, b, c]| intersect_triangle(&tr, *a, *b, *c, r.t_max).is_some())
+            })
+        })
+        .collect();
+    let occluded = blocked.iter().filter(|b| **b == Some(true)).count() as u64;
+    assert!(occluded > 20 && occluded < slots.ray_count() as u64 - 20, "some shadow rays must be blocked, some not: {occluded}");
+    let reference = ReferenceHits::Occlusion(blocked.clone());
+    for order in SlotOrder::ALL {
+        let report = profile_rays(&mut world, &slots, Query::Occlusion, order, Some(&reference), BuildPreset::Medium, &options()).unwrap();
+        assert!(report.paths_identical, "{order:?}");
+        let r = report.reference.unwrap();
+        assert_eq!((r.mismatches, r.raylit_hits, r.reference_hits), (0, occluded, occluded), "{order:?}: {r:?}");
+    }
+    let mut wrong = blocked;
+    let first = wrong.iter().position(|b| b.is_some()).unwrap();
+    wrong[first] = wrong[first].map(|b| !b);
+    let report =
+        profile_rays(&mut world, &slots, Query::Occlusion, SlotOrder::Grouped, Some(&ReferenceHits::Occlusion(wrong)), BuildPreset::Medium, &options())
+            .unwrap();
+    assert_eq!(report.reference.unwrap().hit_or_miss, 1);
+}
+
+#[test]
+fn a_reference_for_other_slots_or_another_query_is_refused() {
+    let mut world = spheres_on_ground(2, 0, false);
+    let slots = camera_slots(128);
+    let short = ReferenceHits::Closest(vec![SlotHit::Miss; 127]);
+    let e = profile_rays(&mut world, &slots, Query::Closest, SlotOrder::Slots, Some(&short), BuildPreset::Medium, &options()).unwrap_err();
+    assert!(matches!(e, ProfileRaysError::SlotCount { rays: 128, reference: 127 }), "{e}");
+    let occlusion = ReferenceHits::Occlusion(vec![None; 128]);
+    let e = profile_rays(&mut world, &slots, Query::Closest, SlotOrder::Slots, Some(&occlusion), BuildPreset::Medium, &options()).unwrap_err();
+    assert!(matches!(e, ProfileRaysError::Kind { asked: Query::Closest, reference: Query::Occlusion }), "{e}");
+}
