@@ -32,7 +32,7 @@ use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::ray::{Hit, Ray};
-use raylit_systems::trace_shadow_rays::grouped_order;
+use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
 use crate::profile::{thread_cpu_time, CountsReport, PacketReport, ProfileOptions, Stat};
@@ -68,15 +68,20 @@ pub enum SlotOrder {
     /// Each job's non-empty slots grouped as raylit groups a shadow-ray stream
     /// ([`grouped_order`]: direction octant, then the origin's Morton code).
     Grouped,
+    /// What raylit's renderer does with each tile's shadow rays ([`adaptive_order`], the default
+    /// [`raylit_systems::ShadowOrder`]): file order when consecutive origins lie close together,
+    /// else `Grouped`.
+    Adaptive,
 }
 
 impl SlotOrder {
-    pub const ALL: [SlotOrder; 3] = [SlotOrder::Slots, SlotOrder::Compact, SlotOrder::Grouped];
+    pub const ALL: [SlotOrder; 4] = [SlotOrder::Slots, SlotOrder::Compact, SlotOrder::Grouped, SlotOrder::Adaptive];
     pub fn name(self) -> &'static str {
         match self {
             SlotOrder::Slots => "slots",
             SlotOrder::Compact => "compact",
             SlotOrder::Grouped => "grouped",
+            SlotOrder::Adaptive => "adaptive",
         }
     }
 }
@@ -98,13 +103,15 @@ fn jobs(slots: &RaySlots, order: SlotOrder) -> Vec<Job> {
                 SlotOrder::Slots => (0..chunk.len() as u32).collect(),
                 _ => (0..chunk.len() as u32).filter(|&i| !RaySlots::is_empty_slot(&chunk[i as usize])).collect(),
             };
-            if order == SlotOrder::Grouped {
+            if matches!(order, SlotOrder::Grouped | SlotOrder::Adaptive) {
+                // The ray-file rays as a one-light stream, so the renderer's own orders apply.
                 let mut stream = ShadowRays::default();
                 for &i in &index {
                     let r = &chunk[i as usize];
                     stream.push(r.origin, r.direction, r.t_max, i, Vec3::ZERO, 0);
                 }
-                index = grouped_order(&stream).into_iter().map(|k| index[k as usize]).collect();
+                let sorted = if order == SlotOrder::Grouped { grouped_order(&stream) } else { adaptive_order(&stream) };
+                index = sorted.into_iter().map(|k| index[k as usize]).collect();
             }
             Job { rays: index.iter().map(|&i| chunk[i as usize]).collect(), slots: index.into_iter().map(|i| base + i).collect() }
         })

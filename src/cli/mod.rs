@@ -164,8 +164,9 @@ pub struct ProfileRaysArgs {
     #[arg(long)]
     pub occlusion: bool,
     /// Packets from: `slots` (the file's runs of K slots, holes as inactive lanes), `compact` (each
-    /// 256-slot job's rays without the holes) or `grouped` (those grouped by direction octant and
-    /// origin, as raylit groups shadow rays).
+    /// 256-slot job's rays without the holes), `grouped` (those grouped by direction octant and
+    /// origin) or `adaptive` (file order where consecutive origins are close, else grouped: what the
+    /// renderer does with shadow rays).
     #[arg(long, default_value = "slots")]
     pub order: String,
     /// Worker threads (default: one per core).
