@@ -197,7 +197,8 @@ fn collect_pass<T>(rays: u64, wall: Duration, parts: Vec<TilePass<T>>) -> (Pass,
     (pass, out)
 }
 
-fn cpu_since(start: Option<Duration>) -> Duration {
+/// Thread CPU time since `start` (a [`thread_cpu_time`] reading); zero where there is no such clock.
+pub(crate) fn cpu_since(start: Option<Duration>) -> Duration {
     match (start, thread_cpu_time()) {
         (Some(a), Some(b)) => b.saturating_sub(a),
         _ => Duration::ZERO,
@@ -383,6 +384,22 @@ impl PacketReport {
             single_walks_per_packet: ratio(s.single_walks, s.packets),
             single_node_share: ratio(s.single_nodes, s.single_nodes + s.node_active_lanes),
         }
+    }
+}
+
+impl std::fmt::Display for PacketReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays \
+             ({:.1} single-ray walks per packet, making {:.0}% of node visits)",
+            self.packets,
+            100.0 * self.node_lane_utilisation,
+            100.0 * self.triangle_lane_utilisation,
+            100.0 * self.fallback_share,
+            self.single_walks_per_packet,
+            100.0 * self.single_node_share
+        )
     }
 }
 
@@ -727,17 +744,7 @@ impl std::fmt::Display for ProfileReport {
         }
         for (name, r) in [("primary packets", &p.primary_packets), ("shadow packets", &p.shadow_packets)] {
             if let Some(r) = r {
-                writeln!(
-                    f,
-                    "{name}: {} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays \
-                     ({:.1} single-ray walks per packet, making {:.0}% of node visits)",
-                    r.packets,
-                    100.0 * r.node_lane_utilisation,
-                    100.0 * r.triangle_lane_utilisation,
-                    100.0 * r.fallback_share,
-                    r.single_walks_per_packet,
-                    100.0 * r.single_node_share
-                )?;
+                writeln!(f, "{name}: {r}")?;
             }
         }
         writeln!(

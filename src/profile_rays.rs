@@ -35,7 +35,7 @@ use raylit_systems::ray::{Hit, Ray};
 use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
-use crate::profile::{thread_cpu_time, CountsReport, PacketReport, ProfileOptions, Stat};
+use crate::profile::{cpu_since, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, Stat};
 use crate::ray_file::{RaySlots, ReferenceHits, SlotHit};
 
 /// Slots per job: a 16 × 16 pixel block of the harness's slot order, which is also its job size.
@@ -201,13 +201,6 @@ struct PassResult {
     packets: PacketStats,
     answers: Answers,
     counts: Vec<TraversalCounts>,
-}
-
-fn cpu_since(start: Option<Duration>) -> Duration {
-    match (start, thread_cpu_time()) {
-        (Some(a), Some(b)) => b.saturating_sub(a),
-        _ => Duration::ZERO,
-    }
 }
 
 /// One pass over all jobs on `isa` (`None`: single rays), in parallel over jobs. Answers and counts
@@ -475,17 +468,7 @@ impl std::fmt::Display for RaysReport {
         row(f, "  leaves", d(&s.counts.leaves), d(&p.counts.leaves))?;
         row(f, "  triangle tests", d(&s.counts.triangles), d(&p.counts.triangles))?;
         if let Some(r) = &p.packets {
-            writeln!(
-                f,
-                "packets: {} packets, lane utilisation {:.0}% per node visit, {:.0}% per triangle test, {:.1}% fell back to single rays \
-                 ({:.1} single-ray walks per packet, making {:.0}% of node visits)",
-                r.packets,
-                100.0 * r.node_lane_utilisation,
-                100.0 * r.triangle_lane_utilisation,
-                100.0 * r.fallback_share,
-                r.single_walks_per_packet,
-                100.0 * r.single_node_share
-            )?;
+            writeln!(f, "packets: {r}")?;
         }
         writeln!(f, "speed-up packet/single: {:.2}×", self.speedup)?;
         if let Some(r) = &self.reference {

@@ -115,12 +115,6 @@ pub struct ProfileArgs {
     pub height: u32,
     #[arg(long)]
     pub camera: Option<String>,
-    /// Worker threads (default: one per core).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Timed rounds; medians and spreads are reported.
-    #[arg(long, default_value_t = 3)]
-    pub repeat: u32,
     #[command(flatten)]
     pub tracer: TracerArgs,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
@@ -130,9 +124,15 @@ pub struct ProfileArgs {
     pub json: Option<PathBuf>,
 }
 
-/// The tracer's settings that both profilers take.
+/// The settings both profilers take: threads, rounds, and the tracer's trade-offs.
 #[derive(Args, Debug, Clone)]
 pub struct TracerArgs {
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Timed rounds; medians and spreads are reported.
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
     /// Packets hand their lanes to single rays below this many active lanes (1: never).
     #[arg(long, default_value_t = raylit_systems::packet::FALLBACK_LANES)]
     pub fallback_below: u32,
@@ -169,12 +169,6 @@ pub struct ProfileRaysArgs {
     /// renderer does with shadow rays).
     #[arg(long, default_value = "slots")]
     pub order: String,
-    /// Worker threads (default: one per core).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Timed rounds; medians and spreads are reported.
-    #[arg(long, default_value_t = 3)]
-    pub repeat: u32,
     #[command(flatten)]
     pub tracer: TracerArgs,
     /// Write the report as JSON here.
@@ -291,6 +285,12 @@ impl TracerArgs {
         };
         if self.fallback_below == 0 {
             return Err(CliError::usage("--fallback-below must be at least 1"));
+        }
+        if self.repeat == 0 {
+            return Err(CliError::usage("--repeat must be at least 1"));
+        }
+        if self.threads == Some(0) {
+            return Err(CliError::usage("--threads must be at least 1"));
         }
         Ok((isa, Tuning { fallback_below: self.fallback_below, grouped_leaves: !self.no_grouped_leaves }, preset))
     }

@@ -9,18 +9,15 @@ use raylit::RenderSettings;
 use super::{camera_entity, CliError, ProfileArgs};
 
 pub fn run(args: ProfileArgs) -> Result<(), CliError> {
-    if args.width == 0 || args.height == 0 || args.repeat == 0 {
-        return Err(CliError::usage("--width, --height and --repeat must be at least 1"));
-    }
-    if args.threads == Some(0) {
-        return Err(CliError::usage("--threads must be at least 1"));
+    if args.width == 0 || args.height == 0 {
+        return Err(CliError::usage("--width and --height must be at least 1"));
     }
     let (isa, tuning, build_preset) = args.tracer.parse()?;
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
     let settings =
         RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), build_preset, ..Default::default() };
-    let options = ProfileOptions { threads: args.threads, repeat: args.repeat, tuning, isa };
+    let options = ProfileOptions { threads: args.tracer.threads, repeat: args.tracer.repeat, tuning, isa };
     let report = profile(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     println!("{report}");
     if let Some(path) = &args.json {

@@ -10,12 +10,6 @@ use raylit::scene::load_scene;
 use super::{CliError, ProfileRaysArgs};
 
 pub fn run(args: ProfileRaysArgs) -> Result<(), CliError> {
-    if args.repeat == 0 {
-        return Err(CliError::usage("--repeat must be at least 1"));
-    }
-    if args.threads == Some(0) {
-        return Err(CliError::usage("--threads must be at least 1"));
-    }
     let (isa, tuning, preset) = args.tracer.parse()?;
     let order = SlotOrder::ALL.into_iter().find(|o| o.name() == args.order).ok_or_else(|| {
         CliError::usage(format!("--order {}: not one of {}", args.order, SlotOrder::ALL.map(|o| o.name()).join(", ")))
@@ -24,7 +18,7 @@ pub fn run(args: ProfileRaysArgs) -> Result<(), CliError> {
     let reference = args.hits.as_deref().map(read_hits).transpose().map_err(CliError::failure)?;
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let query = if args.occlusion { Query::Occlusion } else { Query::Closest };
-    let options = ProfileOptions { threads: args.threads, repeat: args.repeat, tuning, isa };
+    let options = ProfileOptions { threads: args.tracer.threads, repeat: args.tracer.repeat, tuning, isa };
     let hits_name = || args.hits.as_deref().map(|p| p.display().to_string()).unwrap_or_default();
     let report = profile_rays(&mut scene.world, &rays, query, order, reference.as_ref(), preset, &options).map_err(|e| match e {
         ProfileRaysError::Kind { reference: Query::Occlusion, .. } => {
