@@ -31,7 +31,9 @@ use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::components::{Mesh, WorldTransform};
 use raylit_systems::ray::{Hit, Ray};
+use raylit_systems::reference::intersect_triangle_f64;
 use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
@@ -145,7 +147,7 @@ pub struct RaysPathReport {
 }
 
 /// How raylit's answers compare with the reference's, over the non-empty slots.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct ReferenceReport {
     pub slots_compared: u64,
     /// Slots whose answers differ in any way below.
@@ -162,6 +164,29 @@ pub struct ReferenceReport {
     /// Hits (closest) or occluded slots, raylit's and the reference's.
     pub raylit_hits: u64,
     pub reference_hits: u64,
+    /// The first [`LISTED_SLOTS`] slots that differ, to look at.
+    pub mismatched_slots: Vec<u32>,
+    /// Who is right, on the first [`ARBITRATED_SLOTS`] slots that differ.
+    pub arbiter: ArbiterReport,
+}
+
+/// Slots that differ listed in the report, at most.
+pub const LISTED_SLOTS: usize = 100;
+/// Slots that differ settled by the f64 brute-force arbiter, at most (each tests every triangle).
+pub const ARBITRATED_SLOTS: usize = 200;
+
+/// Where raylit and the reference differ, the answer of an f64 brute-force test of every triangle
+/// ([`raylit_systems::reference::intersect_triangle_f64`], vertices in f64 world space), and which
+/// of the two it agrees with: a hit at a t within [`T_TOLERANCE`] of the f64 closest hit (any
+/// triangle, since rays through a shared edge hit both), or the same miss / occlusion.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct ArbiterReport {
+    pub slots: u64,
+    pub raylit_only: u64,
+    pub reference_only: u64,
+    /// Both within tolerance of the f64 answer (the two differ only in the triangle at an edge).
+    pub both: u64,
+    pub neither: u64,
 }
 
 /// What [`profile_rays`] found. JSON through `serde`, text through `Display`.
@@ -321,7 +346,83 @@ fn compare_with_reference(slots: &RaySlots, answers: &Answers, reference: &Refer
         r.hit_or_miss += hit_or_miss as u64;
         r.t += t as u64;
         r.triangle += triangle as u64;
-        r.mismatches += (hit_or_miss || t || triangle) as u64;
+        if hit_or_miss || t || triangle {
+            r.mismatches += 1;
+            if r.mismatched_slots.len() < LISTED_SLOTS.max(ARBITRATED_SLOTS) {
+                r.mismatched_slots.push(i as u32);
+            }
+        }
+    }
+    r
+}
+
+/// The scene's triangles in f64 world space, as [`render_reference`](raylit_systems::render_reference)
+/// places them (after `propagate_transforms`).
+fn world_triangles_f64(world: &World) -> Vec<[DVec3; 3]> {
+    let mut out = Vec::new();
+    for (mesh, w) in world.query::<(&Mesh, &WorldTransform)>().iter() {
+        let m = &mesh.0;
+        if m.validate().is_err() {
+            continue;
+        }
+        let p: Vec<DVec3> = m.positions.iter().map(|p| w.0.transform_point3(p.as_dvec3())).collect();
+        for t in 0..m.triangle_count() {
+            out.push(m.triangle(t).map(|i| p[i as usize]));
+        }
+    }
+    out
+}
+
+/// The f64 answer for one ray: the closest hit's t in `(t_min, t_max)`, if any.
+fn closest_f64(triangles: &[[DVec3; 3]], ray: &Ray) -> Option<f64> {
+    let (o, d) = (ray.origin.as_dvec3(), ray.direction.as_dvec3());
+    let (t_min, t_max) = (ray.t_min as f64, ray.t_max as f64);
+    triangles
+        .iter()
+        .filter_map(|[a, b, c]| intersect_triangle_f64(d, *a - o, *b - o, *c - o).map(|(t, _)| t))
+        .filter(|&t| t > t_min && t < t_max)
+        .min_by(f64::total_cmp)
+}
+
+fn arbitrate(world: &World, slots: &RaySlots, answers: &Answers, reference: &ReferenceHits, mismatched: &[u32]) -> ArbiterReport {
+    let triangles = world_triangles_f64(world);
+    let near = |t: f32, exact: f64| ((t as f64) - exact).abs() <= T_TOLERANCE as f64 * exact.max(1.0);
+    let verdicts: Vec<(bool, bool)> = mismatched
+        .par_iter()
+        .take(ARBITRATED_SLOTS)
+        .map(|&slot| {
+            let i = slot as usize;
+            let exact = closest_f64(&triangles, &slots.rays[i]);
+            match (answers, reference) {
+                (Answers::Closest(hits), ReferenceHits::Closest(reference)) => {
+                    let h = hits[i];
+                    let raylit = match exact {
+                        None => !h.is_hit(),
+                        Some(e) => h.is_hit() && near(h.t, e),
+                    };
+                    let other = match (exact, reference[i]) {
+                        (None, SlotHit::Hit { .. }) => false,
+                        (None, _) => true,
+                        (Some(e), SlotHit::Hit { t, .. }) => near(t, e),
+                        (Some(_), _) => false,
+                    };
+                    (raylit, other)
+                }
+                (Answers::Occlusion(blocked), ReferenceHits::Occlusion(reference)) => {
+                    (blocked[i] == exact.is_some(), reference[i] == Some(exact.is_some()))
+                }
+                _ => unreachable!("kinds checked by profile_rays"),
+            }
+        })
+        .collect();
+    let mut r = ArbiterReport { slots: verdicts.len() as u64, ..Default::default() };
+    for (raylit, other) in verdicts {
+        match (raylit, other) {
+            (true, true) => r.both += 1,
+            (true, false) => r.raylit_only += 1,
+            (false, true) => r.reference_only += 1,
+            (false, false) => r.neither += 1,
+        }
     }
     r
 }
@@ -400,7 +501,12 @@ fn profile_here(
     }
     let counted: Vec<PassResult> = paths.iter().map(|&path| trace_pass(scene, &jobs, n, query, path, tuning, true)).collect();
     let triangles_compared = scene.instances.len() == 1;
-    let reference = reference.map(|r| compare_with_reference(slots, &counted[0].answers, r, triangles_compared));
+    let reference = reference.map(|r| {
+        let mut report = compare_with_reference(slots, &counted[0].answers, r, triangles_compared);
+        report.arbiter = arbitrate(world, slots, &counted[0].answers, r, &report.mismatched_slots);
+        report.mismatched_slots.truncate(LISTED_SLOTS);
+        report
+    });
     let non_empty: Vec<bool> = slots.rays.iter().map(|r| !RaySlots::is_empty_slot(r)).collect();
     let report = |p: usize| {
         let counts: Vec<TraversalCounts> =
@@ -484,6 +590,14 @@ impl std::fmt::Display for RaysReport {
                 r.raylit_hits,
                 r.reference_hits
             )?;
+            let a = &r.arbiter;
+            if a.slots > 0 {
+                writeln!(
+                    f,
+                    "f64 brute force on {} of them agrees with raylit only {}, with the reference only {}, with both {}, with neither {}",
+                    a.slots, a.raylit_only, a.reference_only, a.both, a.neither
+                )?;
+            }
         }
         write!(f, "paths identical: {}", self.paths_identical)
     }

@@ -90,6 +90,7 @@ fn closest_hits_from_a_ray_file_match_brute_force_in_every_order() {
         assert!(r.triangles_compared);
         assert_eq!(r.slots_compared, slots.ray_count() as u64);
         assert_eq!((r.mismatches, r.raylit_hits, r.reference_hits), (0, hits, hits), "{order:?}: {r:?}");
+        assert_eq!(r.arbiter.slots, 0);
         assert!(report.single.counts.nodes.mean > 0.0 && report.packet.packets.unwrap().packets > 0);
     }
 
@@ -108,6 +109,11 @@ fn closest_hits_from_a_ray_file_match_brute_force_in_every_order() {
             .unwrap();
     let r = report.reference.unwrap();
     assert_eq!((r.mismatches, r.hit_or_miss, r.t, r.triangle), (3, 1, 1, 1), "{r:?}");
+    assert_eq!(r.mismatched_slots, hit_slots[..3].iter().map(|&i| i as u32).collect::<Vec<_>>());
+    // The f64 arbiter sides with raylit on the planted miss and the planted t, and with both on the
+    // other triangle at the same t.
+    let a = r.arbiter;
+    assert_eq!((a.slots, a.raylit_only, a.reference_only, a.both, a.neither), (3, 2, 0, 1, 0), "{a:?}");
 }
 
 #[test]
@@ -161,7 +167,9 @@ fn occlusion_from_a_ray_file_matches_brute_force_in_every_order() {
     let report =
         profile_rays(&mut world, &slots, Query::Occlusion, SlotOrder::Grouped, Some(&ReferenceHits::Occlusion(wrong)), BuildPreset::Medium, &options())
             .unwrap();
-    assert_eq!(report.reference.unwrap().hit_or_miss, 1);
+    let r = report.reference.unwrap();
+    assert_eq!((r.hit_or_miss, r.mismatched_slots.clone()), (1, vec![first as u32]));
+    assert_eq!((r.arbiter.slots, r.arbiter.raylit_only), (1, 1), "{:?}", r.arbiter);
 }
 
 #[test]
