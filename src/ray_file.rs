@@ -58,6 +58,9 @@ pub enum RayFileError {
     /// A hit file whose kind is neither 0 (closest hit) nor 1 (occlusion).
     #[error("{path}: unknown hit kind {found} (0: closest hit, 1: occlusion)")]
     Kind { path: PathBuf, found: u32 },
+    /// A slot of a hit file holds a value its kind does not allow.
+    #[error("{path}: slot {slot} holds {value}, which is not {allowed}")]
+    Value { path: PathBuf, slot: usize, value: f32, allowed: &'static str },
 }
 
 /// The slots of a ray file, empty ones included (as [`RaySlots::EMPTY`]-like rays, `t_max < t_min`),
@@ -153,17 +156,28 @@ pub fn read_hits(path: &Path) -> Result<ReferenceHits, RayFileError> {
     let pairs = bytes[HEADER..].chunks_exact(8).map(|c| {
         (f32::from_le_bytes(c[..4].try_into().expect("four bytes")), u32::from_le_bytes(c[4..].try_into().expect("four bytes")))
     });
+    let bad = |slot: usize, value: f32, allowed: &'static str| RayFileError::Value { path: path.to_owned(), slot, value, allowed };
     match kind {
-        0 => Ok(ReferenceHits::Closest(
-            pairs
-                .map(|(t, triangle)| match t {
-                    t if t < 0.0 => SlotHit::Empty,
-                    t if t == f32::INFINITY => SlotHit::Miss,
-                    t => SlotHit::Hit { t, triangle },
-                })
-                .collect(),
-        )),
-        1 => Ok(ReferenceHits::Occlusion(pairs.map(|(v, _)| (v >= 0.0).then_some(v > 0.0)).collect())),
+        0 => pairs
+            .enumerate()
+            .map(|(slot, (t, triangle))| match t {
+                -1.0 => Ok(SlotHit::Empty),
+                f32::INFINITY => Ok(SlotHit::Miss),
+                t if t >= 0.0 && t.is_finite() => Ok(SlotHit::Hit { t, triangle }),
+                t => Err(bad(slot, t, "a distance t ≥ 0, +inf (a miss) or −1 (an empty slot)")),
+            })
+            .collect::<Result<_, _>>()
+            .map(ReferenceHits::Closest),
+        1 => pairs
+            .enumerate()
+            .map(|(slot, (v, _))| match v {
+                -1.0 => Ok(None),
+                0.0 => Ok(Some(false)),
+                1.0 => Ok(Some(true)),
+                v => Err(bad(slot, v, "1 (occluded), 0 (unoccluded) or −1 (an empty slot)")),
+            })
+            .collect::<Result<_, _>>()
+            .map(ReferenceHits::Occlusion),
         found => Err(RayFileError::Kind { path: path.to_owned(), found }),
     }
 }
@@ -264,6 +278,14 @@ mod tests {
         std::fs::write(&h, &bytes).unwrap();
         let e = read_hits(&h).unwrap_err().to_string();
         assert!(e.contains("unknown hit kind 5") && e.contains("bad.hits"), "{e}");
+        for (kind, value, expect) in [(0u32, f32::NAN, "slot 0 holds NaN"), (0, -0.5, "slot 0 holds -0.5"), (1, 0.5, "slot 0 holds 0.5")] {
+            let mut bytes = [0x5354_4948u32, 1, 1, kind].iter().flat_map(|w| w.to_le_bytes()).collect::<Vec<u8>>();
+            bytes.extend_from_slice(&value.to_le_bytes());
+            bytes.extend_from_slice(&0u32.to_le_bytes());
+            std::fs::write(&h, &bytes).unwrap();
+            let e = read_hits(&h).unwrap_err().to_string();
+            assert!(e.contains(expect) && e.contains("bad.hits"), "{e}");
+        }
         let e = read_rays(&temp("missing.rays").with_file_name("none")).unwrap_err().to_string();
         assert!(e.contains("could not read"), "{e}");
     }
