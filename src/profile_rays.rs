@@ -2,9 +2,10 @@
 //! in SIMD packets, and compares both with each other and, when given, with another tracer's answers
 //! for the same rays (the peers' Embree harness writes both files with `--dump-rays`).
 //!
-//! Packets are runs of K consecutive slots, as the other tracer's were, with empty slots as inactive
-//! lanes; the single-ray path skips empty slots. Work is split into jobs of [`JOB_SLOTS`] slots that
-//! the threads take in turn. Mrays/s counts the non-empty slots over the wall time of a pass that
+//! Work is split into jobs of [`JOB_SLOTS`] slots that the threads take in turn. In the default
+//! [`SlotOrder::Slots`], packets are runs of K consecutive slots, as the other tracer's were, with
+//! empty slots as inactive lanes; the other orders rearrange each job's rays first (untimed). The
+//! single-ray path skips empty slots. Mrays/s counts the non-empty slots over the wall time of a pass that
 //! only traces (rays in, answers out), as the harness measures. The BVH is built in the file's
 //! coordinates (no camera-relative origin), so the rays are traced exactly as written.
 //!
