@@ -456,15 +456,12 @@ pub struct SkipReport {
     pub specular_skipped: u64,
 }
 
-/// What [`profile`] found. [`ProfileReport::to_json`] gives it as JSON; `Display` as text.
+/// The scene and tracer settings a profile ran with (both profilers report them, flattened into
+/// their JSON).
 #[derive(Clone, Debug, Serialize)]
-pub struct ProfileReport {
-    pub width: u32,
-    pub height: u32,
+pub struct RunSetup {
     pub triangles: usize,
     pub instances: usize,
-    pub primary_rays: usize,
-    pub shadow_rays: usize,
     pub threads: usize,
     pub repeat: u32,
     /// Packet instruction set and width.
@@ -473,6 +470,49 @@ pub struct ProfileReport {
     pub fallback_below: u32,
     /// Whether leaf blocks that few lanes reach were tested K / 4 lanes × 4 triangles at a time.
     pub grouped_leaves: bool,
+}
+
+impl RunSetup {
+    pub(crate) fn new(scene: &SceneBvh, isa: Isa, repeat: u32, tuning: Tuning) -> Self {
+        RunSetup {
+            triangles: scene.triangle_count(),
+            instances: scene.instances.len(),
+            threads: rayon::current_num_threads(),
+            repeat: repeat.max(1),
+            isa: isa.name().into(),
+            lanes: isa.lanes(),
+            fallback_below: tuning.fallback_below,
+            grouped_leaves: tuning.grouped_leaves,
+        }
+    }
+}
+
+impl std::fmt::Display for RunSetup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} triangles in {} instances; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}",
+            self.triangles,
+            self.instances,
+            self.threads,
+            self.repeat,
+            self.isa,
+            self.lanes,
+            self.fallback_below,
+            if self.grouped_leaves { "on" } else { "off" }
+        )
+    }
+}
+
+/// What [`profile`] found. [`ProfileReport::to_json`] gives it as JSON; `Display` as text.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProfileReport {
+    pub width: u32,
+    pub height: u32,
+    pub primary_rays: usize,
+    pub shadow_rays: usize,
+    #[serde(flatten)]
+    pub setup: RunSetup,
     pub single: PathReport,
     pub packet: PathReport,
     /// Packet / single, traversal alone.
@@ -606,16 +646,9 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
     Ok(ProfileReport {
         width: settings.width,
         height: settings.height,
-        triangles: frame_rays.scene().triangle_count(),
-        instances: frame_rays.scene().instances.len(),
         primary_rays: frame_rays.primary_rays(),
         shadow_rays: frame_rays.shadow_rays(),
-        threads: rayon::current_num_threads(),
-        repeat: options.repeat.max(1),
-        isa: isa.name().into(),
-        lanes: isa.lanes(),
-        fallback_below: tuning.fallback_below,
-        grouped_leaves: tuning.grouped_leaves,
+        setup: RunSetup::new(frame_rays.scene(), isa, options.repeat, tuning),
         primary_speedup: ratio(packet.primary_mrays_per_s, single.primary_mrays_per_s),
         shadow_speedup: ratio(packet.shadow_mrays_per_s, single.shadow_mrays_per_s),
         frame_speedup: ratio(single.stages_ms.frame_wall.median, packet.stages_ms.frame_wall.median),
@@ -700,9 +733,8 @@ impl std::fmt::Display for ProfileReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{}×{}: {} triangles in {} instances; {} primary + {} shadow rays; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}",
-            self.width, self.height, self.triangles, self.instances, self.primary_rays, self.shadow_rays, self.threads, self.repeat, self.isa, self.lanes, self.fallback_below,
-            if self.grouped_leaves { "on" } else { "off" }
+            "{}×{}, {} primary + {} shadow rays: {}",
+            self.width, self.height, self.primary_rays, self.shadow_rays, self.setup
         )?;
         writeln!(f, "\n{:<32}{:>14}{:>14}", "", "single", "packet")?;
         let row = |f: &mut std::fmt::Formatter<'_>, name: &str, a: String, b: String| writeln!(f, "{name:<32}{a:>14}{b:>14}");
@@ -776,7 +808,7 @@ mod tests {
         let settings = RenderSettings { width: 40, height: 30, ..Default::default() };
         let report = profile(&mut world, &settings, &ProfileOptions { threads: Some(1), repeat: 1, ..Default::default() }).unwrap();
         assert!(report.images_identical && report.hits_identical && report.shadows_identical);
-        assert_eq!(report.threads, 1);
+        assert_eq!(report.setup.threads, 1);
         let json: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap();
         for path in ["single", "packet"] {
             assert!(json[path]["primary_mrays_per_s"].as_f64().unwrap() > 0.0);

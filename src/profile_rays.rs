@@ -38,7 +38,7 @@ use raylit_systems::reference::intersect_triangle_f64;
 use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
-use crate::profile::{cpu_since, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, Stat};
+use crate::profile::{cpu_since, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, RunSetup, Stat};
 use crate::ray_file::{RaySlots, ReferenceHits, SlotHit};
 
 /// Slots per job: a 16 × 16 pixel block of the harness's slot order, which is also its job size.
@@ -197,14 +197,8 @@ pub struct RaysReport {
     pub order: SlotOrder,
     pub slots: usize,
     pub rays: usize,
-    pub triangles: usize,
-    pub instances: usize,
-    pub threads: usize,
-    pub repeat: u32,
-    pub isa: String,
-    pub lanes: usize,
-    pub fallback_below: u32,
-    pub grouped_leaves: bool,
+    #[serde(flatten)]
+    pub setup: RunSetup,
     pub single: RaysPathReport,
     pub packet: RaysPathReport,
     /// Packet / single Mrays/s.
@@ -528,14 +522,7 @@ fn profile_here(
         order,
         slots: slots.rays.len(),
         rays: ray_count,
-        triangles: scene.triangle_count(),
-        instances: scene.instances.len(),
-        threads: rayon::current_num_threads(),
-        repeat: options.repeat.max(1),
-        isa: isa.name().into(),
-        lanes: isa.lanes(),
-        fallback_below: tuning.fallback_below,
-        grouped_leaves: tuning.grouped_leaves,
+        setup: RunSetup::new(scene, isa, options.repeat, tuning),
         speedup: if single.mrays_per_s > 0.0 { packet.mrays_per_s / single.mrays_per_s } else { 0.0 },
         single,
         packet,
@@ -558,9 +545,11 @@ impl std::fmt::Display for RaysReport {
         };
         writeln!(
             f,
-            "{} rays in {} slots ({what}, {} order); {} triangles in {} instances; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}",
-            self.rays, self.slots, self.order.name(), self.triangles, self.instances, self.threads, self.repeat, self.isa, self.lanes, self.fallback_below,
-            if self.grouped_leaves { "on" } else { "off" }
+            "{} rays in {} slots ({what}, {} order); {}",
+            self.rays,
+            self.slots,
+            self.order.name(),
+            self.setup
         )?;
         writeln!(f, "\n{:<32}{:>22}{:>22}", "", "single", "packet")?;
         let (s, p) = (&self.single, &self.packet);

@@ -325,6 +325,14 @@ pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Sen
 }
 
 pub fn main() -> ExitCode {
+    // Printing to a pipe the reader has closed (`raylit profile … | head`) ends the process quietly,
+    // as other command-line tools do, instead of panicking in `println!`. Files are written through a
+    // temporary name and a rename, so this never leaves a partly written output.
+    #[cfg(unix)]
+    // SAFETY: restoring the default action of a signal, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
