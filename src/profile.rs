@@ -27,6 +27,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use glam::DVec3;
 use hecs::World;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -38,7 +39,10 @@ use raylit_systems::gather_lights::gather_lights;
 use raylit_systems::generate_camera_rays::generate_camera_rays;
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::propagate_transforms::propagate_transforms;
-use raylit_systems::ray::Hit;
+use raylit_systems::ray::{Hit, Ray};
+
+use crate::output::OutputError;
+use crate::ray_file::{write_rays, RaySlots};
 use raylit_systems::schedule::{camera_block, resolve_view};
 use raylit_systems::shade_hits::shade_hits;
 use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
@@ -66,6 +70,9 @@ impl Default for ProfileOptions {
 /// The rays of one frame, prepared once so that every timed pass traces exactly the same rays.
 pub struct FrameRays {
     pub cache: BvhCache,
+    /// Where render space's origin lies in the world (the camera position): rays and BVH are relative
+    /// to it.
+    pub world_origin: DVec3,
     pub tiles: Vec<TileRays>,
     pub build_time: Duration,
     pub skipped: SkipCounters,
@@ -91,6 +98,54 @@ impl FrameRays {
     }
     pub fn shadow_rays(&self) -> usize {
         self.tiles.iter().map(|t| t.shadow.len()).sum()
+    }
+
+    /// The frame's camera and shadow rays as ray-file slots in world coordinates, laid out as the
+    /// packet path traces them with `lanes`-wide packets: each screen block of camera rays, and the
+    /// shadow rays of each tile in the default order, split into runs of `lanes` that each start a
+    /// packet of slots, padded with empty slots. Another tracer given these slots (`embree_bench
+    /// --rays-in`) traces raylit's rays in raylit's packets.
+    pub fn ray_slots(&self, lanes: usize) -> (RaySlots, RaySlots) {
+        let lanes = lanes.max(1);
+        let to_world = |r: &Ray| Ray { origin: (r.origin.as_dvec3() + self.world_origin).as_vec3(), ..*r };
+        let push_packets = |out: &mut Vec<Ray>, rays: &mut dyn Iterator<Item = Ray>| {
+            let mut n = 0;
+            for r in rays {
+                out.push(to_world(&r));
+                n += 1;
+            }
+            out.resize(out.len() + (lanes - n % lanes) % lanes, RaySlots::EMPTY);
+        };
+        let (mut primary, mut shadow) = (Vec::new(), Vec::new());
+        for t in &self.tiles {
+            let rays = &t.camera.rays;
+            let starts: Vec<usize> = if t.camera.blocks.is_empty() { vec![0] } else { t.camera.blocks.iter().map(|&b| b as usize).collect() };
+            for (j, &start) in starts.iter().enumerate() {
+                let end = starts.get(j + 1).copied().unwrap_or(rays.len());
+                for run in rays[start..end].chunks(lanes) {
+                    push_packets(&mut primary, &mut run.iter().copied());
+                }
+            }
+            for run in t.adaptive.chunks(lanes) {
+                push_packets(&mut shadow, &mut run.iter().map(|&i| t.shadow.ray(i as usize)));
+            }
+        }
+        (RaySlots { rays: primary }, RaySlots { rays: shadow })
+    }
+
+    /// Writes [`FrameRays::ray_slots`] to `PREFIX.primary.rays` and `PREFIX.shadow.rays`; returns
+    /// their paths.
+    pub fn write_ray_files(&self, prefix: &Path, lanes: usize) -> Result<[std::path::PathBuf; 2], OutputError> {
+        let (primary, shadow) = self.ray_slots(lanes);
+        let name = |kind: &str| {
+            let mut p = prefix.as_os_str().to_owned();
+            p.push(format!(".{kind}.rays"));
+            std::path::PathBuf::from(p)
+        };
+        let paths = [name("primary"), name("shadow")];
+        write_rays(&paths[0], &primary)?;
+        write_rays(&paths[1], &shadow)?;
+        Ok(paths)
     }
 }
 
@@ -132,7 +187,7 @@ pub fn prepare_frame(world: &mut World, settings: &RenderSettings) -> Result<Fra
         skipped += s;
         out.push(t);
     }
-    Ok(FrameRays { cache, tiles: out, build_time, skipped })
+    Ok(FrameRays { cache, world_origin: view.world_origin, tiles: out, build_time, skipped })
 }
 
 /// CPU time the calling thread has used so far (`CLOCK_THREAD_CPUTIME_ID`): unlike wall time it does

@@ -201,3 +201,19 @@ fn profile_rays_traces_a_ray_file_and_refuses_bad_files_and_options() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--order zigzag"), "{}", stderr(&o));
 }
+
+#[test]
+fn profile_dumps_the_frames_rays_for_another_tracer() {
+    let d = temp_dir("dump-rays");
+    let prefix = d.join("frame");
+    let o = raylit(&["profile", "--width", "24", "--height", "16", "--repeat", "1", "--isa", "scalar", "--dump-rays", prefix.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for kind in ["primary", "shadow"] {
+        let path = d.join(format!("frame.{kind}.rays"));
+        let slots = raylit::ray_file::read_rays(&path).unwrap();
+        assert_eq!(slots.rays.len() % 8, 0, "{kind}: whole packets of the scalar twin's 8 lanes");
+        assert!(slots.ray_count() > 0, "{kind}");
+        assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("wrote {}", path.display())));
+    }
+    assert_eq!(raylit::ray_file::read_rays(&d.join("frame.primary.rays")).unwrap().ray_count(), 24 * 16);
+}

@@ -183,3 +183,71 @@ fn a_reference_for_other_slots_or_another_query_is_refused() {
     let e = profile_rays(&mut world, &slots, Query::Closest, SlotOrder::Slots, Some(&occlusion), BuildPreset::Medium, &options()).unwrap_err();
     assert!(matches!(e, ProfileRaysError::Kind { asked: Query::Closest, reference: Query::Occlusion }), "{e}");
 }
+
+/// `profile --dump-rays`: a frame's rays written in raylit's packets come back as exactly the frame's
+/// rays (camera rays in tile and block order, shadow rays in the default order), each packet starting
+/// at a multiple of the lane count; traced from the file they give the frame's own shadow answers.
+#[test]
+fn a_frames_dumped_rays_are_its_rays_in_its_packets() {
+    use raylit::profile::prepare_frame;
+    use raylit::ray_file::read_rays;
+    use raylit::systems::bvh::TraversalCounts;
+    use raylit::systems::components::Material;
+    use raylit::systems::glam::{DVec3, Quat};
+    use raylit::systems::scenes::{ground_grid, icosphere, spawn_camera, spawn_light};
+    use raylit::systems::RenderSettings;
+    use std::sync::Arc;
+
+    // The camera at the world origin, so that render space is world space and the file's rays are the
+    // frame's bit for bit.
+    let mut world = hecs::World::new();
+    world.spawn((Transform::IDENTITY, Mesh(Arc::new(ground_grid(-8.0, 8.0, -8.0, 12.0, 8, -2.0))), Material::default()));
+    let sphere = Transform { translation: Vec3::new(0.5, -0.8, 6.0), rotation: Quat::IDENTITY, scale: Vec3::splat(1.2) };
+    world.spawn((sphere, Mesh(Arc::new(icosphere(2))), Material::default()));
+    spawn_camera(&mut world, Vec3::ZERO, Vec3::new(0.0, -1.0, 6.0), 50.0);
+    spawn_light(&mut world, Vec3::new(-3.0, 6.0, 3.0), 500.0);
+    let settings = RenderSettings { width: 37, height: 29, ..Default::default() };
+    let frame = prepare_frame(&mut world, &settings).unwrap();
+    assert_eq!(frame.world_origin, DVec3::ZERO);
+    assert!(frame.shadow_rays() > 100);
+
+    for lanes in [4usize, 8, 16] {
+        let (primary, shadow) = frame.ray_slots(lanes);
+        let real = |s: &RaySlots| s.rays.iter().filter(|r| !RaySlots::is_empty_slot(r)).copied().collect::<Vec<_>>();
+        let camera: Vec<Ray> = frame.tiles.iter().flat_map(|t| t.camera.rays.iter().copied()).collect();
+        let shadows: Vec<Ray> = frame.tiles.iter().flat_map(|t| t.adaptive.iter().map(|&i| t.shadow.ray(i as usize))).collect();
+        assert_eq!(real(&primary), camera);
+        assert_eq!(real(&shadow), shadows);
+        // Every block (camera) and every run of `lanes` shadow rays fills whole packets of slots.
+        let padded = |n: usize| n.div_ceil(lanes) * lanes;
+        let blocks: usize = frame
+            .tiles
+            .iter()
+            .map(|t| {
+                let b = &t.camera.blocks;
+                (0..b.len()).map(|j| padded(b.get(j + 1).map_or(t.camera.rays.len(), |&e| e as usize) - b[j] as usize)).sum::<usize>()
+            })
+            .sum();
+        assert_eq!(primary.rays.len(), blocks, "lanes {lanes}");
+        assert_eq!(shadow.rays.len(), frame.tiles.iter().map(|t| padded(t.shadow.len())).sum::<usize>(), "lanes {lanes}");
+    }
+
+    let dir = std::env::temp_dir().join(format!("raylit-dump-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let [_, shadow_path] = frame.write_ray_files(&dir.join("frame"), 16).unwrap();
+    let shadow = read_rays(&shadow_path).unwrap();
+    assert_eq!(shadow, frame.ray_slots(16).1);
+    let expected: Vec<Option<bool>> = shadow
+        .rays
+        .iter()
+        .map(|r| (!RaySlots::is_empty_slot(r)).then(|| frame.scene().occluded(r, &mut TraversalCounts::default())))
+        .collect();
+    let blocked = expected.iter().filter(|b| **b == Some(true)).count() as u64;
+    assert!(blocked > 0 && blocked < frame.shadow_rays() as u64, "the sphere must shadow part of the ground");
+    let report =
+        profile_rays(&mut world, &shadow, Query::Occlusion, SlotOrder::Slots, Some(&ReferenceHits::Occlusion(expected)), BuildPreset::Medium, &options())
+            .unwrap();
+    let r = report.reference.unwrap();
+    assert_eq!((r.mismatches, r.raylit_hits), (0, blocked));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -122,6 +122,11 @@ pub struct ProfileArgs {
     /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also write the frame's rays, in world coordinates and in raylit's packets, to
+    /// `PREFIX.primary.rays` and `PREFIX.shadow.rays` (the peers' format), for another tracer or
+    /// `raylit profile-rays`.
+    #[arg(long, value_name = "PREFIX")]
+    pub dump_rays: Option<PathBuf>,
 }
 
 /// The settings both profilers take: threads, rounds, and the tracer's trade-offs.

@@ -2,7 +2,7 @@
 //! explain the difference.
 
 use raylit::import::LoadOptions;
-use raylit::profile::{profile, ProfileOptions};
+use raylit::profile::{prepare_frame, profile, ProfileOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
 
@@ -30,6 +30,12 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
         println!("wrote {}", path.display());
         for m in maps {
             println!("wrote {}", m.display());
+        }
+    }
+    if let Some(prefix) = &args.dump_rays {
+        let frame = prepare_frame(&mut scene.world, &settings).map_err(CliError::failure)?;
+        for path in frame.write_ray_files(prefix, report.setup.lanes).map_err(CliError::failure)? {
+            println!("wrote {}", path.display());
         }
     }
     if !report.images_identical {
