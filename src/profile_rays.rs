@@ -32,9 +32,8 @@ use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::propagate_transforms::propagate_transforms;
-use raylit_systems::components::{Mesh, WorldTransform};
 use raylit_systems::ray::{Hit, Ray};
-use raylit_systems::reference::intersect_triangle_f64;
+use raylit_systems::reference::ReferenceGeometry;
 use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
@@ -177,7 +176,7 @@ pub const LISTED_SLOTS: usize = 100;
 pub const ARBITRATED_SLOTS: usize = 200;
 
 /// Where raylit and the reference differ, the answer of an f64 brute-force test of every triangle
-/// ([`raylit_systems::reference::intersect_triangle_f64`], vertices in f64 world space), and which
+/// ([`ReferenceGeometry`]: the reference renderer's scene and triangle test, in world space), and which
 /// of the two it agrees with: a hit at a t within [`T_TOLERANCE`] of the f64 closest hit (any
 /// triangle, since rays through a shared edge hit both), or the same miss / occlusion.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -351,43 +350,16 @@ fn compare_with_reference(slots: &RaySlots, answers: &Answers, reference: &Refer
     r
 }
 
-/// The scene's triangles in f64 world space, as [`render_reference`](raylit_systems::render_reference)
-/// places them (after `propagate_transforms`).
-fn world_triangles_f64(world: &World) -> Vec<[DVec3; 3]> {
-    let mut out = Vec::new();
-    for (mesh, w) in world.query::<(&Mesh, &WorldTransform)>().iter() {
-        let m = &mesh.0;
-        if m.validate().is_err() {
-            continue;
-        }
-        let p: Vec<DVec3> = m.positions.iter().map(|p| w.0.transform_point3(p.as_dvec3())).collect();
-        for t in 0..m.triangle_count() {
-            out.push(m.triangle(t).map(|i| p[i as usize]));
-        }
-    }
-    out
-}
-
-/// The f64 answer for one ray: the closest hit's t in `(t_min, t_max)`, if any.
-fn closest_f64(triangles: &[[DVec3; 3]], ray: &Ray) -> Option<f64> {
-    let (o, d) = (ray.origin.as_dvec3(), ray.direction.as_dvec3());
-    let (t_min, t_max) = (ray.t_min as f64, ray.t_max as f64);
-    triangles
-        .iter()
-        .filter_map(|[a, b, c]| intersect_triangle_f64(d, *a - o, *b - o, *c - o).map(|(t, _)| t))
-        .filter(|&t| t > t_min && t < t_max)
-        .min_by(f64::total_cmp)
-}
-
 fn arbitrate(world: &World, slots: &RaySlots, answers: &Answers, reference: &ReferenceHits, mismatched: &[u32]) -> ArbiterReport {
-    let triangles = world_triangles_f64(world);
+    let geometry = ReferenceGeometry::new(world);
     let near = |t: f32, exact: f64| ((t as f64) - exact).abs() <= T_TOLERANCE as f64 * exact.max(1.0);
     let verdicts: Vec<(bool, bool)> = mismatched
         .par_iter()
         .take(ARBITRATED_SLOTS)
         .map(|&slot| {
             let i = slot as usize;
-            let exact = closest_f64(&triangles, &slots.rays[i]);
+            let r = &slots.rays[i];
+            let exact = geometry.closest_t(r.origin.as_dvec3(), r.direction.as_dvec3(), r.t_min as f64, r.t_max as f64);
             match (answers, reference) {
                 (Answers::Closest(hits), ReferenceHits::Closest(reference)) => {
                     let h = hits[i];

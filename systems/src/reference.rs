@@ -347,6 +347,23 @@ impl RefScene {
 }
 
 
+/// The reference's geometry alone, for settling rays on which two fast tracers disagree: every instance
+/// and triangle [`render_reference`] would trace, in f64, placed by the World's `WorldTransform`s (run
+/// [`propagate_transforms`] first) and not rebased on a camera.
+pub struct ReferenceGeometry(RefScene);
+
+impl ReferenceGeometry {
+    pub fn new(world: &World) -> Self {
+        Self(gather(world, DVec3::ZERO))
+    }
+
+    /// `t` of the closest hit of `origin + t·direction` with `t` in `(t_min, t_max)` (in units of
+    /// `direction`), by brute force over every triangle; `None` for a miss.
+    pub fn closest_t(&self, origin: DVec3, direction: DVec3, t_min: f64, t_max: f64) -> Option<f64> {
+        self.0.closest(&RefRay { o: origin, d: direction, t_min, t_max }, None, &mut 0).map(|f| f.t)
+    }
+}
+
 /// glTF texture lookup in f64 (the reference's own; `filter` overrides the binding's when given).
 pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], filter: Option<Filter>) -> DVec4 {
     let tex = &*b.texture;
