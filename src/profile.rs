@@ -586,13 +586,19 @@ pub struct ProfileReport {
 
 /// Profiles the frame `settings` describes on the single-ray and packet paths (see the module doc).
 pub fn profile(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<ProfileReport, RenderError> {
+    on_threads(options.threads, || profile_here(world, settings, options))
+}
+
+/// Runs `f` on a rayon pool of `threads` workers (`None`: one per core), or on the current pool when
+/// a new one cannot be started.
+pub(crate) fn on_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
     let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = options.threads {
+    if let Some(n) = threads {
         builder = builder.num_threads(n.max(1));
     }
     match builder.build() {
-        Ok(pool) => pool.install(|| profile_here(world, settings, options)),
-        Err(_) => profile_here(world, settings, options),
+        Ok(pool) => pool.install(f),
+        Err(_) => f(),
     }
 }
 

@@ -37,7 +37,7 @@ use raylit_systems::reference::ReferenceGeometry;
 use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
-use crate::profile::{cpu_since, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, RunSetup, Stat};
+use crate::profile::{cpu_since, on_threads, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, RunSetup, Stat};
 use crate::ray_file::{RaySlots, ReferenceHits, SlotHit};
 
 /// Slots per job: a 16 × 16 pixel block of the harness's slot order, which is also its job size.
@@ -222,6 +222,20 @@ struct PassResult {
     counts: Vec<TraversalCounts>,
 }
 
+/// `trace` on every non-empty slot of `rays`, one ray at a time (`empty` for the others), with each
+/// ray's counters written to `counts` when it is not empty.
+fn single_rays<T: Copy>(rays: &[Ray], empty: T, counts: &mut [TraversalCounts], trace: impl Fn(&Ray, &mut TraversalCounts) -> T) -> Vec<T> {
+    let mut out = vec![empty; rays.len()];
+    for (i, r) in rays.iter().enumerate().filter(|(_, r)| !RaySlots::is_empty_slot(r)) {
+        let mut c = TraversalCounts::default();
+        out[i] = trace(r, &mut c);
+        if let Some(slot) = counts.get_mut(i) {
+            *slot = c;
+        }
+    }
+    out
+}
+
 /// One pass over all jobs on `isa` (`None`: single rays), in parallel over jobs. Answers and counts
 /// are scattered back to slot order after the timed part.
 fn trace_pass(scene: &SceneBvh, jobs: &[Job], slot_count: usize, query: Query, isa: Option<Isa>, tuning: Tuning, count: bool) -> PassResult {
@@ -236,28 +250,8 @@ fn trace_pass(scene: &SceneBvh, jobs: &[Job], slot_count: usize, query: Query, i
             let mut totals = TraversalCounts64::default();
             let mut counts = if count { vec![TraversalCounts::default(); rays.len()] } else { Vec::new() };
             let answers = match (query, isa) {
-                (Query::Closest, None) => {
-                    let mut hits = vec![Hit::MISS; rays.len()];
-                    for (i, r) in rays.iter().enumerate().filter(|(_, r)| !RaySlots::is_empty_slot(r)) {
-                        let mut c = TraversalCounts::default();
-                        hits[i] = scene.intersect(r, &mut c);
-                        if count {
-                            counts[i] = c;
-                        }
-                    }
-                    Answers::Closest(hits)
-                }
-                (Query::Occlusion, None) => {
-                    let mut blocked = vec![false; rays.len()];
-                    for (i, r) in rays.iter().enumerate().filter(|(_, r)| !RaySlots::is_empty_slot(r)) {
-                        let mut c = TraversalCounts::default();
-                        blocked[i] = scene.occluded(r, &mut c);
-                        if count {
-                            counts[i] = c;
-                        }
-                    }
-                    Answers::Occlusion(blocked)
-                }
+                (Query::Closest, None) => Answers::Closest(single_rays(rays, Hit::MISS, &mut counts, |r, c| scene.intersect(r, c))),
+                (Query::Occlusion, None) => Answers::Occlusion(single_rays(rays, false, &mut counts, |r, c| scene.occluded(r, c))),
                 (Query::Closest, Some(isa)) => {
                     let mut hits = vec![Hit::MISS; rays.len()];
                     let c = count.then_some(&mut counts[..]);
@@ -426,14 +420,7 @@ pub fn profile_rays(
             return Err(ProfileRaysError::Kind { asked: query, reference: kind });
         }
     }
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = options.threads {
-        builder = builder.num_threads(n.max(1));
-    }
-    match builder.build() {
-        Ok(pool) => Ok(pool.install(|| profile_here(world, rays, query, order, reference, preset, options))),
-        Err(_) => Ok(profile_here(world, rays, query, order, reference, preset, options)),
-    }
+    Ok(on_threads(options.threads, || profile_here(world, rays, query, order, reference, preset, options)))
 }
 
 fn profile_here(
