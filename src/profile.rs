@@ -40,13 +40,13 @@ use raylit_systems::generate_camera_rays::generate_camera_rays;
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::ray::{Hit, Ray};
-
-use crate::output::OutputError;
-use crate::ray_file::{write_rays, RaySlots};
 use raylit_systems::schedule::{camera_block, resolve_view};
 use raylit_systems::shade_hits::shade_hits;
 use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
 use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
+
+use crate::output::OutputError;
+use crate::ray_file::{write_rays, RaySlots};
 
 /// How to profile.
 #[derive(Clone, Debug)]
@@ -586,6 +586,12 @@ pub struct ProfileReport {
 
 /// Profiles the frame `settings` describes on the single-ray and packet paths (see the module doc).
 pub fn profile(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<ProfileReport, RenderError> {
+    profile_frame(world, settings, options).map(|(report, _)| report)
+}
+
+/// [`profile`], also handing back the rays it traced (to write them out with
+/// [`FrameRays::write_ray_files`], for instance).
+pub fn profile_frame(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<(ProfileReport, FrameRays), RenderError> {
     on_threads(options.threads, || profile_here(world, settings, options))
 }
 
@@ -602,7 +608,7 @@ pub(crate) fn on_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T 
     }
 }
 
-fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<ProfileReport, RenderError> {
+fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileOptions) -> Result<(ProfileReport, FrameRays), RenderError> {
     let isa = options.isa.unwrap_or_else(Isa::detect).or_detected();
     let packet_path = TracePath::PacketIsa(isa);
     let paths = [TracePath::Single, packet_path];
@@ -704,7 +710,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
     let [single, packet]: [PathReport; 2] = reports.try_into().expect("two paths");
     let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
     let k = frame_rays.skipped;
-    Ok(ProfileReport {
+    let report = ProfileReport {
         width: settings.width,
         height: settings.height,
         primary_rays: frame_rays.primary_rays(),
@@ -726,7 +732,8 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
             specular_skipped: k.specular_skipped,
         },
         heatmaps,
-    })
+    };
+    Ok((report, frame_rays))
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a reader

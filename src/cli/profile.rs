@@ -2,7 +2,7 @@
 //! explain the difference.
 
 use raylit::import::LoadOptions;
-use raylit::profile::{prepare_frame, profile, ProfileOptions};
+use raylit::profile::{profile_frame, ProfileOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
 
@@ -18,7 +18,7 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     let settings =
         RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), build_preset, ..Default::default() };
     let options = ProfileOptions { threads: args.tracer.threads, repeat: args.tracer.repeat, tuning, isa };
-    let report = profile(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
+    let (report, frame) = profile_frame(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     println!("{report}");
     if let Some(path) = &args.json {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -33,7 +33,6 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
         }
     }
     if let Some(prefix) = &args.dump_rays {
-        let frame = prepare_frame(&mut scene.world, &settings).map_err(CliError::failure)?;
         for path in frame.write_ray_files(prefix, report.setup.lanes).map_err(CliError::failure)? {
             println!("wrote {}", path.display());
         }
