@@ -525,6 +525,9 @@ pub struct RunSetup {
     pub fallback_below: u32,
     /// Whether leaf blocks that few lanes reach were tested K / 4 lanes × 4 triangles at a time.
     pub grouped_leaves: bool,
+    /// What the single-ray walks (the single path, and the packets' fallbacks) run on this CPU
+    /// ([`raylit_systems::wide_bvh::single_ray_kernels`]).
+    pub single_ray_kernels: &'static str,
 }
 
 impl RunSetup {
@@ -538,6 +541,7 @@ impl RunSetup {
             lanes: isa.lanes(),
             fallback_below: tuning.fallback_below,
             grouped_leaves: tuning.grouped_leaves,
+            single_ray_kernels: raylit_systems::wide_bvh::single_ray_kernels(),
         }
     }
 }
@@ -546,7 +550,7 @@ impl std::fmt::Display for RunSetup {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} triangles in {} instances; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}",
+            "{} triangles in {} instances; {} thread(s), {} round(s); packets: {} (K = {}), fallback below {} lanes, grouped leaf tests {}; single rays: {}",
             self.triangles,
             self.instances,
             self.threads,
@@ -554,7 +558,8 @@ impl std::fmt::Display for RunSetup {
             self.isa,
             self.lanes,
             self.fallback_below,
-            if self.grouped_leaves { "on" } else { "off" }
+            if self.grouped_leaves { "on" } else { "off" },
+            self.single_ray_kernels
         )
     }
 }

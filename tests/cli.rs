@@ -149,6 +149,7 @@ fn profile_takes_the_packet_width_fallback_leaf_test_and_preset_it_is_asked_for(
     assert_eq!(report["lanes"], 8);
     assert_eq!(report["fallback_below"], 1);
     assert_eq!(report["grouped_leaves"], false);
+    assert!(report["single_ray_kernels"].as_str().is_some_and(|k| !k.is_empty()), "the single-ray kernels are reported");
     assert_eq!(report["images_identical"], true);
     for args in [&["profile", "--isa", "mmx"][..], &["profile", "--bvh", "best"], &["profile", "--fallback-below", "0"]] {
         let o = raylit(args);

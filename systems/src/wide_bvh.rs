@@ -5,8 +5,9 @@
 //!
 //! Why wide: a binary tree tests one box per step and one triangle per step, so a single ray spends
 //! its time in branches and loads; here one ray tests its 4 child boxes, or 4 triangles, in one SIMD
-//! operation (SSE2 on x86-64 and NEON on aarch64, both part of the baseline, so no run-time dispatch is
-//! needed; other targets use the scalar twin). Packets walk the same tree, testing each child box
+//! operation (SSE2 on x86-64 and NEON on aarch64, both part of the baseline; other targets use the
+//! scalar twin). Where the CPU has AVX2 (detected at run time, [`has_leaf_pairs`]) a leaf's blocks are
+//! tested two at a time, 8 triangles in one operation. Packets walk the same tree, testing each child box
 //! against all their lanes ([`crate::packet::traverse`]), and drop to the single-ray walk below at any
 //! node, so both tracers share one tree.
 //!
@@ -20,7 +21,7 @@ use glam::Vec3;
 
 use crate::bvh::{cull_distance, preorder, BvhNode, TraversalCounts};
 use crate::intersect::TraversalRay;
-use crate::packet::simd::{self, Axes, Backend, BoxRays, TriangleHitLanes, TriangleRays};
+use crate::packet::simd::{self, Backend, BoxRays, PairBackend, TriangleHitLanes, TriangleRays};
 use crate::packet::traverse::lanes as bits;
 use crate::ray::Hit;
 
@@ -126,20 +127,22 @@ struct Entry {
     t: f32,
 }
 
-/// One ray in every lane of the 4-wide kernels.
-struct RayLanes<B: Backend<4>> {
+/// One ray in every lane of the 4-wide kernels, and of the 8-wide pair kernel (used by walks with
+/// leaf pairs; otherwise optimised away).
+struct RayLanes<B: Backend<4>, W: PairBackend> {
     boxes: BoxRays<B::F>,
     triangles: TriangleRays<B, 4>,
+    pairs: TriangleRays<W, 8>,
     k: [usize; 3],
 }
 
-impl<B: Backend<4>> RayLanes<B> {
+impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
     #[inline(always)]
     unsafe fn new(ray: &TraversalRay) -> Self {
-        let (o, inv, s) = (ray.origin, ray.inv_direction, ray.shear);
-        let [kx, ky, kz] = ray.k;
-        let t_min = B::splat(ray.t_min);
+        let (o, inv) = (ray.origin, ray.inv_direction);
         Self {
+            pairs: simd::single_ray_lanes::<W, 8>(ray),
+            triangles: simd::single_ray_lanes::<B, 4>(ray),
             boxes: BoxRays {
                 ox: B::splat(o.x),
                 oy: B::splat(o.y),
@@ -147,18 +150,8 @@ impl<B: Backend<4>> RayLanes<B> {
                 ix: B::splat(inv.x),
                 iy: B::splat(inv.y),
                 iz: B::splat(inv.z),
-                t_min,
+                t_min: B::splat(ray.t_min),
                 signs: (o.is_finite() && inv.is_finite()).then(|| [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0]),
-            },
-            triangles: TriangleRays {
-                okx: B::splat(o[kx]),
-                oky: B::splat(o[ky]),
-                okz: B::splat(o[kz]),
-                sx: B::splat(s.x),
-                sy: B::splat(s.y),
-                sz: B::splat(s.z),
-                t_min,
-                axes: Axes::Uniform(ray.k),
             },
             k: ray.k,
         }
@@ -324,17 +317,36 @@ impl WideBvh {
     /// tested (the caller has: it is the instance's box, or a child box a packet entered).
     #[inline]
     pub fn intersect_closest_from(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if has_leaf_pairs() {
+            // SAFETY: the CPU has AVX and AVX2.
+            return unsafe { self.closest_avx2(root, ray, instance, best, counts) };
+        }
         // SAFETY: `Base` is part of the target's baseline instruction set.
-        unsafe { self.closest::<Base>(root, ray, instance, best, counts) }
+        unsafe { self.closest::<Base, simd::scalar::Scalar, false>(root, ray, instance, best, counts) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2")]
+    unsafe fn closest_avx2(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
+        self.closest::<simd::sse::Sse, simd::avx2::Avx2, true>(root, ray, instance, best, counts)
     }
 
     #[inline(always)]
-    unsafe fn closest<B: Backend<4>>(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
+    unsafe fn closest<B: Backend<4>, W: PairBackend, const PAIRS: bool>(
+        &self,
+        root: NodeRef,
+        ray: &TraversalRay,
+        instance: u32,
+        best: &mut Hit,
+        counts: &mut TraversalCounts,
+    ) -> bool {
         if self.is_empty() {
             return false;
         }
-        let lanes = RayLanes::<B>::new(ray);
+        let lanes = RayLanes::<B, W>::new(ray);
         let mut out = TriangleHitLanes::<4>::default();
+        let mut out8 = TriangleHitLanes::<8>::default();
         let mut found = false;
         let mut inline = MaybeUninit::<[Entry; INLINE_STACK]>::uninit();
         let mut heap = Vec::new();
@@ -345,17 +357,28 @@ impl WideBvh {
             counts.nodes += 1;
             if cur.is_leaf() {
                 counts.leaves += 1;
-                for (b, valid) in cur.blocks() {
+                let (mut b, mut left) = (cur.index as usize, cur.count as usize);
+                while PAIRS && left > M {
+                    let valid = 0xf | ((1u32 << (left - M).min(M)) - 1) << M;
+                    counts.triangles += valid.count_ones();
+                    let limit = W::splat(best.t.next_up());
+                    let hit = simd::intersect_triangle8::<W>(&lanes.pairs, lanes.k, &self.blocks[b], &self.blocks[b + 1], limit, Some(&mut out8), valid);
+                    for lane in bits(hit) {
+                        found |= self.take_closer(b * M + lane, out8.t[lane], out8.u[lane], out8.v[lane], instance, best);
+                    }
+                    b += 2;
+                    left -= left.min(2 * M);
+                }
+                while left > 0 {
+                    let valid = (1u32 << left.min(M)) - 1;
                     counts.triangles += valid.count_ones();
                     let limit = B::splat(best.t.next_up());
                     let hit = simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], limit, Some(&mut out), valid);
                     for lane in bits(hit) {
-                        let id = self.ids[b * M + lane];
-                        if Hit::is_closer_than(out.t[lane], instance, id, best) {
-                            *best = Hit { t: out.t[lane], instance, triangle: id, u: out.u[lane], v: out.v[lane] };
-                            found = true;
-                        }
+                        found |= self.take_closer(b * M + lane, out.t[lane], out.u[lane], out.v[lane], instance, best);
                     }
+                    b += 1;
+                    left -= left.min(M);
                 }
             } else {
                 let node = &self.nodes[cur.index as usize];
@@ -399,25 +422,49 @@ impl WideBvh {
         }
     }
 
+    /// Makes the hit at `t` on slot `slot`'s triangle the best one if it is closer (ties:
+    /// [`Hit::is_closer_than`]); returns whether it did.
+    #[inline(always)]
+    fn take_closer(&self, slot: usize, t: f32, u: f32, v: f32, instance: u32, best: &mut Hit) -> bool {
+        let id = self.ids[slot];
+        let closer = Hit::is_closer_than(t, instance, id, best);
+        if closer {
+            *best = Hit { t, instance, triangle: id, u, v };
+        }
+        closer
+    }
+
     /// Whether any triangle under `root` blocks `ray` for `t` in `(t_min, t_max)`; stops at the first
     /// one found. `root`'s own box is not tested. Children are visited in slot order: nearest first
     /// measured within noise (spheres1m, slivers).
     #[inline]
     pub fn occluded_from(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if has_leaf_pairs() {
+            // SAFETY: the CPU has AVX and AVX2.
+            return unsafe { self.occluded_avx2(root, ray, counts) };
+        }
         // SAFETY: as in `intersect_closest_from`.
-        unsafe { self.occluded::<Base>(root, ray, counts) }
+        unsafe { self.occluded::<Base, simd::scalar::Scalar, false>(root, ray, counts) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2")]
+    unsafe fn occluded_avx2(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+        self.occluded::<simd::sse::Sse, simd::avx2::Avx2, true>(root, ray, counts)
     }
 
     #[inline(always)]
-    unsafe fn occluded<B: Backend<4>>(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+    unsafe fn occluded<B: Backend<4>, W: PairBackend, const PAIRS: bool>(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         if self.is_empty() {
             return false;
         }
-        let lanes = RayLanes::<B>::new(ray);
+        let lanes = RayLanes::<B, W>::new(ray);
         let mut inline = MaybeUninit::<[NodeRef; INLINE_STACK]>::uninit();
         let mut heap = Vec::new();
         let stack = stack_ptr(&mut inline, &mut heap, self.stack_size());
         let t_max = B::splat(ray.t_max);
+        let t_max8 = W::splat(ray.t_max);
         stack.write(root);
         let mut sp = 1usize;
         while sp > 0 {
@@ -426,11 +473,24 @@ impl WideBvh {
             counts.nodes += 1;
             if cur.is_leaf() {
                 counts.leaves += 1;
-                for (b, valid) in cur.blocks() {
+                let (mut b, mut left) = (cur.index as usize, cur.count as usize);
+                while PAIRS && left > M {
+                    let valid = 0xf | ((1u32 << (left - M).min(M)) - 1) << M;
+                    counts.triangles += valid.count_ones();
+                    if simd::intersect_triangle8::<W>(&lanes.pairs, lanes.k, &self.blocks[b], &self.blocks[b + 1], t_max8, None, valid) != 0 {
+                        return true;
+                    }
+                    b += 2;
+                    left -= left.min(2 * M);
+                }
+                while left > 0 {
+                    let valid = (1u32 << left.min(M)) - 1;
                     counts.triangles += valid.count_ones();
                     if simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], t_max, None, valid) != 0 {
                         return true;
                     }
+                    b += 1;
+                    left -= left.min(M);
                 }
             } else {
                 let node = &self.nodes[cur.index as usize];
@@ -443,6 +503,37 @@ impl WideBvh {
             }
         }
         false
+    }
+}
+
+/// Whether the single-ray walks test leaf blocks two at a time ([`simd::intersect_triangle8`], AVX2):
+/// on x86-64 CPUs with AVX2, detected at run time (the packet width chosen with `--isa` does not
+/// change it). A leaf of 5–8 triangles then costs one test instead of two.
+///
+/// Measured with `raylit profile-rays` on raylit's own dumped rays, single-ray path, 1 thread:
+/// instructions executed (callgrind, exact) fell 19 % on slivers shadow rays and 19 % on its primary
+/// rays, and 0–2 % on spheres100k, whose leaves seldom hold more than 4 triangles. Wall-clock rates,
+/// best of three side-by-side rounds on a noisy machine: slivers shadow 0.71 → 0.74 Mrays/s, primary
+/// 0.75 → 0.82, spheres100k within noise. Compiling the same walk with AVX2 enabled but without the
+/// pairs (VEX encoding alone) measured no faster than SSE2.
+#[inline(always)]
+pub fn has_leaf_pairs() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return is_x86_feature_detected!("avx") && is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// The kernels the single-ray walks run on this CPU, as reported by the profilers.
+pub fn single_ray_kernels() -> &'static str {
+    if has_leaf_pairs() {
+        "sse2 nodes, avx2 leaf pairs"
+    } else if cfg!(target_arch = "x86_64") {
+        "sse2"
+    } else if cfg!(target_arch = "aarch64") {
+        "neon"
+    } else {
+        "scalar"
     }
 }
 
@@ -553,22 +644,69 @@ mod tests {
         assert!(hits > 500 && hits < 2900, "a test with both hits and misses: {hits}");
     }
 
+    /// One walk of both queries: (closest hit, its counts, occluded, its counts).
+    type Walked = ((u32, u32, u32, u32), TraversalCounts, bool, TraversalCounts);
+
+    #[inline(always)]
+    unsafe fn walk<B: Backend<4>, W: PairBackend, const PAIRS: bool>(w: &WideBvh, ray: &TraversalRay) -> Walked {
+        let (mut best, mut c, mut o) = (Hit { t: ray.t_max, ..Hit::MISS }, TraversalCounts::default(), TraversalCounts::default());
+        w.closest::<B, W, PAIRS>(w.root, ray, 0, &mut best, &mut c);
+        let blocked = w.occluded::<B, W, PAIRS>(w.root, ray, &mut o);
+        ((best.triangle, best.t.to_bits(), best.u.to_bits(), best.v.to_bits()), c, blocked, o)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2")]
+    unsafe fn walk_avx2(w: &WideBvh, ray: &TraversalRay) -> Walked {
+        walk::<simd::sse::Sse, simd::avx2::Avx2, true>(w, ray)
+    }
+
+    /// A walk with leaf pairs against one without: the same answers and the same work, except that an
+    /// occlusion walk which stops in the first block of a pair has tested the second block too.
+    fn same_but_occlusion_tests(pairs: Walked, single: Walked, i: usize) {
+        assert_eq!((pairs.0, pairs.1, pairs.2), (single.0, single.1, single.2), "ray {i}: pairs");
+        let (p, s) = (pairs.3, single.3);
+        assert_eq!((p.nodes, p.leaves), (s.nodes, s.leaves), "ray {i}: pairs");
+        assert!(p.triangles >= s.triangles && p.triangles <= s.triangles + M as u32, "ray {i}: {p:?} against {s:?}");
+    }
+
+    /// The single-ray walks on every backend, with and without leaf pairs, find the same hits and
+    /// count the same work, on a tree whose leaves often hold 5–8 triangles (so pairs are tested).
     #[test]
-    fn the_scalar_twin_walks_the_same_way() {
-        let mesh = soup(500, 2);
-        let blas = build_blas(&mesh, BuildPreset::Fast);
-        let mut rng = Rng(8);
-        for _ in 0..500 {
-            let o = Vec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
-            let ray = TraversalRay::new(&Ray::new(o, rng.unit(), 0.0, f32::INFINITY));
-            let (mut a, mut b) = (Hit::MISS, Hit::MISS);
-            let (mut ca, mut cb) = (TraversalCounts::default(), TraversalCounts::default());
-            unsafe {
-                blas.wide.closest::<Base>(blas.wide.root, &ray, 0, &mut a, &mut ca);
-                blas.wide.closest::<simd::scalar::Scalar>(blas.wide.root, &ray, 0, &mut b, &mut cb);
-            }
-            assert_eq!((a.triangle, a.t.to_bits()), (b.triangle, b.t.to_bits()));
-            assert_eq!(ca, cb);
+    fn every_single_ray_kernel_walks_the_same_way() {
+        // The soup, and crossing needles 2 long and 0.002 wide (as in the peers' slivers scene).
+        let mut mesh = soup(500, 2);
+        let mut rng = Rng(3);
+        for _ in 0..300 {
+            let (a, d) = (Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)), rng.unit());
+            let n = mesh.positions.len() as u32;
+            mesh.positions.extend([a, a + d * 2.0, a + d.any_orthonormal_vector() * 0.002]);
+            mesh.indices.extend([n, n + 1, n + 2]);
         }
+        let blas = build_blas(&mesh, BuildPreset::Medium);
+        let w = &blas.wide;
+        let big = w.nodes.iter().flat_map(|n| n.child).filter(|c| c.count as usize > M).count();
+        assert!(big > 30, "leaves of more than one block: {big}");
+        let mut rng = Rng(8);
+        let (mut hits, mut blocked) = (0, 0);
+        for i in 0..1000 {
+            let o = Vec3::new(rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0));
+            let t_max = if i % 2 == 0 { f32::INFINITY } else { rng.range(0.1, 2.0) };
+            let aim = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+            let d = if i % 3 == 0 { rng.unit() } else { (aim - o).normalize() };
+            let ray = TraversalRay::new(&Ray::new(o, d, 0.0, t_max));
+            let want = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, false>(w, &ray) };
+            assert_eq!(unsafe { walk::<Base, simd::scalar::Scalar, false>(w, &ray) }, want, "ray {i}: 4-lane baseline");
+            let pairs = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, true>(w, &ray) };
+            same_but_occlusion_tests(pairs, want, i);
+            #[cfg(target_arch = "x86_64")]
+            if has_leaf_pairs() {
+                assert_eq!(unsafe { walk_avx2(w, &ray) }, pairs, "ray {i}: AVX2 pairs against scalar pairs");
+            }
+            hits += (want.0 .0 != u32::MAX) as u32;
+            blocked += want.2 as u32;
+        }
+        assert_eq!(hits, blocked, "a closest hit below t_max exactly when occluded");
+        assert!(hits > 200 && hits < 900, "both hits and misses: {hits}");
     }
 }

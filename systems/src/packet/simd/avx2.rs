@@ -113,3 +113,10 @@ impl Backend<8> for Avx2 {
         _mm256_set_m128(x, x)
     }
 }
+
+impl super::PairBackend for Avx2 {
+    #[inline(always)]
+    unsafe fn load_pair(lo: &[f32; 4], hi: &[f32; 4]) -> __m256 {
+        _mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr())
+    }
+}

@@ -1,7 +1,8 @@
 //! The lane backends of the packet tracer and the kernels written once over them: the slab test of
 //! one box against K rays ([`intersect_box_lanes`]) and the watertight triangle test of one triangle
 //! against K rays ([`intersect_triangle_lanes`]), with its forms for leaf blocks (one block triangle
-//! against K rays, K / 4 rays against a block's 4 triangles, one ray against 4 triangles).
+//! against K rays, K / 4 rays against a block's 4 triangles, one ray against 4 triangles, and one ray
+//! against two blocks' 8 triangles on 8-lane backends ([`PairBackend`])).
 //!
 //! | backend | K | built on | chosen when |
 //! |---|---|---|---|
@@ -348,6 +349,55 @@ pub unsafe fn intersect_triangle4<B: Backend<4>>(
     let p1 = block_vertex::<B>(block, 1, k);
     let p2 = block_vertex::<B>(block, 2, k);
     watertight::<B, 4>(r, p0, p1, p2, t_max, out, mask)
+}
+
+/// 8-lane backends that can fill their lanes from two 4-float halves in one step (two leaf blocks side
+/// by side for [`intersect_triangle8`]).
+pub trait PairBackend: Backend<8> {
+    /// Lanes 0–3 from `lo`, lanes 4–7 from `hi`.
+    unsafe fn load_pair(lo: &[f32; 4], hi: &[f32; 4]) -> Self::F;
+}
+
+/// One ray's [`TriangleRays`] in every lane: what [`intersect_triangle4`] and [`intersect_triangle8`]
+/// read.
+#[inline(always)]
+pub unsafe fn single_ray_lanes<B: Backend<K>, const K: usize>(ray: &crate::intersect::TraversalRay) -> TriangleRays<B, K> {
+    let (o, s) = (ray.origin, ray.shear);
+    let [kx, ky, kz] = ray.k;
+    TriangleRays {
+        okx: B::splat(o[kx]),
+        oky: B::splat(o[ky]),
+        okz: B::splat(o[kz]),
+        sx: B::splat(s.x),
+        sy: B::splat(s.y),
+        sz: B::splat(s.z),
+        t_min: B::splat(ray.t_min),
+        axes: Axes::Uniform(ray.k),
+    }
+}
+
+/// One ray (the same in every lane of `r`, axes [`Axes::Uniform`] `k`) against the 8 triangles of two
+/// leaf blocks: lanes 0–3 are `a`'s triangles, lanes 4–7 `b`'s. Each lane gets the operations of
+/// [`intersect_triangle4`] for its triangle, so the hits equal those of two 4-lane tests, bit for bit.
+#[inline(always)]
+pub unsafe fn intersect_triangle8<W: PairBackend>(
+    r: &TriangleRays<W, 8>,
+    k: [usize; 3],
+    a: &crate::wide_bvh::Triangle4,
+    b: &crate::wide_bvh::Triangle4,
+    t_max: W::F,
+    out: Option<&mut TriangleHitLanes<8>>,
+    mask: u32,
+) -> u32 {
+    let (p0, p1, p2) = (pair_vertex::<W>(a, b, 0, k), pair_vertex::<W>(a, b, 1, k), pair_vertex::<W>(a, b, 2, k));
+    watertight::<W, 8>(r, p0, p1, p2, t_max, out, mask)
+}
+
+/// Vertex `j` of the triangles of blocks `a` (lanes 0–3) and `b` (lanes 4–7), permuted by `k` (no
+/// closure: see [`pick`]).
+#[inline(always)]
+unsafe fn pair_vertex<W: PairBackend>(a: &crate::wide_bvh::Triangle4, b: &crate::wide_bvh::Triangle4, j: usize, [kx, ky, kz]: [usize; 3]) -> (W::F, W::F, W::F) {
+    (W::load_pair(&a.v[j][kx], &b.v[j][kx]), W::load_pair(&a.v[j][ky], &b.v[j][ky]), W::load_pair(&a.v[j][kz], &b.v[j][kz]))
 }
 
 /// Up to K / 4 rays against the M = 4 triangles of a leaf block in one test, for leaves that few lanes
@@ -850,6 +900,81 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// [`intersect_triangle8`] on one ray and two random blocks, random lane masks and limits: each
+    /// lane as [`intersect_triangle`] finds its triangle, bit for bit, equal to two
+    /// [`intersect_triangle4`] tests; lanes that miss untouched. Some vertices sit on the ray's own
+    /// axis line, so axis-aligned rays meet exactly-zero edge functions (the f64 path).
+    #[inline(always)]
+    unsafe fn check_pairs<W: PairBackend>(seed: u64) {
+        let mut rng = Rng(seed);
+        let (mut hits, mut exact) = (0, 0);
+        for _ in 0..3000 {
+            let ray = random_ray(&mut rng);
+            let tr = TraversalRay::new(&ray);
+            let mut blocks = [crate::wide_bvh::Triangle4::default(); 2];
+            let mut tris = [[Vec3::ZERO; 3]; 8];
+            let c = ray.origin + ray.direction * rng.range(0.0, 4.0);
+            for (i, tri) in tris.iter_mut().enumerate() {
+                for (j, v) in tri.iter_mut().enumerate() {
+                    *v = c + rng.unit() * rng.range(0.05, 1.5);
+                    if (i + j) % 5 == 0 {
+                        (v.x, v.y) = (ray.origin.x, ray.origin.y);
+                    }
+                    for axis in 0..3 {
+                        blocks[i / 4].v[j][axis][i % 4] = v[axis];
+                    }
+                }
+            }
+            let mask = (rng.next_u64() & 0xff) as u32;
+            let t_max = if rng.f32() < 0.3 { rng.range(0.0, 3.0) } else { tr.t_max };
+            let r8 = single_ray_lanes::<W, 8>(&tr);
+            let mut out = TriangleHitLanes::<8> { t: [SENTINEL; 8], u: [SENTINEL; 8], v: [SENTINEL; 8] };
+            let hit = intersect_triangle8::<W>(&r8, tr.k, &blocks[0], &blocks[1], W::splat(t_max), Some(&mut out), mask);
+            assert_eq!(hit, intersect_triangle8::<W>(&r8, tr.k, &blocks[0], &blocks[1], W::splat(t_max), None, mask));
+            let r4 = single_ray_lanes::<Scalar, 4>(&tr);
+            let mut halves = 0;
+            for (h, block) in blocks.iter().enumerate() {
+                let mut out4 = TriangleHitLanes::<4> { t: [SENTINEL; 4], u: [SENTINEL; 4], v: [SENTINEL; 4] };
+                halves |= intersect_triangle4::<Scalar>(&r4, tr.k, block, [t_max; 4], Some(&mut out4), mask >> (4 * h) & 0xf) << (4 * h);
+                assert_eq!((out4.t, out4.u, out4.v), (out.t[4 * h..4 * h + 4].try_into().unwrap(), out.u[4 * h..4 * h + 4].try_into().unwrap(), out.v[4 * h..4 * h + 4].try_into().unwrap()));
+            }
+            assert_eq!(hit, halves, "two 4-lane tests");
+            for (i, tri) in tris.iter().enumerate() {
+                let want = intersect_triangle(&tr, tri[0], tri[1], tri[2], t_max).filter(|_| mask >> i & 1 != 0);
+                exact += (tri.iter().any(|v| (v.x, v.y) == (ray.origin.x, ray.origin.y)) && tr.k[2] == 2) as u32;
+                match want {
+                    Some(h) => {
+                        hits += 1;
+                        assert!(hit >> i & 1 != 0, "lane {i} missed");
+                        assert_eq!((out.t[i].to_bits(), out.u[i].to_bits(), out.v[i].to_bits()), (h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
+                    }
+                    None => {
+                        assert_eq!(hit >> i & 1, 0, "lane {i} hit");
+                        assert_eq!((out.t[i], out.u[i], out.v[i]), (SENTINEL, SENTINEL, SENTINEL), "lane {i} written");
+                    }
+                }
+            }
+        }
+        assert!(hits > 1000 && exact > 100, "hits {hits}, vertices on the ray's axis line {exact}");
+    }
+
+    #[test]
+    fn leaf_pairs_match_two_block_tests() {
+        unsafe { check_pairs::<Scalar>(10) };
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx,avx2")]
+            unsafe fn run() {
+                check_pairs::<super::avx2::Avx2>(10)
+            }
+            if crate::packet::Isa::Avx2.is_available() {
+                unsafe { run() }
+            } else {
+                eprintln!("AVX2 not available: skipped");
             }
         }
     }

@@ -130,3 +130,10 @@ impl<const K: usize> Backend<K> for Scalar {
         std::array::from_fn(|i| a[i % 4])
     }
 }
+
+impl super::PairBackend for Scalar {
+    #[inline(always)]
+    unsafe fn load_pair(lo: &[f32; 4], hi: &[f32; 4]) -> [f32; 8] {
+        [lo[0], lo[1], lo[2], lo[3], hi[0], hi[1], hi[2], hi[3]]
+    }
+}
