@@ -15,7 +15,7 @@ use obvhs::bvh2::Bvh2;
 use crate::components::{Material, MeshData};
 use crate::intersect::{intersect_box, TraversalRay};
 use crate::ray::{gamma, Hit, Ray};
-use crate::wide_bvh::WideBvh;
+use crate::wide_bvh::{stack_ptr, WideBvh};
 
 /// A binary BVH node: a box, and either two children (`count == 0`, children at `first`, `first + 1`)
 /// or a leaf of `count` primitives starting at `first`.
@@ -131,23 +131,6 @@ pub struct Blas {
     pub wide: WideBvh,
     /// How many different triangles the tree holds.
     pub distinct_triangles: usize,
-}
-
-/// Stack size that needs no allocation; deeper trees use a heap stack.
-const INLINE_STACK: usize = 128;
-
-macro_rules! with_stack {
-    ($depth:expr, $stack:ident, $body:block) => {{
-        let mut inline = [0u32; INLINE_STACK];
-        let mut heap = Vec::new();
-        let $stack: &mut [u32] = if $depth < INLINE_STACK {
-            &mut inline
-        } else {
-            heap.resize($depth + 1, 0);
-            &mut heap
-        };
-        $body
-    }};
 }
 
 impl Blas {
@@ -277,12 +260,19 @@ impl SceneBvh {
         t_max: impl Fn(&S) -> f32,
         mut visit: impl FnMut(&mut S, u32) -> bool,
     ) -> bool {
-        with_stack!(self.tlas_depth, stack, {
+        // An uninitialised stack (see `wide_bvh::stack_ptr`): zeroing a 512-byte array per ray was
+        // ~50 of the ~1760 instructions a single spheres100k shadow ray executed (callgrind).
+        let mut inline = std::mem::MaybeUninit::uninit();
+        let mut heap = Vec::<u32>::new();
+        let stack = stack_ptr(&mut inline, &mut heap, self.tlas_depth + 1);
+        // SAFETY: the walk of a binary tree of depth `tlas_depth` holds at most `tlas_depth + 1`
+        // entries, and each is written before it is read.
+        unsafe {
+            stack.write(root as u32);
             let mut sp = 1usize;
-            stack[0] = root as u32;
             while sp > 0 {
                 sp -= 1;
-                let node = &self.tlas[stack[sp] as usize];
+                let node = &self.tlas[stack.add(sp).read() as usize];
                 state.counts().nodes += 1;
                 if intersect_box(node.lo, node.hi, top.origin, top.inv_direction, top.t_min, t_max(&state)).is_none() {
                     continue;
@@ -294,13 +284,14 @@ impl SceneBvh {
                         }
                     }
                 } else {
-                    stack[sp] = node.first + 1;
-                    stack[sp + 1] = node.first;
+                    debug_assert!(sp + 2 <= self.tlas_depth + 1);
+                    stack.add(sp).write(node.first + 1);
+                    stack.add(sp + 1).write(node.first);
                     sp += 2;
                 }
             }
-            false
-        })
+        }
+        false
     }
 
     /// `ray` in an instance's local space (same `t` parametrisation: the direction is not renormalised).

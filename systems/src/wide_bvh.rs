@@ -85,6 +85,26 @@ impl WideNode {
         (Vec3::new(self.lo[0][c], self.lo[1][c], self.lo[2][c]), Vec3::new(self.hi[0][c], self.hi[1][c], self.hi[2][c]))
     }
 
+    /// Float offsets of the rows `lo[axis]` and `hi[axis]` in a node viewed as `[f32; 24]`: the near and
+    /// far rows of each axis for a direction that is negative on the axes `neg` (`hi` first on a
+    /// negative axis). Computed once per ray, they let a traversal load the planes in the order the
+    /// ray meets them, with no branch or select per node.
+    #[inline(always)]
+    pub fn plane_offsets(neg: [bool; 3]) -> ([usize; 3], [usize; 3]) {
+        const HI: usize = 3 * N;
+        let row = |axis: usize, hi: bool| axis * N + if hi { HI } else { 0 };
+        ([row(0, neg[0]), row(1, neg[1]), row(2, neg[2])], [row(0, !neg[0]), row(1, !neg[1]), row(2, !neg[2])])
+    }
+
+    /// The row at float offset `at` ([`WideNode::plane_offsets`]).
+    #[inline(always)]
+    pub fn row(&self, at: usize) -> &[f32; N] {
+        debug_assert!(at % N == 0 && at < 6 * N);
+        // SAFETY: `WideNode` is `repr(C)` and starts with `lo` and `hi`, 6 rows of N floats with no
+        // padding between them, and `at` is the offset of one of those rows.
+        unsafe { &*((self as *const WideNode as *const f32).add(at) as *const [f32; N]) }
+    }
+
     /// Whether slot `c` holds a child.
     #[inline(always)]
     pub fn is_used(&self, c: usize) -> bool {
@@ -131,6 +151,8 @@ struct Entry {
 /// leaf pairs; otherwise optimised away).
 struct RayLanes<B: Backend<4>, W: PairBackend> {
     boxes: BoxRays<B::F>,
+    /// [`WideNode::plane_offsets`] for the ray's direction signs, when they are known.
+    planes: Option<([usize; 3], [usize; 3])>,
     triangles: TriangleRays<B, 4>,
     pairs: TriangleRays<W, 8>,
     k: [usize; 3],
@@ -140,7 +162,9 @@ impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
     #[inline(always)]
     unsafe fn new(ray: &TraversalRay) -> Self {
         let (o, inv) = (ray.origin, ray.inv_direction);
+        let signs = (o.is_finite() && inv.is_finite()).then_some([inv.x < 0.0, inv.y < 0.0, inv.z < 0.0]);
         Self {
+            planes: signs.map(WideNode::plane_offsets),
             pairs: simd::single_ray_lanes::<W, 8>(ray),
             triangles: simd::single_ray_lanes::<B, 4>(ray),
             boxes: BoxRays {
@@ -151,7 +175,7 @@ impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
                 iy: B::splat(inv.y),
                 iz: B::splat(inv.z),
                 t_min: B::splat(ray.t_min),
-                signs: (o.is_finite() && inv.is_finite()).then(|| [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0]),
+                signs,
             },
             k: ray.k,
         }
@@ -161,12 +185,22 @@ impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
     /// hit (bit `c` = child `c`) and their entry distances.
     #[inline(always)]
     unsafe fn children(&self, node: &WideNode, t_max: f32) -> (u32, [f32; N]) {
-        let lo = [B::load(&node.lo[0]), B::load(&node.lo[1]), B::load(&node.lo[2])];
-        let hi = [B::load(&node.hi[0]), B::load(&node.hi[1]), B::load(&node.hi[2])];
         // The far limit is capped at f32::MAX so that unused children (box at +∞) miss every ray; a
         // used box is entered at a finite distance unless its entry overflows, and such a box holds
         // no hit a finite `t` could report.
-        let (hit, t_near) = simd::slab::<B, 4>(&self.boxes, lo, hi, B::splat(t_max.min(f32::MAX)), (1 << N) - 1);
+        let far_limit = B::splat(t_max.min(f32::MAX));
+        let (hit, t_near) = match self.planes {
+            Some((near, far)) => {
+                let near = [B::load(node.row(near[0])), B::load(node.row(near[1])), B::load(node.row(near[2]))];
+                let far = [B::load(node.row(far[0])), B::load(node.row(far[1])), B::load(node.row(far[2]))];
+                simd::slab_ordered::<B, 4>(&self.boxes, near, far, far_limit, (1 << N) - 1)
+            }
+            None => {
+                let lo = [B::load(&node.lo[0]), B::load(&node.lo[1]), B::load(&node.lo[2])];
+                let hi = [B::load(&node.hi[0]), B::load(&node.hi[1]), B::load(&node.hi[2])];
+                simd::slab::<B, 4>(&self.boxes, lo, hi, far_limit, (1 << N) - 1)
+            }
+        };
         let mut t = [0.0; N];
         B::store(&mut t, t_near);
         (hit, t)
@@ -180,7 +214,7 @@ const INLINE_STACK: usize = 96;
 /// written before they are read, so neither is initialised (a cleared 1–2 KiB array per ray costs more
 /// than a shallow walk's node tests).
 #[inline(always)]
-fn stack_ptr<T>(inline: &mut MaybeUninit<[T; INLINE_STACK]>, heap: &mut Vec<T>, size: usize) -> *mut T {
+pub(crate) fn stack_ptr<T>(inline: &mut MaybeUninit<[T; INLINE_STACK]>, heap: &mut Vec<T>, size: usize) -> *mut T {
     if size <= INLINE_STACK {
         inline.as_mut_ptr() as *mut T
     } else {

@@ -321,9 +321,11 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
 /// (1M triangles, 48 MB of nodes and blocks) this made packets 7–8% faster, primary and shadow; the
 /// same prefetch in the single-ray walk measured within noise, so that walk does without.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 unsafe fn enter_children<B: Backend<K>, const K: usize>(
     wide: &WideBvh,
     boxes: &simd::BoxRays<B::F>,
+    planes: Option<([usize; 3], [usize; 3])>,
     node: &WideNode,
     t_max: B::F,
     m: Mask,
@@ -334,8 +336,19 @@ unsafe fn enter_children<B: Backend<K>, const K: usize>(
         if !node.is_used(c) {
             continue;
         }
-        let (lo, hi) = node.bounds(c);
-        let (hit, t) = intersect_box_lanes::<B, K>(boxes, lo, hi, t_max, m);
+        // With the lanes' direction signs known (`planes`, [`WideNode::plane_offsets`]), each plane is
+        // loaded in the order the rays meet it: `intersect_box_lanes`'s result, without its selects.
+        let (hit, t) = match planes {
+            Some((near, far)) => {
+                let near = [B::splat(node.row(near[0])[c]), B::splat(node.row(near[1])[c]), B::splat(node.row(near[2])[c])];
+                let far = [B::splat(node.row(far[0])[c]), B::splat(node.row(far[1])[c]), B::splat(node.row(far[2])[c])];
+                simd::slab_ordered::<B, K>(boxes, near, far, t_max, m)
+            }
+            None => {
+                let (lo, hi) = node.bounds(c);
+                intersect_box_lanes::<B, K>(boxes, lo, hi, t_max, m)
+            }
+        };
         if hit != 0 {
             wide.prefetch(node.child[c]);
             out[n] = (node.child[c], hit, t);
@@ -512,6 +525,7 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
     if wide.is_empty() {
         return;
     }
+    let planes = local.boxes.signs.map(WideNode::plane_offsets);
     let mut sp = 0usize;
     let mut node = wide.root;
     let mut m = mask;
@@ -538,7 +552,7 @@ unsafe fn blas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
                 leaf_triangles::<B, K, COUNT, false>(wide, node, &local.triangles, &t_limit, tr, Some((best, instance)), m);
                 t_cull = B::load(&best.t_cull);
             } else {
-                let n = enter_children::<B, K>(wide, &local.boxes, &wide.nodes[node.index as usize], t_cull, m, &mut kids);
+                let n = enter_children::<B, K>(wide, &local.boxes, planes, &wide.nodes[node.index as usize], t_cull, m, &mut kids);
                 if n > 0 {
                     order_children::<B, K>(&mut kids, n, m);
                     for j in (1..n).rev() {
@@ -705,6 +719,7 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
     }
     let mut t_max_lanes = [0f32; K];
     B::store(&mut t_max_lanes, t_max);
+    let planes = local.boxes.signs.map(WideNode::plane_offsets);
     let mut kids = [(NodeRef::default(), 0, B::splat(0.0)); N];
     let mut alive = mask;
     let mut sp = 1usize;
@@ -740,7 +755,7 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
                 break;
             }
         } else {
-            let n = enter_children::<B, K>(wide, &local.boxes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
+            let n = enter_children::<B, K>(wide, &local.boxes, planes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
             // Slot order: sorting the children nearest (or farthest) first for the packet's first lane
             // measured 14% slower on slivers and no faster on the sphere scenes (1T, AVX-512).
             // Also tried: when few lanes reach the node, K / 4 lanes × 4 child boxes per test (as the

@@ -191,10 +191,7 @@ pub unsafe fn slab<B: Backend<K>, const K: usize>(
             let (near_x, far_x) = if nx { (hi[0], lo[0]) } else { (lo[0], hi[0]) };
             let (near_y, far_y) = if ny { (hi[1], lo[1]) } else { (lo[1], hi[1]) };
             let (near_z, far_z) = if nz { (hi[2], lo[2]) } else { (lo[2], hi[2]) };
-            (
-                (B::mul(B::sub(near_x, r.ox), r.ix), B::mul(B::sub(near_y, r.oy), r.iy), B::mul(B::sub(near_z, r.oz), r.iz)),
-                (B::mul(B::sub(far_x, r.ox), r.ix), B::mul(B::sub(far_y, r.oy), r.iy), B::mul(B::sub(far_z, r.oz), r.iz)),
-            )
+            return slab_ordered::<B, K>(r, [near_x, near_y, near_z], [far_x, far_y, far_z], t_max, mask);
         }
         None => {
             let t0x = B::mul(B::sub(lo[0], r.ox), r.ix);
@@ -208,6 +205,19 @@ pub unsafe fn slab<B: Backend<K>, const K: usize>(
     };
     let t_near = B::max(B::max(B::max(near.0, near.1), near.2), r.t_min);
     let t_far = B::min(B::mul(B::min(B::min(far.0, far.1), far.2), B::splat(BOX_FAR_PAD)), t_max);
+    (B::bits(B::le(t_near, t_far)) & mask, t_near)
+}
+
+/// [`slab`] when every lane's direction has the signs `r.signs`, given each axis's planes already in
+/// the order the ray meets them (`near[axis]` = the `hi` plane where the direction is negative, else
+/// `lo`): the same operations as `slab`'s signed branch, so the same hits and entry distances. Callers
+/// that can pick the planes by address (a node's `lo` or `hi` row) save the selects and branches.
+#[inline(always)]
+pub unsafe fn slab_ordered<B: Backend<K>, const K: usize>(r: &BoxRays<B::F>, near: [B::F; 3], far: [B::F; 3], t_max: B::F, mask: u32) -> (u32, B::F) {
+    let (nx, ny, nz) = (B::mul(B::sub(near[0], r.ox), r.ix), B::mul(B::sub(near[1], r.oy), r.iy), B::mul(B::sub(near[2], r.oz), r.iz));
+    let (fx, fy, fz) = (B::mul(B::sub(far[0], r.ox), r.ix), B::mul(B::sub(far[1], r.oy), r.iy), B::mul(B::sub(far[2], r.oz), r.iz));
+    let t_near = B::max(B::max(B::max(nx, ny), nz), r.t_min);
+    let t_far = B::min(B::mul(B::min(B::min(fx, fy), fz), B::splat(BOX_FAR_PAD)), t_max);
     (B::bits(B::le(t_near, t_far)) & mask, t_near)
 }
 
