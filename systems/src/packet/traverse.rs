@@ -336,19 +336,7 @@ unsafe fn enter_children<B: Backend<K>, const K: usize>(
         if !node.is_used(c) {
             continue;
         }
-        // With the lanes' direction signs known (`planes`, [`WideNode::plane_offsets`]), each plane is
-        // loaded in the order the rays meet it: `intersect_box_lanes`'s result, without its selects.
-        let (hit, t) = match planes {
-            Some((near, far)) => {
-                let near = [B::splat(node.row(near[0])[c]), B::splat(node.row(near[1])[c]), B::splat(node.row(near[2])[c])];
-                let far = [B::splat(node.row(far[0])[c]), B::splat(node.row(far[1])[c]), B::splat(node.row(far[2])[c])];
-                simd::slab_ordered::<B, K>(boxes, near, far, t_max, m)
-            }
-            None => {
-                let (lo, hi) = node.bounds(c);
-                intersect_box_lanes::<B, K>(boxes, lo, hi, t_max, m)
-            }
-        };
+        let (hit, t) = child_box::<B, K>(boxes, planes, node, c, t_max, m);
         if hit != 0 {
             wide.prefetch(node.child[c]);
             out[n] = (node.child[c], hit, t);
@@ -356,6 +344,31 @@ unsafe fn enter_children<B: Backend<K>, const K: usize>(
         }
     }
     n
+}
+
+/// The lanes of `m` that enter child `c`'s box before `t_max`, and their entry distances. With the
+/// lanes' direction signs known (`planes`, [`WideNode::plane_offsets`]) each plane is loaded in the
+/// order the rays meet it: [`intersect_box_lanes`]'s result without its selects.
+#[inline(always)]
+unsafe fn child_box<B: Backend<K>, const K: usize>(
+    boxes: &simd::BoxRays<B::F>,
+    planes: Option<([usize; 3], [usize; 3])>,
+    node: &WideNode,
+    c: usize,
+    t_max: B::F,
+    m: Mask,
+) -> (Mask, B::F) {
+    match planes {
+        Some((near, far)) => {
+            let near = [B::splat(node.row(near[0])[c]), B::splat(node.row(near[1])[c]), B::splat(node.row(near[2])[c])];
+            let far = [B::splat(node.row(far[0])[c]), B::splat(node.row(far[1])[c]), B::splat(node.row(far[2])[c])];
+            simd::slab_ordered::<B, K>(boxes, near, far, t_max, m)
+        }
+        None => {
+            let (lo, hi) = node.bounds(c);
+            intersect_box_lanes::<B, K>(boxes, lo, hi, t_max, m)
+        }
+    }
 }
 
 /// Sorts the first `n` entered children nearest first for the first lane of `m` (the lanes of a packet
@@ -720,7 +733,6 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
     let mut t_max_lanes = [0f32; K];
     B::store(&mut t_max_lanes, t_max);
     let planes = local.boxes.signs.map(WideNode::plane_offsets);
-    let mut kids = [(NodeRef::default(), 0, B::splat(0.0)); N];
     let mut alive = mask;
     let mut sp = 1usize;
     tr.blas_stack[0] = (wide.root, mask);
@@ -755,18 +767,26 @@ unsafe fn blas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
                 break;
             }
         } else {
-            let n = enter_children::<B, K>(wide, &local.boxes, planes, &wide.nodes[node.index as usize], t_max, m, &mut kids);
-            // Slot order: sorting the children nearest (or farthest) first for the packet's first lane
-            // measured 14% slower on slivers and no faster on the sphere scenes (1T, AVX-512).
+            // Slot order (the children are pushed last slot first, straight onto the stack: no entry
+            // distances are kept): sorting the children nearest (or farthest) first for the packet's
+            // first lane measured 14% slower on slivers and no faster on the sphere scenes (1T, AVX-512).
             // Also tried: when few lanes reach the node, K / 4 lanes × 4 child boxes per test (as the
             // grouped leaf test does, entry distances not needed here): 8–30 % slower on all three
             // peers' scenes, the per-child lane masks costing more than the box tests saved.
-            if sp + n > tr.blas_stack.len() {
-                tr.blas_stack.resize(sp + n, (NodeRef::default(), 0));
+            let wn = &wide.nodes[node.index as usize];
+            if sp + N > tr.blas_stack.len() {
+                tr.blas_stack.resize(sp + N, (NodeRef::default(), 0));
             }
-            for &(child, hit, _) in kids[..n].iter().rev() {
-                tr.blas_stack[sp] = (child, hit);
-                sp += 1;
+            for c in (0..N).rev() {
+                if !wn.is_used(c) {
+                    continue;
+                }
+                let (hit, _) = child_box::<B, K>(&local.boxes, planes, wn, c, t_max, m);
+                if hit != 0 {
+                    wide.prefetch(wn.child[c]);
+                    tr.blas_stack[sp] = (wn.child[c], hit);
+                    sp += 1;
+                }
             }
         }
     }
