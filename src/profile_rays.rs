@@ -345,6 +345,10 @@ fn compare_with_reference(slots: &RaySlots, answers: &Answers, reference: &Refer
 }
 
 fn arbitrate(world: &World, slots: &RaySlots, answers: &Answers, reference: &ReferenceHits, mismatched: &[u32]) -> ArbiterReport {
+    if mismatched.is_empty() {
+        // Nothing to settle: skip gathering the whole scene in f64 (a million triangles on spheres1m).
+        return ArbiterReport::default();
+    }
     let geometry = ReferenceGeometry::new(world);
     let near = |t: f32, exact: f64| ((t as f64) - exact).abs() <= T_TOLERANCE as f64 * exact.max(1.0);
     let verdicts: Vec<(bool, bool)> = mismatched
