@@ -602,9 +602,11 @@ mod tests {
             let w = &blas.wide;
             let split = preset.params().pre_split;
             let mut seen = vec![0u32; mesh.triangle_count()];
+            let mut largest_leaf = 0;
             let mut stack = vec![(w.root, Vec3::splat(f32::NEG_INFINITY), Vec3::splat(f32::INFINITY))];
             while let Some((r, lo, hi)) = stack.pop() {
                 if r.is_leaf() {
+                    largest_leaf = largest_leaf.max(r.count);
                     for (b, valid) in r.blocks() {
                         for lane in bits(valid) {
                             let id = w.ids[b * M + lane];
@@ -636,6 +638,13 @@ mod tests {
             assert_eq!(blas.distinct_triangles, mesh.triangle_count(), "{preset:?}: pieces of a split triangle count once");
             assert_eq!(split, blas.triangle_ids.len() > mesh.triangle_count(), "{preset:?}: this soup has triangles worth splitting");
             assert!(w.depth < crate::bvh::tree_depth(&blas.nodes));
+            // Leaves are as large as raylit's leaf cost lets obvhs make them (more than two blocks
+            // here), and never larger (the fastest preset collapses no leaves: blocks of up to M).
+            let limit = if preset == BuildPreset::Fastest { M as u32 } else { crate::build_bvh::LEAF_PRIMITIVES };
+            assert!(largest_leaf <= limit, "{preset:?}: a leaf of {largest_leaf} triangles");
+            if preset != BuildPreset::Fastest {
+                assert!(largest_leaf > 2 * M as u32, "{preset:?}: largest leaf {largest_leaf} triangles");
+            }
         }
     }
 
