@@ -290,6 +290,8 @@ pub struct FrameStats {
     pub primary_hits: u64,
     pub shadow_rays: u64,
     pub shadow_occluded: u64,
+    /// Traversal counts and packet statistics are gathered only when the frame records per-pixel
+    /// counts (`RenderSettings::record_pixel_counts`): the walks that do not count skip them.
     pub primary_counts: TraversalCounts64,
     pub shadow_counts: TraversalCounts64,
     pub skipped: SkipCounters,

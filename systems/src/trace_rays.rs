@@ -26,8 +26,8 @@ pub fn trace_rays(
             for (i, ray) in batch.rays.iter().enumerate() {
                 let mut c = TraversalCounts::default();
                 hits.push(scene.intersect(ray, &mut c));
-                *totals += c;
                 if let Some(p) = per_pixel.as_deref_mut() {
+                    *totals += c;
                     p[batch.pixel[i] as usize] += c.nodes;
                 }
             }

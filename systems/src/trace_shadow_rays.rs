@@ -39,8 +39,8 @@ pub fn trace_shadow_rays(
                 let i = i as usize;
                 let mut c = TraversalCounts::default();
                 rays.visible[i] = !scene.occluded(&rays.ray(i), &mut c);
-                *totals += c;
                 if let Some(p) = pixel_nodes.as_deref_mut() {
+                    *totals += c;
                     p[rays.pixel[i] as usize] += c.nodes;
                 }
             }

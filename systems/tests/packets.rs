@@ -219,21 +219,35 @@ fn whole_images_are_identical_single_vs_packet() {
             let mut paths = vec![TracePath::Single, TracePath::Packet];
             paths.extend(Isa::available().into_iter().map(TracePath::PacketIsa));
             for path in paths {
-                for spp in [1, 2] {
-                    let settings = RenderSettings { width: 50, height: 37, tile_size: 16, spp, path, shadow_order: order, ..Default::default() };
+                // spp 1 with and without counting (the walks that count are other instances of the
+                // kernels, and only they gather packet statistics), and spp 2.
+                for (spp, counting) in [(1, false), (1, true), (2, false)] {
+                    let settings = RenderSettings {
+                        width: 50,
+                        height: 37,
+                        tile_size: 16,
+                        spp,
+                        path,
+                        shadow_order: order,
+                        record_pixel_counts: counting,
+                        ..Default::default()
+                    };
                     let mut cache = BvhCache::default();
                     let frame = render_frame(&mut world, &mut cache, &settings).unwrap();
                     let bits: Vec<[u32; 3]> = frame.film.pixels.iter().map(|p| p.to_array().map(f32::to_bits)).collect();
                     let hits: Vec<_> = frame.first_hits.iter().map(key).collect();
                     assert!(frame.stats.shadow_rays > 0);
-                    if path != TracePath::Single {
-                        assert!(frame.stats.packets.packets > 0 && frame.stats.shadow_packets.packets > 0);
+                    let (packets, shadow_packets) = (frame.stats.packets.packets, frame.stats.shadow_packets.packets);
+                    if path != TracePath::Single && counting {
+                        assert!(packets > 0 && shadow_packets > 0, "{path:?}: the packet path ran");
+                    } else {
+                        assert_eq!((packets, shadow_packets), (0, 0), "{path:?}: statistics only when counting");
                     }
                     match &reference {
                         None if spp == 1 => reference = Some((bits, hits)),
                         Some((b, h)) if spp == 1 => {
-                            assert!(b == &bits, "{path:?} {order:?}: image differs");
-                            assert!(h == &hits, "{path:?} {order:?}: hits differ");
+                            assert!(b == &bits, "{path:?} {order:?} counting {counting}: image differs");
+                            assert!(h == &hits, "{path:?} {order:?} counting {counting}: hits differ");
                         }
                         _ => {}
                     }

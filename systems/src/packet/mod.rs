@@ -392,7 +392,8 @@ entry_points!(neon_entry, simd::neon::Neon, 4,);
 /// Closest hits of `rays` with packets of `isa`'s width: the rays of each group
 /// `groups[j]..groups[j+1]` (a screen block; the last group ends at `rays.len()`) form one packet, or
 /// several when a group is wider than K; with no groups, every K consecutive rays do. Writes
-/// `hits[i]` for every ray, and `counts[i]` when given; adds to `stats` and `totals`. Hits equal [`SceneBvh::intersect`]'s.
+/// `hits[i]` for every ray; when `counts` is given (a counting pass), also `counts[i]`, and adds to
+/// `stats` and `totals`, which are left untouched otherwise. Hits equal [`SceneBvh::intersect`]'s.
 #[allow(clippy::too_many_arguments)]
 pub fn intersect_rays(
     isa: Isa,
@@ -426,8 +427,9 @@ pub fn intersect_rays(
 }
 
 /// Occlusion of the rays `order[..]` (a shadow-ray stream or any [`RaySource`]) in packets of K
-/// consecutive entries of `order`: writes `visible[i]` (and `counts[i]`) for each `i` in `order`.
-/// Results equal [`SceneBvh::occluded`]'s.
+/// consecutive entries of `order`: writes `visible[i]` for each `i` in `order`; when `counts` is
+/// given, also `counts[i]`, and adds to `stats` and `totals` (as [`intersect_rays`]). Results equal
+/// [`SceneBvh::occluded`]'s.
 #[allow(clippy::too_many_arguments)]
 pub fn occluded_rays<S: RaySource + ?Sized>(
     isa: Isa,

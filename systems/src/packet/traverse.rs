@@ -42,6 +42,11 @@ pub fn lanes(mut mask: Mask) -> impl Iterator<Item = usize> {
 }
 
 /// Scratch space and counters of one thread's packet tracing (reused across packets).
+///
+/// The counters are kept only by the counting instances of the walks (`COUNT = true`); the others
+/// leave them at zero and spend nothing on them. Measured (callgrind, `profile-rays` on raylit's
+/// dumped slivers shadow rays, AVX2, K = 8): keeping `stats` and `totals` in every walk cost 6.5 % of
+/// the packet instructions of a timed pass (3.65 → 3.41 ·10⁹; the counting pass is unchanged).
 pub struct Traversal<const K: usize> {
     pub stats: PacketStats,
     /// Node visits, leaves and triangle tests summed over all lanes (single-ray fallbacks included).
@@ -75,6 +80,9 @@ impl<const K: usize> Traversal<K> {
 
     #[inline(always)]
     fn count_nodes<const COUNT: bool>(&mut self, mask: Mask) {
+        if !COUNT {
+            return;
+        }
         self.stats.node_visits += 1;
         self.stats.node_active_lanes += mask.count_ones() as u64;
         self.totals.nodes += mask.count_ones() as u64;
@@ -87,6 +95,9 @@ impl<const K: usize> Traversal<K> {
 
     #[inline(always)]
     fn count_leaf<const COUNT: bool>(&mut self, mask: Mask) {
+        if !COUNT {
+            return;
+        }
         self.totals.leaves += mask.count_ones() as u64;
         if COUNT {
             for i in lanes(mask) {
@@ -97,6 +108,9 @@ impl<const K: usize> Traversal<K> {
 
     #[inline(always)]
     fn count_triangle<const COUNT: bool>(&mut self, mask: Mask) {
+        if !COUNT {
+            return;
+        }
         self.stats.triangle_tests += 1;
         self.stats.triangle_active_lanes += mask.count_ones() as u64;
         self.totals.triangles += mask.count_ones() as u64;
@@ -110,7 +124,10 @@ impl<const K: usize> Traversal<K> {
     /// One grouped triangle test ([`simd::intersect_block_grouped`]) of the (lane, triangle) pairs in
     /// `pairs` (per-lane counts are added by the caller, who knows the lanes).
     #[inline(always)]
-    fn count_triangle_pairs(&mut self, pairs: Mask) {
+    fn count_triangle_pairs<const COUNT: bool>(&mut self, pairs: Mask) {
+        if !COUNT {
+            return;
+        }
         self.stats.triangle_tests += 1;
         self.stats.triangle_active_lanes += pairs.count_ones() as u64;
         self.totals.triangles += pairs.count_ones() as u64;
@@ -119,6 +136,9 @@ impl<const K: usize> Traversal<K> {
     /// Counters of lane `i`'s single-ray work.
     #[inline(always)]
     fn add_single<const COUNT: bool>(&mut self, i: usize, c: TraversalCounts) {
+        if !COUNT {
+            return;
+        }
         self.totals += c;
         self.stats.single_walks += 1;
         self.stats.single_nodes += c.nodes as u64;
@@ -218,9 +238,9 @@ pub unsafe fn intersect_packet<B: Backend<K>, const K: usize, const COUNT: bool>
     tr: &mut Traversal<K>,
     mask: Mask,
 ) {
-    tr.stats.packets += 1;
     tr.fell_back = false;
     if COUNT {
+        tr.stats.packets += 1;
         tr.lane_counts = [TraversalCounts::default(); K];
     }
     let split = split_lanes::<B, K>(scene, rays, mask);
@@ -242,7 +262,7 @@ pub unsafe fn intersect_packet<B: Backend<K>, const K: usize, const COUNT: bool>
         }
         out.set(i, h);
     }
-    if tr.fell_back {
+    if COUNT && tr.fell_back {
         tr.stats.fallbacks += 1;
     }
 }
@@ -448,7 +468,7 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
             for g in 0..groups {
                 let rays_here = (n - g * per_group).min(per_group);
                 let pairs = repeated & ((1u32 << (4 * rays_here)) - 1);
-                tr.count_triangle_pairs(pairs);
+                tr.count_triangle_pairs::<COUNT>(pairs);
                 let out = if ANY { None } else { Some(&mut tr.triangle_hits) };
                 let hit = simd::intersect_block_grouped::<B, K>(rays, k, block, limit, B::group_index(m, g), out, pairs);
                 if COUNT {
@@ -611,9 +631,9 @@ pub unsafe fn occluded_packet<B: Backend<K>, const K: usize, const COUNT: bool>(
     tr: &mut Traversal<K>,
     mask: Mask,
 ) -> Mask {
-    tr.stats.packets += 1;
     tr.fell_back = false;
     if COUNT {
+        tr.stats.packets += 1;
         tr.lane_counts = [TraversalCounts::default(); K];
     }
     let mut occluded = 0;
@@ -629,7 +649,7 @@ pub unsafe fn occluded_packet<B: Backend<K>, const K: usize, const COUNT: bool>(
         }
         tr.add_single::<COUNT>(i, c);
     }
-    if tr.fell_back {
+    if COUNT && tr.fell_back {
         tr.stats.fallbacks += 1;
     }
     occluded
