@@ -166,6 +166,7 @@ pub fn prepare_frame(world: &mut World, settings: &RenderSettings) -> Result<Fra
     let scene = &cache.scene;
     let prepared: Vec<(TileRays, SkipCounters)> = tiles(settings.width, settings.height, settings.tile_size)
         .par_iter()
+        .with_max_len(1)
         .map(|tile| {
             let mut camera = RayBatch::default();
             generate_camera_rays(&view, tile, 0, 1, block, &mut camera);
@@ -267,6 +268,7 @@ pub fn trace_primary_pass(frame: &FrameRays, path: TracePath, tuning: Tuning, co
     let parts: Vec<_> = frame
         .tiles
         .par_iter()
+        .with_max_len(1)
         .map(|t| {
             let t0 = Instant::now();
             let c0 = thread_cpu_time();
@@ -307,6 +309,7 @@ pub fn trace_shadow_pass(frame: &FrameRays, path: TracePath, order: ShadowOrder,
     let parts: Vec<_> = frame
         .tiles
         .par_iter()
+        .with_max_len(1)
         .map(|t| {
             let t0 = Instant::now();
             let c0 = thread_cpu_time();

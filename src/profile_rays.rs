@@ -240,8 +240,11 @@ fn single_rays<T: Copy>(rays: &[Ray], empty: T, counts: &mut [TraversalCounts], 
 /// are scattered back to slot order after the timed part.
 fn trace_pass(scene: &SceneBvh, jobs: &[Job], slot_count: usize, query: Query, isa: Option<Isa>, tuning: Tuning, count: bool) -> PassResult {
     let start = Instant::now();
+    // One task per job, as the renderer's tiles (see `raylit_systems::schedule`): jobs of uneven cost
+    // (sparse against full slots) otherwise left one thread idle for the end of the pass.
     let done: Vec<_> = jobs
         .par_iter()
+        .with_max_len(1)
         .map(|job| {
             let t0 = Instant::now();
             let c0 = thread_cpu_time();

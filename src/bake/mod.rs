@@ -409,7 +409,7 @@ pub fn bake_with_cache(
     let batch = (rayon::current_num_threads() * 4).max(4);
     let mut results: Vec<JobResult> = Vec::with_capacity(jobs.len());
     for chunk in jobs.chunks(batch) {
-        let done: Vec<JobResult> = chunk.par_iter().map(|job| plans[job.plan].run(job, &ctx, settings)).collect();
+        let done: Vec<JobResult> = chunk.par_iter().with_max_len(1).map(|job| plans[job.plan].run(job, &ctx, settings)).collect();
         report.samples_done += chunk.iter().map(|j| j.samples).sum::<u64>();
         results.extend(done);
         if progress(report).is_break() {

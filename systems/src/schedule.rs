@@ -143,7 +143,13 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
         needs,
     };
     let all = tiles(settings.width, settings.height, settings.tile_size);
-    let results: Vec<TileResult> = all.par_iter().map(|t| render_tile(scene, lights, view, settings, &opts, t)).collect();
+    // One task per tile (`with_max_len(1)`): rayon splits a slice only a few levels deep unless work is
+    // stolen, and a range a thread has started cannot be stolen from, so tiles of uneven cost (sky
+    // beside geometry) left one thread idle at the end of a frame. Seen in `profile-rays` at two
+    // threads, which split its jobs the same way: the second thread finished 3–4 ms before the first
+    // in every packet pass of 16–23 ms on spheres100k shadow rays, and 1–8 ms early in the single-ray
+    // passes; with one task per job both ended within 0.2 ms of each other.
+    let results: Vec<TileResult> = all.par_iter().with_max_len(1).map(|t| render_tile(scene, lights, view, settings, &opts, t)).collect();
     let start = Instant::now();
     let film = resolve_film(settings.width, settings.height, settings.spp, &results);
     let mut stats = FrameStats::default();
