@@ -148,7 +148,10 @@ pub fn render_tiles(scene: &SceneBvh, lights: &LightSet, view: &View, settings: 
     // beside geometry) left one thread idle at the end of a frame. Seen in `profile-rays` at two
     // threads, which split its jobs the same way: the second thread finished 3–4 ms before the first
     // in every packet pass of 16–23 ms on spheres100k shadow rays, and 1–8 ms early in the single-ray
-    // passes; with one task per job both ended within 0.2 ms of each other.
+    // passes; with one task per job both ended within 0.2 ms of each other. Here, per-tile timestamps
+    // (1280×720, 3600 tiles, FlightHelmet and the three-light bunny, three frames each): split by rayon,
+    // the two threads' last tiles ended 0.1–4.8 ms apart in frames of 59–83 ms; one task per tile,
+    // within 0.12 ms.
     let results: Vec<TileResult> = all.par_iter().with_max_len(1).map(|t| render_tile(scene, lights, view, settings, &opts, t)).collect();
     let start = Instant::now();
     let film = resolve_film(settings.width, settings.height, settings.spp, &results);
