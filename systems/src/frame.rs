@@ -283,15 +283,15 @@ impl std::ops::AddAssign for StageTimes {
     }
 }
 
-/// Counters and timings of one frame.
+/// Counters and timings of one frame. The traversal counts (`primary_counts`, `shadow_counts`) and
+/// packet statistics (`packets`, `shadow_packets`) are gathered only when the frame records per-pixel
+/// counts (`RenderSettings::record_pixel_counts`): the walks that do not count skip them.
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
     pub primary_rays: u64,
     pub primary_hits: u64,
     pub shadow_rays: u64,
     pub shadow_occluded: u64,
-    /// Traversal counts and packet statistics are gathered only when the frame records per-pixel
-    /// counts (`RenderSettings::record_pixel_counts`): the walks that do not count skip them.
     pub primary_counts: TraversalCounts64,
     pub shadow_counts: TraversalCounts64,
     pub skipped: SkipCounters,

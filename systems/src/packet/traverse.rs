@@ -86,10 +86,8 @@ impl<const K: usize> Traversal<K> {
         self.stats.node_visits += 1;
         self.stats.node_active_lanes += mask.count_ones() as u64;
         self.totals.nodes += mask.count_ones() as u64;
-        if COUNT {
-            for i in lanes(mask) {
-                self.lane_counts[i].nodes += 1;
-            }
+        for i in lanes(mask) {
+            self.lane_counts[i].nodes += 1;
         }
     }
 
@@ -99,10 +97,8 @@ impl<const K: usize> Traversal<K> {
             return;
         }
         self.totals.leaves += mask.count_ones() as u64;
-        if COUNT {
-            for i in lanes(mask) {
-                self.lane_counts[i].leaves += 1;
-            }
+        for i in lanes(mask) {
+            self.lane_counts[i].leaves += 1;
         }
     }
 
@@ -114,10 +110,8 @@ impl<const K: usize> Traversal<K> {
         self.stats.triangle_tests += 1;
         self.stats.triangle_active_lanes += mask.count_ones() as u64;
         self.totals.triangles += mask.count_ones() as u64;
-        if COUNT {
-            for i in lanes(mask) {
-                self.lane_counts[i].triangles += 1;
-            }
+        for i in lanes(mask) {
+            self.lane_counts[i].triangles += 1;
         }
     }
 
@@ -142,9 +136,7 @@ impl<const K: usize> Traversal<K> {
         self.totals += c;
         self.stats.single_walks += 1;
         self.stats.single_nodes += c.nodes as u64;
-        if COUNT {
-            self.lane_counts[i] += c;
-        }
+        self.lane_counts[i] += c;
     }
 
     #[inline(always)]
