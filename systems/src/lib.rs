@@ -24,36 +24,44 @@
 //! let frame = render_frame(&mut world, &mut cache, &settings).unwrap();
 //! assert!(frame.film.pixels.iter().any(|p| p.x > 0.0));
 //! ```
-pub mod analyse_scene;
-pub mod build_bvh;
-pub mod bvh;
-pub mod components;
-pub mod frame;
-pub mod gather_lights;
-pub mod generate_camera_rays;
-pub mod intersect;
-pub mod lights;
-pub mod packet;
-pub mod propagate_transforms;
-pub mod ray;
+pub mod accel;
 pub mod reference;
-pub mod resolve_film;
-pub mod scenes;
-pub mod schedule;
-pub mod shapes;
-pub mod shade_hits;
-pub mod surface;
-pub mod texture;
-pub mod trace_rays;
-pub mod trace_shadow_rays;
-pub mod view;
-pub mod wide_bvh;
+pub mod render;
+pub mod scene;
+pub mod settings;
+pub mod shade;
+pub mod stats;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 
-pub use build_bvh::{BuildPreset, BvhCache};
-pub use components::*;
-pub use analyse_scene::SceneFeatures;
-pub use frame::{FeatureSkips, Film, FrameStats, RenderSettings, ShadowOrder, TracePath};
+pub use accel::build_bvh::{BuildPreset, BvhCache};
 pub use reference::{render_reference, ReferenceFilm, ReferenceFrame, ReferenceOptions};
-pub use schedule::{render_frame, FrameOutput, RenderError};
+pub use render::film::Film;
+pub use render::schedule::{render_frame, FrameOutput, RenderError};
+pub use scene::components::*;
+pub use settings::{FeatureSkips, RenderSettings, ShadowOrder, TracePath};
+pub use shade::analyse_scene::SceneFeatures;
+pub use stats::FrameStats;
 pub use glam;
 pub use hecs;
+
+// The module paths of the flat layout, while callers move to the folders above.
+#[doc(hidden)]
+pub use accel::{build_bvh, bvh, intersect, packet, ray, wide_bvh};
+#[doc(hidden)]
+pub use render::{generate_camera_rays, resolve_film, schedule, trace_rays, trace_shadow_rays, view};
+#[doc(hidden)]
+pub use scene::{components, gather_lights, lights, propagate_transforms};
+#[doc(hidden)]
+pub use shade::{analyse_scene, shade_hits, surface, texture};
+#[doc(hidden)]
+#[cfg(any(test, feature = "testing"))]
+pub use testing::{scenes, shapes};
+#[doc(hidden)]
+pub mod frame {
+    pub use crate::accel::streams::*;
+    pub use crate::render::film::*;
+    pub use crate::render::tiles::*;
+    pub use crate::settings::*;
+    pub use crate::stats::*;
+}

@@ -1,0 +1,519 @@
+//! System: build or update the frame's two-level BVH.
+//!
+//! Reads: `Mesh`, `WorldTransform`, `Material` (optional; default material otherwise).
+//! Writes: the [`BvhCache`] (outside the World): one [`Blas`] per distinct `Arc<MeshData>`, built once
+//! and kept while any entity holds that mesh, and the top-level tree, rebuilt only when the set of
+//! instances, one of their render-space transforms or one of their meshes changed since the last frame.
+//!
+//! Entities marked [`DeformingMesh`] (skinned / morphed) get a BLAS of their own, keyed by entity:
+//! when their `Mesh` is replaced by one with the same triangles, the BLAS is **refitted** (same tree,
+//! node boxes recomputed bottom-up, [`refit_blas`]) unless its SAH cost ([`sah_cost`]) has grown past
+//! [`REFIT_REBUILD_RATIO`] times the cost it had when it was last built, in which case it is rebuilt.
+//! Runs after `propagate_transforms`.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Weak};
+use std::time::{Duration, Instant};
+
+use glam::{Affine3A, DAffine3, DVec3, Mat3A, Vec3, Vec3A};
+use hecs::World;
+use obvhs::aabb::Aabb;
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+use rayon::prelude::*;
+
+use crate::accel::bvh::{flatten_bvh2, preorder, Blas, Instance, SceneBvh};
+use crate::scene::components::{is_degenerate_triangle, DeformingMesh, Material, Mesh, MeshData, WorldTransform};
+
+/// obvhs build presets (quality against build time). None of them changes what a ray hits.
+///
+/// `Medium`, the default, is obvhs's `medium_build` with its spatial pre-splits turned on (obvhs
+/// turns them on only from `slow_build`): a triangle whose box is much larger than its area is
+/// referenced from several leaves with smaller boxes, so a ray passing near a long thin triangle
+/// no longer enters its whole box (Embree's high-quality builder, the one the peers' figures use,
+/// splits spatially too). Measured with `raylit profile`, 1 thread, 1024×768, side by side: slivers
+/// packet primary 1.42 → 1.73 Mrays/s and shadow 1.22 → 1.34, whole frame 1175 → 1023 ms, build
+/// 95 → 93 ms; the sphere scenes within noise either way. Also tried: obvhs leaves of at most 4
+/// triangles (one block each) instead of 8: 5–15 % slower packets on all three scenes.
+///
+/// Every preset but `Fastest` (which builds without collapsing leaves) uses raylit's leaf sizes,
+/// [`LEAF_PRIMITIVES`] and [`LEAF_TRAVERSAL_COST`], instead of obvhs's 8 and 3.0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BuildPreset {
+    Fastest,
+    Fast,
+    #[default]
+    Medium,
+    Slow,
+}
+
+impl BuildPreset {
+    pub const ALL: [BuildPreset; 4] = [BuildPreset::Fastest, BuildPreset::Fast, BuildPreset::Medium, BuildPreset::Slow];
+
+    pub fn params(self) -> BvhBuildParams {
+        match self {
+            BuildPreset::Fastest => BvhBuildParams::fastest_build(),
+            BuildPreset::Fast => raylit_leaves(BvhBuildParams::fast_build()),
+            BuildPreset::Medium => raylit_leaves(BvhBuildParams { pre_split: true, ..BvhBuildParams::medium_build() }),
+            BuildPreset::Slow => raylit_leaves(BvhBuildParams::slow_build()),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BuildPreset::Fastest => "fastest",
+            BuildPreset::Fast => "fast",
+            BuildPreset::Medium => "medium",
+            BuildPreset::Slow => "slow",
+        }
+    }
+}
+
+/// Most triangles obvhs may collapse into one leaf (obvhs's presets: 8).
+pub const LEAF_PRIMITIVES: u32 = 16;
+
+/// The cost of a node step in obvhs's leaf-collapse SAH, in units of one triangle test (obvhs's
+/// presets: 3.0; a leaf is merged with its sibling when `A(parent)·(n − cost) ≤ Σ A(child)·n(child)`).
+///
+/// raylit never tests a triangle alone: its kernels take a leaf's triangles four at a time (one
+/// `Triangle4` block per test, eight with the single-ray AVX2 leaf pairs, 4 × K / 4 with the packets'
+/// grouped tests), while a node step costs a dependent load and a box test per child, so a triangle
+/// test is cheaper beside a node step than obvhs's cost assumes, and larger leaves pay. Measured with
+/// `profile-rays` on raylit's dumped frame rays (1 thread, best of two rounds of three, every
+/// configuration side by side in each round; single / packet Mrays/s, obvhs's (8, 3.0) against
+/// (16, 6.0)):
+/// - slivers shadow rays 0.77 / 1.48 → 0.87 / 1.61 (nodes per ray 77.6 → 58.4, triangle tests
+///   167 → 254), primary 0.83 / 1.95 → 0.94 / 2.11;
+/// - spheres1m shadow 3.28 / 7.79 → 3.58 / 8.30, primary 3.91 / 8.46 → 4.11 / 8.78;
+/// - spheres100k within noise (primary 5.13 / 14.61 → 5.22 / 14.55, shadow 4.63 / 14.93 → 4.71 / 15.35);
+/// - `raylit profile` on five glTF scenes (the built-in default, FlightHelmet, DamagedHelmet, the
+///   Stanford bunny, LightsPunctualLamp): every figure within noise (−6 % to +9 %, no sign that
+///   holds across rounds); BVH build time unchanged.
+///
+/// Also measured: (24, 8.0) and (32, 8.0) were no faster than (16, 6.0), (12, 4.0) was between, and
+/// (24, 12.0) was 16 % slower on slivers shadow rays (one round); smaller costs (2.0, 1.5, 1.0) were 9–35 % slower on
+/// slivers. A collapse of raylit's own that counts blocks of four in its SAH (a leaf of n triangles
+/// costs ⌈n / 4⌉ block tests), from obvhs leaves of one triangle, measured the same as (16, 6.0) but
+/// built 35 % slower (obvhs's reinsertion then works on a tree twice the size), so it was dropped.
+pub const LEAF_TRAVERSAL_COST: f32 = 6.0;
+
+fn raylit_leaves(params: BvhBuildParams) -> BvhBuildParams {
+    BvhBuildParams { max_prims_per_leaf: LEAF_PRIMITIVES, collapse_traversal_cost: LEAF_TRAVERSAL_COST, ..params }
+}
+
+/// Builds the bottom-level BVH of one mesh. Degenerate triangles ([`is_degenerate_triangle`]: a
+/// non-finite vertex or zero area) are left out of the tree: they can never be hit, and a NaN vertex
+/// makes obvhs's builder panic. `mesh.triangle_count() - blas.distinct_triangles` says how many went.
+/// A mesh with no other triangle gives an empty `Blas` (its instance is then left out of the frame).
+/// The mesh must pass [`MeshData::validate`] (`build_bvh` checks).
+pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
+    let mut ids = Vec::with_capacity(mesh.triangle_count());
+    let tris: Vec<Triangle> = (0..mesh.triangle_count())
+        .filter_map(|t| {
+            let p = mesh.triangle(t).map(|i| mesh.positions[i as usize]);
+            if is_degenerate_triangle(p) {
+                return None;
+            }
+            ids.push(t as u32);
+            let [a, b, c] = p.map(Vec3A::from);
+            Some(Triangle { v0: a, v1: b, v2: c })
+        })
+        .collect();
+    if tris.is_empty() {
+        return Blas::default();
+    }
+    let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, preset.params(), &mut Duration::default());
+    let (nodes, order, _) = flatten_bvh2(&bvh);
+    let triangles: Vec<[Vec3; 3]> = order.iter().map(|&i| {
+        let t = &tris[i as usize];
+        [t.v0.into(), t.v1.into(), t.v2.into()]
+    }).collect();
+    let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
+    Blas::new(nodes, &triangles, triangle_ids)
+}
+
+/// Counters a caller can check to see that unchanged work was skipped.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BuildCounters {
+    pub blas_builds: u64,
+    pub tlas_builds: u64,
+    /// BLAS of deforming entities updated by refitting (tree kept, boxes recomputed).
+    pub blas_refits: u64,
+    /// BLAS of deforming entities rebuilt because refitting had degraded them (also in `blas_builds`).
+    pub blas_degraded_rebuilds: u64,
+    pub frames: u64,
+    /// Instances left out because their transform is singular or not finite.
+    pub skipped_instances: u64,
+    /// Instances left out this frame because their mesh fails [`MeshData::validate`] or has no
+    /// triangle that can be hit.
+    pub invalid_meshes: u64,
+    /// Degenerate triangles left out of the bottom-level trees built so far (see [`build_blas`]).
+    pub dropped_triangles: u64,
+}
+
+/// The BVH state kept between frames.
+#[derive(Default)]
+pub struct BvhCache {
+    pub preset: BuildPreset,
+    blas: HashMap<usize, (Weak<MeshData>, Arc<Blas>)>,
+    /// BLAS of each [`DeformingMesh`] entity, kept across mesh replacements.
+    deforming: HashMap<hecs::Entity, DeformingBlas>,
+    /// What the current top-level tree was built from: (entity, mesh, render_from_local) per instance.
+    key: Vec<(hecs::Entity, usize, [f32; 12])>,
+    pub scene: SceneBvh,
+    pub counters: BuildCounters,
+    /// Time spent building in the last frame.
+    pub last_build_time: Duration,
+}
+
+impl BvhCache {
+    pub fn new(preset: BuildPreset) -> Self {
+        Self { preset, ..Default::default() }
+    }
+
+    /// SAH cost of a deforming entity's BLAS now and when it was last built (see [`sah_cost`]).
+    pub fn deforming_blas_cost(&self, entity: hecs::Entity) -> Option<(f32, f32)> {
+        self.deforming.get(&entity).map(|d| (sah_cost(&d.blas), d.built_cost))
+    }
+}
+
+/// The BLAS of a [`DeformingMesh`] entity and what it was last built or refitted from.
+struct DeformingBlas {
+    mesh: Arc<MeshData>,
+    blas: Arc<Blas>,
+    /// [`sah_cost`] right after the last full build.
+    built_cost: f32,
+}
+
+/// Refitting is abandoned for a full rebuild once the SAH cost exceeds this multiple of the cost the
+/// tree had when it was last built. Measured with `examples/refit_quality.rs` (a tree built on the
+/// first frame and only refitted, against a fresh build of every pose, 24 fps): the worst refit/fresh
+/// ratio is 1.12 over CesiumMan's walk and 1.05 / 1.22 / 1.23 over Fox's Survey / Walk / Run, while a
+/// rebuild costs 5× (CesiumMan, 4.7k triangles) to 30× (Fox, 576) a refit. The rule compares with the
+/// cost at the last build because the fresh cost of the current pose is exactly what is not computed;
+/// pose alone moves that cost (CesiumMan's fresh cost varies by 1.4× over the walk), so 1.5 leaves
+/// room for it and rebuilds only when a tree has clearly degraded (CesiumMan: once in 24 frames).
+pub const REFIT_REBUILD_RATIO: f32 = 1.5;
+
+/// Surface-area-heuristic cost of a tree, relative to its root box (so trees of differently sized
+/// meshes compare): `Σ_inner A(n)/A(root) · 1 + Σ_leaf A(n)/A(root) · count(n)` (one unit per node
+/// visit and per triangle test). 0 for an empty tree or a root box of zero area.
+pub fn sah_cost(blas: &Blas) -> f32 {
+    let Some(root) = blas.nodes.first() else { return 0.0 };
+    let area = |lo: glam::Vec3, hi: glam::Vec3| {
+        let d = (hi - lo).max(glam::Vec3::ZERO);
+        2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+    };
+    let root_area = area(root.lo, root.hi);
+    if !(root_area > 0.0) {
+        return 0.0;
+    }
+    let cost: f64 = blas
+        .nodes
+        .iter()
+        .map(|n| area(n.lo, n.hi) as f64 * if n.is_leaf() { n.count as f64 } else { 1.0 })
+        .sum();
+    (cost / root_area as f64) as f32
+}
+
+/// The BLAS of `mesh` with `old`'s tree: `mesh` must have the triangles (same indices) `old` was built
+/// from, only its positions may differ. Triangles are re-read in BVH order and every node box is
+/// recomputed from its children, leaves first (reverse pre-order visits children before parents).
+pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
+    let triangles: Vec<[Vec3; 3]> =
+        old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize])).collect();
+    let mut nodes = old.nodes.clone();
+    for i in preorder(&nodes).into_iter().rev() {
+        let n = nodes[i];
+        let (lo, hi) = if n.is_leaf() {
+            triangles[n.first as usize..(n.first + n.count) as usize].iter().flatten().fold(
+                (glam::Vec3::splat(f32::INFINITY), glam::Vec3::splat(f32::NEG_INFINITY)),
+                |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+            )
+        } else {
+            let (a, b) = (nodes[n.first as usize], nodes[n.first as usize + 1]);
+            (a.lo.min(b.lo), a.hi.max(b.hi))
+        };
+        nodes[i].lo = lo;
+        nodes[i].hi = hi;
+    }
+    Blas::new(nodes, &triangles, old.triangle_ids.clone())
+}
+
+/// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same
+/// triangles) or built. Returns the entry and what was done.
+fn update_deforming(old: Option<&DeformingBlas>, mesh: &Arc<MeshData>, preset: BuildPreset) -> (DeformingBlas, Update) {
+    match old {
+        Some(d) if Arc::ptr_eq(&d.mesh, mesh) => {
+            (DeformingBlas { mesh: mesh.clone(), blas: d.blas.clone(), built_cost: d.built_cost }, Update::Kept)
+        }
+        Some(d) if d.mesh.indices == mesh.indices && d.mesh.positions.len() == mesh.positions.len() => {
+            let refitted = refit_blas(&d.blas, mesh);
+            let cost = sah_cost(&refitted);
+            if d.built_cost > 0.0 && cost > REFIT_REBUILD_RATIO * d.built_cost {
+                let blas = build_blas(mesh, preset);
+                let built_cost = sah_cost(&blas);
+                (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(blas), built_cost }, Update::DegradedRebuild)
+            } else {
+                (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(refitted), built_cost: d.built_cost }, Update::Refit)
+            }
+        }
+        _ => {
+            let blas = build_blas(mesh, preset);
+            let built_cost = sah_cost(&blas);
+            (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(blas), built_cost }, Update::Built)
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Update {
+    Kept,
+    Refit,
+    DegradedRebuild,
+    Built,
+}
+
+/// `render_from_local` and its inverse and normal matrix, or `None` when singular / not finite.
+fn instance_matrices(world_from_local: &DAffine3, world_origin: DVec3) -> Option<(Affine3A, Affine3A, Mat3A)> {
+    let mut render_from_local = *world_from_local;
+    render_from_local.translation -= world_origin;
+    let det = render_from_local.matrix3.determinant();
+    if !det.is_finite() || det == 0.0 || !render_from_local.translation.is_finite() {
+        return None;
+    }
+    let local_from_render = render_from_local.inverse();
+    let normal = render_from_local.matrix3.inverse().transpose();
+    let f = |a: DAffine3| Affine3A::from_mat3_translation(a.matrix3.as_mat3(), a.translation.as_vec3());
+    Some((f(render_from_local), f(local_from_render), Mat3A::from(normal.as_mat3())))
+}
+
+/// Builds or updates the scene BVH for a frame rendered relative to `world_origin` (the camera's
+/// world position: render space = world − world_origin).
+pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
+    let start = Instant::now();
+    cache.counters.frames += 1;
+    let default_material = Material::default();
+    let mut instances = Vec::new();
+    let mut materials = Vec::new();
+    let mut key = Vec::new();
+    let mut skipped = 0;
+    let mut invalid = 0;
+    let mut deforming = Vec::new();
+    for (entity, mesh, world_from_local, material, deforms) in
+        world.query::<(hecs::Entity, &Mesh, &WorldTransform, Option<&Material>, Option<&DeformingMesh>)>().iter()
+    {
+        if mesh.0.triangle_count() == 0 {
+            continue;
+        }
+        // Validated once, when its tree is first built (a cached tree means it passed).
+        let cached = cache.blas.get(&(Arc::as_ptr(&mesh.0) as usize)).is_some_and(|(w, _)| w.strong_count() > 0);
+        if !cached && mesh.0.validate().is_err() {
+            invalid += 1;
+            continue;
+        }
+        let Some((render_from_local, local_from_render, normal)) = instance_matrices(&world_from_local.0, world_origin)
+        else {
+            skipped += 1;
+            continue;
+        };
+        let ptr = Arc::as_ptr(&mesh.0) as usize;
+        if deforms.is_some() {
+            deforming.push((entity, mesh.0.clone()));
+        }
+        key.push((entity, ptr, render_from_local.to_cols_array()));
+        instances.push((entity, mesh.0.clone(), render_from_local, local_from_render, normal, materials.len() as u32));
+        materials.push(material.unwrap_or(&default_material).clone());
+    }
+    cache.counters.skipped_instances = skipped;
+
+    // Bottom level: build what is missing (in parallel), forget meshes nobody holds any more.
+    cache.blas.retain(|_, (weak, _)| weak.strong_count() > 0);
+    let mut missing: Vec<Arc<MeshData>> = Vec::new();
+    let deforming_entities: std::collections::HashSet<hecs::Entity> = deforming.iter().map(|(e, _)| *e).collect();
+    for (entity, mesh, ..) in &instances {
+        let ptr = Arc::as_ptr(mesh) as usize;
+        if deforming_entities.contains(entity) {
+            continue;
+        }
+        if !cache.blas.contains_key(&ptr) && !missing.iter().any(|m| Arc::ptr_eq(m, mesh)) {
+            missing.push(mesh.clone());
+        }
+    }
+    let preset = cache.preset;
+    let built: Vec<(Arc<MeshData>, Blas)> = missing.into_par_iter().map(|m| {
+        let b = build_blas(&m, preset);
+        (m, b)
+    }).collect();
+    cache.counters.blas_builds += built.len() as u64;
+    for (m, b) in &built {
+        cache.counters.dropped_triangles += (m.triangle_count() - b.distinct_triangles) as u64;
+    }
+    for (m, b) in built {
+        cache.blas.insert(Arc::as_ptr(&m) as usize, (Arc::downgrade(&m), Arc::new(b)));
+    }
+    // Deforming entities: their own BLAS, refitted when their mesh was replaced.
+    let previous = std::mem::take(&mut cache.deforming);
+    let updated: Vec<(hecs::Entity, DeformingBlas, Update)> = deforming
+        .into_par_iter()
+        .map(|(entity, mesh)| {
+            let (d, how) = update_deforming(previous.get(&entity), &mesh, preset);
+            (entity, d, how)
+        })
+        .collect();
+    for (entity, d, how) in updated {
+        match how {
+            Update::Kept => {}
+            Update::Refit => cache.counters.blas_refits += 1,
+            Update::DegradedRebuild => {
+                cache.counters.blas_builds += 1;
+                cache.counters.blas_degraded_rebuilds += 1;
+            }
+            Update::Built => cache.counters.blas_builds += 1,
+        }
+        cache.deforming.insert(entity, d);
+    }
+
+    // Instances whose mesh has nothing that can be hit are left out (their material slot stays).
+    let has_geometry = |entity: &hecs::Entity, ptr: usize| match cache.deforming.get(entity) {
+        Some(d) => !d.blas.nodes.is_empty(),
+        None => !cache.blas[&ptr].1.nodes.is_empty(),
+    };
+    let before = instances.len();
+    instances.retain(|(entity, mesh, ..)| has_geometry(entity, Arc::as_ptr(mesh) as usize));
+    invalid += (before - instances.len()) as u64;
+    key.retain(|(entity, ptr, _)| has_geometry(entity, *ptr));
+    cache.counters.invalid_meshes = invalid;
+    cache.scene.materials = materials;
+    if key == cache.key && !cache.scene.tlas.is_empty() {
+        cache.last_build_time = start.elapsed();
+        return;
+    }
+    // Top level: rebuilt from the instances' render-space boxes.
+    let instances: Vec<Instance> = instances
+        .into_iter()
+        .map(|(entity, mesh, render_from_local, local_from_render, normal, material)| {
+            let blas = match cache.deforming.get(&entity) {
+                Some(d) => d.blas.clone(),
+                None => cache.blas[&(Arc::as_ptr(&mesh) as usize)].1.clone(),
+            };
+            Instance {
+                entity,
+                mesh,
+                blas,
+                render_from_local,
+                local_from_render,
+                render_from_local_normal: normal,
+                material,
+            }
+        })
+        .collect();
+    let boxes: Vec<Aabb> = instances.iter().map(instance_bounds).collect();
+    let (tlas, order, depth) = if boxes.is_empty() {
+        (Vec::new(), Vec::new(), 0)
+    } else {
+        let bvh = obvhs::bvh2::builder::build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
+        flatten_bvh2(&bvh)
+    };
+    cache.scene.instances = instances;
+    cache.scene.tlas = tlas;
+    cache.scene.tlas_instances = order;
+    cache.scene.tlas_depth = depth;
+    cache.key = key;
+    cache.counters.tlas_builds += 1;
+    cache.last_build_time = start.elapsed();
+}
+
+/// Render-space bounds of an instance: the eight corners of its local box, transformed.
+fn instance_bounds(inst: &Instance) -> Aabb {
+    let (lo, hi) = inst.blas.bounds().expect("instances have triangles");
+    let mut b = Aabb::empty();
+    for i in 0..8 {
+        let c = glam::Vec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        );
+        b.extend(Vec3A::from(inst.render_from_local.transform_point3(c)));
+    }
+    // Pad by the rounding of the transform so no hit near the box surface is culled.
+    let pad = (b.max - b.min).max_element().max(b.max.abs().max_element()) * crate::accel::ray::gamma(4);
+    Aabb::new(b.min - Vec3A::splat(pad), b.max + Vec3A::splat(pad))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    /// A strip of `n` quads along x (2n triangles).
+    fn strip(n: usize, bend: f32) -> MeshData {
+        let mut positions = Vec::new();
+        for i in 0..=n {
+            let x = i as f32;
+            let y = bend * x * x;
+            positions.extend([Vec3::new(x, y, 0.0), Vec3::new(x, y, 1.0)]);
+        }
+        let mut indices = Vec::new();
+        for i in 0..n as u32 {
+            let a = 2 * i;
+            indices.extend([a, a + 2, a + 1, a + 1, a + 2, a + 3]);
+        }
+        MeshData { positions, indices, ..Default::default() }
+    }
+
+    #[test]
+    fn a_refitted_tree_bounds_its_new_triangles_exactly() {
+        let rest = strip(64, 0.0);
+        let blas = build_blas(&rest, BuildPreset::Medium);
+        let bent = strip(64, 0.05);
+        let refit = refit_blas(&blas, &bent);
+        assert_eq!(refit.nodes.len(), blas.nodes.len());
+        assert_eq!(refit.triangle_ids, blas.triangle_ids);
+        let (lo, hi) = bent.bounds().unwrap();
+        assert_eq!(refit.bounds(), Some((lo, hi)));
+        for n in &refit.nodes {
+            if n.is_leaf() {
+                for &id in &refit.triangle_ids[n.first as usize..(n.first + n.count) as usize] {
+                    for p in bent.triangle(id as usize).map(|i| bent.positions[i as usize]) {
+                        assert!(p.cmpge(n.lo).all() && p.cmple(n.hi).all());
+                    }
+                }
+            } else {
+                for c in [n.first as usize, n.first as usize + 1] {
+                    assert!(refit.nodes[c].lo.cmpge(n.lo).all() && refit.nodes[c].hi.cmple(n.hi).all());
+                }
+            }
+        }
+        // Refitting to the same positions gives back the built tree and its cost.
+        let same = refit_blas(&blas, &rest);
+        assert_eq!(same.nodes, blas.nodes);
+        assert_eq!(sah_cost(&same), sah_cost(&blas));
+    }
+
+    #[test]
+    fn deforming_entities_are_refitted_and_rebuilt_when_degraded() {
+        let mut world = World::new();
+        let e = world.spawn((Mesh(Arc::new(strip(32, 0.0))), WorldTransform::default(), DeformingMesh));
+        let mut cache = BvhCache::default();
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!((cache.counters.blas_builds, cache.counters.blas_refits), (1, 0));
+        // Same mesh: nothing to do.
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!((cache.counters.blas_builds, cache.counters.blas_refits, cache.counters.tlas_builds), (1, 0, 1));
+        // A slightly bent copy: refit.
+        world.get::<&mut Mesh>(e).unwrap().0 = Arc::new(strip(32, 0.001));
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!((cache.counters.blas_builds, cache.counters.blas_refits), (1, 1));
+        // Folded back on itself (vertices shuffled along x): the refitted tree's cost explodes → rebuild.
+        let mut folded = strip(32, 0.0);
+        for (i, p) in folded.positions.iter_mut().enumerate() {
+            p.x = ((i / 2) * 17 % 33) as f32;
+        }
+        world.get::<&mut Mesh>(e).unwrap().0 = Arc::new(folded);
+        build_bvh(&world, DVec3::ZERO, &mut cache);
+        assert_eq!(cache.counters.blas_degraded_rebuilds, 1, "{:?}", cache.counters);
+        let (now, built) = cache.deforming_blas_cost(e).unwrap();
+        assert_eq!(now, built);
+    }
+}

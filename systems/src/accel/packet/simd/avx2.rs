@@ -1,0 +1,122 @@
+//! AVX2 lanes (K = 8). Only the float part of AVX is used for arithmetic; AVX2 is required for the
+//! integer mask expansion. Chosen at run time ([`crate::accel::packet::Isa::detect`]).
+
+use std::arch::x86_64::*;
+
+use super::Backend;
+
+/// Eight lanes in one `__m256`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Avx2;
+
+impl Backend<8> for Avx2 {
+    type F = __m256;
+    type M = __m256;
+    const NAME: &'static str = "avx2";
+
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> __m256 {
+        _mm256_set1_ps(x)
+    }
+    #[inline(always)]
+    unsafe fn load(a: &[f32; 8]) -> __m256 {
+        _mm256_loadu_ps(a.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn store(a: &mut [f32; 8], v: __m256) {
+        _mm256_storeu_ps(a.as_mut_ptr(), v)
+    }
+    #[inline(always)]
+    unsafe fn add(a: __m256, b: __m256) -> __m256 {
+        _mm256_add_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn sub(a: __m256, b: __m256) -> __m256 {
+        _mm256_sub_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn mul(a: __m256, b: __m256) -> __m256 {
+        _mm256_mul_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn div(a: __m256, b: __m256) -> __m256 {
+        _mm256_div_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn min(a: __m256, b: __m256) -> __m256 {
+        _mm256_min_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn max(a: __m256, b: __m256) -> __m256 {
+        _mm256_max_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn abs(a: __m256) -> __m256 {
+        _mm256_andnot_ps(_mm256_set1_ps(-0.0), a)
+    }
+    #[inline(always)]
+    unsafe fn copysign(mag: __m256, sign: __m256) -> __m256 {
+        let s = _mm256_set1_ps(-0.0);
+        _mm256_or_ps(_mm256_andnot_ps(s, mag), _mm256_and_ps(s, sign))
+    }
+    #[inline(always)]
+    unsafe fn lt(a: __m256, b: __m256) -> __m256 {
+        _mm256_cmp_ps::<_CMP_LT_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn le(a: __m256, b: __m256) -> __m256 {
+        _mm256_cmp_ps::<_CMP_LE_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn gt(a: __m256, b: __m256) -> __m256 {
+        _mm256_cmp_ps::<_CMP_GT_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn eq(a: __m256, b: __m256) -> __m256 {
+        _mm256_cmp_ps::<_CMP_EQ_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn or(a: __m256, b: __m256) -> __m256 {
+        _mm256_or_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn and(a: __m256, b: __m256) -> __m256 {
+        _mm256_and_ps(a, b)
+    }
+    #[inline(always)]
+    unsafe fn bits(m: __m256) -> u32 {
+        _mm256_movemask_ps(m) as u32
+    }
+    #[inline(always)]
+    unsafe fn from_bits(bits: u32) -> __m256 {
+        let lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+        let b = _mm256_and_si256(_mm256_set1_epi32(bits as i32), lane);
+        _mm256_castsi256_ps(_mm256_cmpeq_epi32(b, lane))
+    }
+    #[inline(always)]
+    unsafe fn select(m: __m256, a: __m256, b: __m256) -> __m256 {
+        _mm256_blendv_ps(b, a, m)
+    }
+    type I = __m256i;
+    #[inline(always)]
+    unsafe fn group_index(active: u32, g: usize) -> __m256i {
+        let from: [u32; 8] = super::group_lanes(active, g);
+        _mm256_loadu_si256(from.as_ptr() as *const __m256i)
+    }
+    #[inline(always)]
+    unsafe fn permute(v: __m256, from: __m256i) -> __m256 {
+        _mm256_permutevar8x32_ps(v, from)
+    }
+    #[inline(always)]
+    unsafe fn repeat4(a: &[f32; 4]) -> __m256 {
+        let x = _mm_loadu_ps(a.as_ptr());
+        _mm256_set_m128(x, x)
+    }
+}
+
+impl super::PairBackend for Avx2 {
+    #[inline(always)]
+    unsafe fn load_pair(lo: &[f32; 4], hi: &[f32; 4]) -> __m256 {
+        _mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr())
+    }
+}

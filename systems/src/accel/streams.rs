@@ -1,0 +1,70 @@
+//! The ray streams the tracers consume, SoA: a tile's camera rays with their pixels, and the
+//! shadow-ray stream that shading emits.
+
+use glam::Vec3;
+
+use crate::accel::ray::{Ray, RaySource};
+
+/// A tile's camera rays, with the tile-local pixel each belongs to.
+#[derive(Clone, Debug, Default)]
+pub struct RayBatch {
+    pub rays: Vec<Ray>,
+    pub pixel: Vec<u32>,
+    /// Index in `rays` where each screen block starts (the packet tracer's packets); empty: no blocks.
+    pub blocks: Vec<u32>,
+}
+
+/// The shadow-ray stream of a tile, SoA: one entry per (surface point, light) pair that shading found
+/// worth testing. `contribution` is what reaches the pixel if the ray is unblocked.
+#[derive(Clone, Debug, Default)]
+pub struct ShadowRays {
+    pub origin: Vec<Vec3>,
+    pub direction: Vec<Vec3>,
+    pub t_max: Vec<f32>,
+    pub pixel: Vec<u32>,
+    pub contribution: Vec<Vec3>,
+    pub light: Vec<u32>,
+    /// Filled by `trace_shadow_rays`.
+    pub visible: Vec<bool>,
+}
+
+impl ShadowRays {
+    pub fn clear(&mut self) {
+        self.origin.clear();
+        self.direction.clear();
+        self.t_max.clear();
+        self.pixel.clear();
+        self.contribution.clear();
+        self.light.clear();
+        self.visible.clear();
+    }
+    pub fn len(&self) -> usize {
+        self.origin.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.origin.is_empty()
+    }
+    pub fn push(&mut self, origin: Vec3, direction: Vec3, t_max: f32, pixel: u32, contribution: Vec3, light: u32) {
+        self.origin.push(origin);
+        self.direction.push(direction);
+        self.t_max.push(t_max);
+        self.pixel.push(pixel);
+        self.contribution.push(contribution);
+        self.light.push(light);
+    }
+    pub fn ray(&self, i: usize) -> Ray {
+        Ray::new(self.origin[i], self.direction[i], 0.0, self.t_max[i])
+    }
+}
+
+impl RaySource for ShadowRays {
+    #[inline]
+    fn ray_count(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn ray_at(&self, i: usize) -> Ray {
+        self.ray(i)
+    }
+}
+

@@ -1,0 +1,670 @@
+//! The f64 reference renderer: the oracle the fast path is measured against.
+//!
+//! Reads the World directly (`Transform`/`WorldTransform`, `Mesh`, `Material`, the light components,
+//! `Camera`) and renders it with the same lighting model as [`crate::shade::shade_hits`] (see that module's
+//! doc for the formula and [`crate::scene::lights`] for the light units), but with none of the fast path's
+//! machinery: no BVH, no f32, no error bounds. Everything is f64:
+//!
+//! - Geometry: every vertex is transformed by the f64 `world_from_local` and rebased on the camera
+//!   (camera-relative, like the fast path, so both see the same numbers up to rounding).
+//! - Rays: one at a time; brute force over every triangle of every instance, with only an f64 slab
+//!   test per instance (its world box, padded) to skip instances a ray cannot touch.
+//! - Ray/triangle: its own test, independent of [`crate::accel::intersect`]: the three signed volumes
+//!   `d·(pᵢ×pⱼ)` of the ray with each edge (pᵢ relative to the ray origin; the Plücker form). A
+//!   shared edge gives exactly negated values in its two triangles (the products commute and
+//!   `a − b = −(b − a)` in IEEE arithmetic), so the test is watertight; a value of exactly zero counts
+//!   as inside. The point is `w·p₀ + u·p₁ + v·p₂` from the normalised volumes, `t` its projection on `d`.
+//! - Shadow rays: start exactly at the hit point, ignore the triangle they leave and anything nearer
+//!   than `1e-9·max(1, |p|)` (relative to the camera, f64 rounding of `t` is ~1e-16·|p|), and stop
+//!   [`SHADOW_RAY_SHORTENING`] short of the light, as the fast path does (an occluder that close to the
+//!   light is part of the model, not an error).
+//!
+//! Instances, triangles, lights and cameras are skipped by the same rules as the fast path (singular or
+//! non-finite transforms, meshes that fail [`MeshData::validate`], non-finite or zero-area triangles,
+//! zero or non-finite light intensities), and non-finite pixels become 0 as in
+//! [`crate::render::resolve_film`]. Cost is `pixels × spp × triangles × (1 + lights)` triangle tests; a frame
+//! over [`ReferenceOptions::max_triangle_tests`] is refused rather than left running for hours (the
+//! suite scenes need < 1e8).
+
+use std::sync::Arc;
+
+use glam::{DAffine3, DMat3, DVec2, DVec3, DVec4, Vec2};
+use hecs::{Entity, World};
+use rayon::prelude::*;
+
+use crate::scene::components::*;
+use crate::render::tiles::sample_offset;
+use crate::settings::RenderSettings;
+use crate::scene::propagate_transforms::propagate_transforms;
+use crate::render::schedule::{world_bounds, RenderError};
+use crate::shade::shade_hits::SHADOW_RAY_SHORTENING;
+use crate::shade::texture::wrap_index;
+use crate::render::view::{auto_frame, find_camera};
+
+/// A linear-light f64 image (rows top to bottom).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceFilm {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<DVec3>,
+}
+
+/// The closest hit of a pixel's first sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferenceHit {
+    /// The instance's entity, `None` for a miss.
+    pub entity: Option<Entity>,
+    /// Triangle index in the instance's mesh.
+    pub triangle: u32,
+    pub t: f64,
+}
+
+/// What [`render_reference`] returns.
+#[derive(Clone, Debug)]
+pub struct ReferenceFrame {
+    pub film: ReferenceFilm,
+    pub first_hits: Vec<ReferenceHit>,
+    /// Whether each pixel's first sample saw an unblocked and a blocked light (bit 0: some light lit,
+    /// bit 1: some light that would contribute was blocked).
+    pub shadow_mask: Vec<u8>,
+    /// Ray/triangle tests performed.
+    pub triangle_tests: u64,
+}
+
+/// Limits of the reference renderer.
+#[derive(Clone, Copy, Debug)]
+pub struct ReferenceOptions {
+    /// Upper bound on the estimated triangle tests of a frame.
+    pub max_triangle_tests: u64,
+}
+
+impl Default for ReferenceOptions {
+    fn default() -> Self {
+        Self { max_triangle_tests: 20_000_000_000 }
+    }
+}
+
+/// Why the reference could not render a frame.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ReferenceError {
+    /// Camera choice or image size, as for the fast path.
+    Render(RenderError),
+    /// Brute force would take more triangle tests than allowed.
+    TooLarge { estimated: u64, limit: u64 },
+}
+
+impl std::fmt::Display for ReferenceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReferenceError::Render(e) => write!(f, "{e}"),
+            ReferenceError::TooLarge { estimated, limit } => {
+                write!(f, "the reference would need ~{estimated} triangle tests (limit {limit})")
+            }
+        }
+    }
+}
+
+impl std::error::Error for ReferenceError {}
+
+impl From<RenderError> for ReferenceError {
+    fn from(e: RenderError) -> Self {
+        ReferenceError::Render(e)
+    }
+}
+
+struct RefInstance {
+    entity: Entity,
+    mesh: Arc<MeshData>,
+    material: Material,
+    /// Camera-relative vertices of the whole mesh.
+    positions: Vec<DVec3>,
+    /// Inverse transpose of the linear part (local normals to render space).
+    normal_matrix: DMat3,
+    /// Triangles that can be hit (finite, non-zero area), by original index.
+    triangles: Vec<u32>,
+    lo: DVec3,
+    hi: DVec3,
+}
+
+#[derive(Clone, Copy)]
+enum RefLight {
+    Point { position: DVec3, intensity: DVec3, range: Option<f64> },
+    Spot { position: DVec3, intensity: DVec3, range: Option<f64>, direction: DVec3, scale: f64, offset: f64 },
+    Directional { to_light: DVec3, illuminance: DVec3 },
+}
+
+struct RefScene {
+    instances: Vec<RefInstance>,
+    lights: Vec<RefLight>,
+    ambient: DVec3,
+    triangle_count: u64,
+}
+
+#[derive(Clone, Copy)]
+struct RefRay {
+    o: DVec3,
+    d: DVec3,
+    t_min: f64,
+    t_max: f64,
+}
+
+#[derive(Clone, Copy)]
+struct Found {
+    t: f64,
+    instance: usize,
+    triangle: u32,
+    /// Barycentric weights of vertices 0, 1, 2.
+    w: [f64; 3],
+}
+
+fn orthonormal_camera_axes(m: DMat3) -> DMat3 {
+    // Same construction as the fast path's View (z from the camera's z axis, x ⟂ y_axis), in f64.
+    let z = m.z_axis.normalize_or(DVec3::Z);
+    let x = m.y_axis.cross(z).normalize_or(DVec3::X);
+    DMat3::from_cols(x, z.cross(x), z)
+}
+
+fn gather(world: &World, origin: DVec3) -> RefScene {
+    let default_material = Material::default();
+    let mut instances = Vec::new();
+    let mut triangle_count = 0u64;
+    for (entity, mesh, w, material) in world.query::<(Entity, &Mesh, &WorldTransform, Option<&Material>)>().iter() {
+        let m = &mesh.0;
+        if m.triangle_count() == 0 || m.validate().is_err() {
+            continue;
+        }
+        let mut render_from_local: DAffine3 = w.0;
+        render_from_local.translation -= origin;
+        let det = render_from_local.matrix3.determinant();
+        if !det.is_finite() || det == 0.0 || !render_from_local.translation.is_finite() {
+            continue;
+        }
+        let positions: Vec<DVec3> = m.positions.iter().map(|p| render_from_local.transform_point3(p.as_dvec3())).collect();
+        let mut triangles = Vec::new();
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for t in 0..m.triangle_count() {
+            let [a, b, c] = m.triangle(t).map(|i| positions[i as usize]);
+            if !(a.is_finite() && b.is_finite() && c.is_finite()) || (b - a).cross(c - a) == DVec3::ZERO {
+                continue;
+            }
+            triangles.push(t as u32);
+            lo = lo.min(a).min(b).min(c);
+            hi = hi.max(a).max(b).max(c);
+        }
+        if triangles.is_empty() {
+            continue;
+        }
+        // Pad the box far beyond f64 rounding so the cull never decides a hit.
+        let pad = 1e-9 * (hi - lo).max_element().max(lo.abs().max(hi.abs()).max_element()).max(1.0);
+        triangle_count += triangles.len() as u64;
+        instances.push(RefInstance {
+            entity,
+            mesh: m.clone(),
+            material: material.unwrap_or(&default_material).clone(),
+            positions,
+            normal_matrix: render_from_local.matrix3.inverse().transpose(),
+            triangles,
+            lo: lo - pad,
+            hi: hi + pad,
+        });
+    }
+    let usable = |v: DVec3| v.is_finite() && v.max_element() > 0.0;
+    let mut lights = Vec::new();
+    let pos = |w: &WorldTransform| w.translation() - origin;
+    let dir = |w: &WorldTransform| w.forward().normalize_or_zero();
+    for (l, w) in world.query::<(&PointLight, &WorldTransform)>().iter() {
+        let intensity = l.color.as_dvec3() * l.intensity as f64;
+        if usable(intensity) {
+            lights.push(RefLight::Point { position: pos(w), intensity, range: l.range.map(|r| r as f64) });
+        }
+    }
+    for (l, w) in world.query::<(&SpotLight, &WorldTransform)>().iter() {
+        let intensity = l.color.as_dvec3() * l.intensity as f64;
+        let direction = dir(w);
+        if usable(intensity) && direction != DVec3::ZERO {
+            // KHR_lights_punctual's cone constants (the same formula as `lights::spot_cone_constants`).
+            let (inner, outer) = (l.inner_cone_angle as f64, l.outer_cone_angle as f64);
+            let scale = 1.0 / (inner.cos() - outer.cos()).max(0.001);
+            lights.push(RefLight::Spot {
+                position: pos(w),
+                intensity,
+                range: l.range.map(|r| r as f64),
+                direction,
+                scale,
+                offset: -outer.cos() * scale,
+            });
+        }
+    }
+    for (l, w) in world.query::<(&DirectionalLight, &WorldTransform)>().iter() {
+        let illuminance = l.color.as_dvec3() * l.illuminance as f64;
+        let direction = dir(w);
+        if usable(illuminance) && direction != DVec3::ZERO {
+            lights.push(RefLight::Directional { to_light: -direction, illuminance });
+        }
+    }
+    let mut ambient = DVec3::ZERO;
+    for a in world.query::<&AmbientLight>().iter() {
+        if a.0.is_finite() {
+            ambient += a.0.as_dvec3();
+        }
+    }
+    RefScene { instances, lights, ambient, triangle_count }
+}
+
+/// The reference ray/triangle test (see the module doc). `a, b, c` are the vertices relative to the
+/// ray origin. Returns `t` and the barycentric weights of `a, b, c`.
+#[inline]
+pub fn intersect_triangle_f64(d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<(f64, [f64; 3])> {
+    // Written out so that the shared-edge antisymmetry does not depend on a library's evaluation order.
+    let vol = |p: DVec3, q: DVec3| {
+        let x = p.y * q.z - p.z * q.y;
+        let y = p.z * q.x - p.x * q.z;
+        let z = p.x * q.y - p.y * q.x;
+        d.x * x + d.y * y + d.z * z
+    };
+    let e0 = vol(b, c);
+    let e1 = vol(c, a);
+    let e2 = vol(a, b);
+    let inside = (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0);
+    let det = e0 + e1 + e2;
+    if !inside || det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let w = [e0 / det, e1 / det, e2 / det];
+    let p = w[0] * a + w[1] * b + w[2] * c;
+    let t = p.dot(d) / d.dot(d);
+    t.is_finite().then_some((t, w))
+}
+
+fn slab(lo: DVec3, hi: DVec3, r: &RefRay, t_max: f64) -> bool {
+    let inv = r.d.recip();
+    let t0 = (lo - r.o) * inv;
+    let t1 = (hi - r.o) * inv;
+    // NaN (0·∞ for a ray in a slab plane) must not cull: treat it as "no constraint".
+    let near = t0.min(t1);
+    let far = t0.max(t1);
+    let mut t_near = r.t_min;
+    let mut t_far = t_max;
+    for i in 0..3 {
+        if !near[i].is_nan() {
+            t_near = t_near.max(near[i]);
+        }
+        if !far[i].is_nan() {
+            t_far = t_far.min(far[i]);
+        }
+    }
+    t_near <= t_far
+}
+
+impl RefScene {
+    /// Closest hit in `(t_min, t_max)`, skipping triangle `skip` = (instance, triangle).
+    fn closest(&self, r: &RefRay, skip: Option<(usize, u32)>, tests: &mut u64) -> Option<Found> {
+        let mut best: Option<Found> = None;
+        for (ii, inst) in self.instances.iter().enumerate() {
+            let t_max = best.map_or(r.t_max, |b| b.t);
+            if !slab(inst.lo, inst.hi, r, t_max) {
+                continue;
+            }
+            for &t in &inst.triangles {
+                if skip == Some((ii, t)) {
+                    continue;
+                }
+                *tests += 1;
+                let [a, b, c] = inst.mesh.triangle(t as usize).map(|i| inst.positions[i as usize] - r.o);
+                let Some((th, w)) = intersect_triangle_f64(r.d, a, b, c) else { continue };
+                let limit = best.map_or(r.t_max, |b| b.t);
+                let closer = match best {
+                    None => th < limit,
+                    Some(b) => th < b.t || (th == b.t && (ii, t) < (b.instance, b.triangle)),
+                };
+                if th > r.t_min && closer && th < r.t_max {
+                    best = Some(Found { t: th, instance: ii, triangle: t, w });
+                }
+            }
+        }
+        best
+    }
+
+    fn occluded(&self, r: &RefRay, skip: (usize, u32), tests: &mut u64) -> bool {
+        for (ii, inst) in self.instances.iter().enumerate() {
+            if !slab(inst.lo, inst.hi, r, r.t_max) {
+                continue;
+            }
+            for &t in &inst.triangles {
+                if skip == (ii, t) {
+                    continue;
+                }
+                *tests += 1;
+                let [a, b, c] = inst.mesh.triangle(t as usize).map(|i| inst.positions[i as usize] - r.o);
+                if let Some((th, _)) = intersect_triangle_f64(r.d, a, b, c) {
+                    if th > r.t_min && th < r.t_max {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+
+/// The reference's geometry alone, for settling rays on which two fast tracers disagree: every instance
+/// and triangle [`render_reference`] would trace, in f64, placed by the World's `WorldTransform`s (run
+/// [`propagate_transforms`] first) and not rebased on a camera.
+pub struct ReferenceGeometry(RefScene);
+
+impl ReferenceGeometry {
+    pub fn new(world: &World) -> Self {
+        Self(gather(world, DVec3::ZERO))
+    }
+
+    /// `t` of the closest hit of `origin + t·direction` with `t` in `(t_min, t_max)` (in units of
+    /// `direction`), by brute force over every triangle; `None` for a miss.
+    pub fn closest_t(&self, origin: DVec3, direction: DVec3, t_min: f64, t_max: f64) -> Option<f64> {
+        self.0.closest(&RefRay { o: origin, d: direction, t_min, t_max }, None, &mut 0).map(|f| f.t)
+    }
+}
+
+/// glTF texture lookup in f64 (the reference's own; `filter` overrides the binding's when given).
+pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], filter: Option<Filter>) -> DVec4 {
+    let tex = &*b.texture;
+    if tex.width == 0 || tex.height == 0 || tex.texels.len() < (tex.width as usize * tex.height as usize) {
+        return DVec4::ONE;
+    }
+    let uv = uvs[(b.uv_set as usize).min(1)];
+    let [r0, r1] = b.uv_transform.map(|r| r.map(|x| x as f64));
+    let uv = DVec2::new(r0[0] * uv.x + r0[1] * uv.y + r0[2], r1[0] * uv.x + r1[1] * uv.y + r1[2]);
+    if !uv.is_finite() {
+        return DVec4::ONE;
+    }
+    let texel = |x: i64, y: i64| {
+        let (x, y) = (wrap_index(x, tex.width, b.wrap_s) as usize, wrap_index(y, tex.height, b.wrap_t) as usize);
+        tex.texels[y * tex.width as usize + x].as_dvec4()
+    };
+    let (x, y) = (uv.x * tex.width as f64, uv.y * tex.height as f64);
+    match filter.unwrap_or(b.filter) {
+        Filter::Nearest => texel(x.floor() as i64, y.floor() as i64),
+        Filter::Bilinear => {
+            let (fx, fy) = (x - 0.5, y - 0.5);
+            let (x0, y0) = (fx.floor(), fy.floor());
+            let (tx, ty) = (fx - x0, fy - y0);
+            let (x0, y0) = (x0 as i64, y0 as i64);
+            let top = texel(x0, y0).lerp(texel(x0 + 1, y0), tx);
+            let bottom = texel(x0, y0 + 1).lerp(texel(x0 + 1, y0 + 1), tx);
+            top.lerp(bottom, ty)
+        }
+    }
+}
+
+impl RefLight {
+    /// Unit direction to the light, distance, and `l` at `p` (see `crate::scene::lights`).
+    fn incident(&self, p: DVec3, falloff: Falloff) -> Option<(DVec3, f64, DVec3)> {
+        let window = |d: f64, range: Option<f64>| -> f64 {
+            match (falloff, range) {
+                (_, Some(r)) if d >= r => 0.0,
+                (Falloff::InverseSquare, Some(r)) => {
+                    let x = d / r;
+                    let w = (1.0 - x * x * x * x).clamp(0.0, 1.0);
+                    w * w / (d * d)
+                }
+                (Falloff::InverseSquare, None) => 1.0 / (d * d),
+                (Falloff::None, _) => 1.0,
+            }
+        };
+        match *self {
+            RefLight::Directional { to_light, illuminance } => Some((to_light, f64::INFINITY, illuminance)),
+            RefLight::Point { position, intensity, range } => {
+                let v = position - p;
+                let d = v.length();
+                if !(d > 0.0) || !d.is_finite() {
+                    return None;
+                }
+                let f = window(d, range);
+                (f > 0.0).then(|| (v / d, d, intensity * f))
+            }
+            RefLight::Spot { position, intensity, range, direction, scale, offset } => {
+                let v = position - p;
+                let d = v.length();
+                if !(d > 0.0) || !d.is_finite() {
+                    return None;
+                }
+                let l = v / d;
+                let cone = ((-l).dot(direction) * scale + offset).clamp(0.0, 1.0);
+                let f = window(d, range) * cone * cone;
+                (f > 0.0).then(|| (l, d, intensity * f))
+            }
+        }
+    }
+}
+
+struct PixelResult {
+    radiance: DVec3,
+    shadow: u8,
+}
+
+fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, filter: Option<Filter>, tests: &mut u64) -> PixelResult {
+    let inst = &scene.instances[f.instance];
+    let mesh = &*inst.mesh;
+    let [i0, i1, i2] = mesh.triangle(f.triangle as usize).map(|i| i as usize);
+    let [w0, w1, w2] = f.w;
+    let p = w0 * inst.positions[i0] + w1 * inst.positions[i1] + w2 * inst.positions[i2];
+    let to_eye = (-r.d).normalize();
+    let mut ng = (inst.positions[i1] - inst.positions[i0]).cross(inst.positions[i2] - inst.positions[i0]).normalize();
+    if ng.dot(to_eye) < 0.0 {
+        ng = -ng;
+    }
+    let mut ns = ng;
+    if !mesh.normals.is_empty() {
+        let n = w0 * mesh.normals[i0].as_dvec3() + w1 * mesh.normals[i1].as_dvec3() + w2 * mesh.normals[i2].as_dvec3();
+        let n = (inst.normal_matrix * n).normalize_or_zero();
+        if n != DVec3::ZERO {
+            ns = if n.dot(ng) < 0.0 { -n } else { n };
+        }
+    }
+    let interp2 = |a: &Vec<Vec2>| {
+        if a.is_empty() {
+            DVec2::ZERO
+        } else {
+            w0 * a[i0].as_dvec2() + w1 * a[i1].as_dvec2() + w2 * a[i2].as_dvec2()
+        }
+    };
+    let uvs = [interp2(&mesh.uv0), interp2(&mesh.uv1)];
+    let m = &inst.material;
+    let mut t = DVec3::ONE;
+    if let Some(b) = &m.base_color_texture {
+        t *= sample_texture_f64(b, uvs, filter).truncate();
+    }
+    if m.use_vertex_colors && !mesh.colors.is_empty() {
+        t *= (w0 * mesh.colors[i0].as_dvec4() + w1 * mesh.colors[i1].as_dvec4() + w2 * mesh.colors[i2].as_dvec4()).truncate();
+    }
+    let mut emitted = m.emissive.as_dvec3();
+    if let Some(b) = &m.emissive_texture {
+        if emitted != DVec3::ZERO {
+            emitted *= sample_texture_f64(b, uvs, filter).truncate();
+        }
+    }
+    let diffuse = m.diffuse.as_dvec3() * t;
+    let specular = m.specular.as_dvec3() + m.specular_tinted.as_dvec3() * t;
+    let shininess = m.shininess as f64;
+    let mut radiance = scene.ambient * (m.ambient.as_dvec3() * t) + emitted;
+    let mut shadow = 0u8;
+    if !m.reflects_direct_light() {
+        return PixelResult { radiance, shadow };
+    }
+    let t_min = 1e-9 * p.abs().max_element().max(1.0);
+    for light in &scene.lights {
+        let Some((l, dist, li)) = light.incident(p, settings.falloff) else { continue };
+        let n_dot_l = ns.dot(l);
+        if !(n_dot_l > 0.0) {
+            continue;
+        }
+        let mut term = diffuse * n_dot_l;
+        if m.has_specular() {
+            let h = (l + to_eye).normalize_or_zero();
+            term += specular * ns.dot(h).max(0.0).powf(shininess);
+        }
+        let c = li * term;
+        if !(c.max_element() > 0.0) || !c.is_finite() {
+            continue;
+        }
+        let t_max = if dist.is_finite() { dist * (1.0 - SHADOW_RAY_SHORTENING as f64) } else { f64::INFINITY };
+        let sr = RefRay { o: p, d: l, t_min, t_max };
+        if scene.occluded(&sr, (f.instance, f.triangle), tests) {
+            shadow |= 2;
+        } else {
+            shadow |= 1;
+            radiance += c;
+        }
+    }
+    PixelResult { radiance, shadow }
+}
+
+/// The primary ray of the view, in f64 (the same parametrisation as `View::ray`: unit direction,
+/// `t_min = znear / cos`).
+fn camera_ray(camera: &Camera, render_from_camera: DMat3, width: u32, height: u32, px: u32, py: u32, offset: Vec2) -> RefRay {
+    let (w, h) = (width as f64, height as f64);
+    let sx = 2.0 * (px as f64 + offset.x as f64) / w - 1.0;
+    let sy = 1.0 - 2.0 * (py as f64 + offset.y as f64) / h;
+    let far = camera.zfar.map_or(f64::INFINITY, |f| f as f64);
+    match camera.projection {
+        Projection::Perspective { yfov, .. } => {
+            let tan = (0.5 * yfov as f64).tan();
+            let dir = DVec3::new(sx * tan * w / h, sy * tan, -1.0);
+            let len = dir.length();
+            RefRay { o: DVec3::ZERO, d: render_from_camera * dir / len, t_min: camera.znear as f64 * len, t_max: far * len }
+        }
+        Projection::Orthographic { xmag, ymag } => RefRay {
+            o: render_from_camera * DVec3::new(sx * xmag as f64, sy * ymag as f64, 0.0),
+            d: render_from_camera * DVec3::NEG_Z,
+            t_min: camera.znear as f64,
+            t_max: far,
+        },
+    }
+}
+
+/// Renders `world` with the f64 reference (see the module doc). Uses `settings`' size, samples per
+/// pixel (same sample positions as the fast path), camera, falloff and background; tracing options
+/// (path, preset, shadow order, tiles) do not apply. `texture_filter` overrides every binding's filter
+/// when set, as [`RenderSettings::texture_filter`] does for the fast path.
+pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &ReferenceOptions) -> Result<ReferenceFrame, ReferenceError> {
+    let (width, height) = (settings.width, settings.height);
+    if width == 0 || height == 0 {
+        return Err(RenderError::EmptyImage.into());
+    }
+    propagate_transforms(world);
+    let found = find_camera(world, settings.camera).map_err(|_| RenderError::NotACamera)?;
+    let (camera, world_from_camera) = match found {
+        Some(c) => c,
+        None => {
+            let (lo, hi) = world_bounds(world).unwrap_or((DVec3::splat(-1.0), DVec3::splat(1.0)));
+            auto_frame(lo, hi, width as f64 / height as f64)
+        }
+    };
+    let origin = world_from_camera.translation;
+    let render_from_camera = orthonormal_camera_axes(world_from_camera.matrix3);
+    let scene = gather(world, origin);
+    let spp = settings.spp.max(1);
+    let estimated = (width as u64 * height as u64 * spp as u64).saturating_mul(scene.triangle_count.max(1)).saturating_mul(1 + scene.lights.len() as u64);
+    if estimated > options.max_triangle_tests {
+        return Err(ReferenceError::TooLarge { estimated, limit: options.max_triangle_tests });
+    }
+    let filter = settings.texture_filter;
+    let rows: Vec<(Vec<DVec3>, Vec<ReferenceHit>, Vec<u8>, u64)> = (0..height)
+        .into_par_iter()
+        .map(|py| {
+            let mut tests = 0u64;
+            let mut pixels = Vec::with_capacity(width as usize);
+            let mut hits = Vec::with_capacity(width as usize);
+            let mut masks = Vec::with_capacity(width as usize);
+            for px in 0..width {
+                let mut sum = DVec3::ZERO;
+                for s in 0..spp {
+                    let r = camera_ray(&camera, render_from_camera, width, height, px, py, sample_offset(s, spp));
+                    let valid = r.o.is_finite() && r.d.is_finite() && r.d != DVec3::ZERO && r.t_min <= r.t_max;
+                    let found = if valid { scene.closest(&r, None, &mut tests) } else { None };
+                    let (radiance, shadow) = match &found {
+                        None => (settings.background.as_dvec3(), 0),
+                        Some(f) => {
+                            let pr = shade(&scene, &r, f, settings, filter, &mut tests);
+                            (pr.radiance, pr.shadow)
+                        }
+                    };
+                    sum += radiance;
+                    if s == 0 {
+                        hits.push(match found {
+                            None => ReferenceHit { entity: None, triangle: u32::MAX, t: f64::INFINITY },
+                            Some(f) => ReferenceHit { entity: Some(scene.instances[f.instance].entity), triangle: f.triangle, t: f.t },
+                        });
+                        masks.push(shadow);
+                    }
+                }
+                let v = sum / spp as f64;
+                pixels.push(if v.is_finite() { v } else { DVec3::ZERO });
+            }
+            (pixels, hits, masks, tests)
+        })
+        .collect();
+    let mut film = ReferenceFilm { width, height, pixels: Vec::with_capacity((width * height) as usize) };
+    let mut first_hits = Vec::with_capacity(film.pixels.capacity());
+    let mut shadow_mask = Vec::with_capacity(film.pixels.capacity());
+    let mut triangle_tests = 0;
+    for (p, h, m, t) in rows {
+        film.pixels.extend(p);
+        first_hits.extend(h);
+        shadow_mask.extend(m);
+        triangle_tests += t;
+    }
+    Ok(ReferenceFrame { film, first_hits, shadow_mask, triangle_tests })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triangle_test_hits_inside_with_barycentrics_and_misses_outside() {
+        let o = DVec3::new(0.25, 0.25, 1.0);
+        let (a, b, c) = (DVec3::ZERO - o, DVec3::X - o, DVec3::Y - o);
+        let (t, w) = intersect_triangle_f64(DVec3::NEG_Z, a, b, c).unwrap();
+        assert_eq!(t, 1.0);
+        assert_eq!(w, [0.5, 0.25, 0.25]);
+        let o = DVec3::new(0.75, 0.75, 1.0);
+        assert!(intersect_triangle_f64(DVec3::NEG_Z, DVec3::ZERO - o, DVec3::X - o, DVec3::Y - o).is_none());
+    }
+
+    #[test]
+    fn shared_edge_is_never_missed() {
+        let (a, b, c, d) = (DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y);
+        for i in 1..1000 {
+            let s = i as f64 / 1000.0;
+            let dir = DVec3::new(0.1, -0.3, -1.0);
+            let o = DVec3::new(s, s, 0.0) - 3.0 * dir; // aimed at (s, s, 0), on the diagonal up to rounding
+            let h1 = intersect_triangle_f64(dir, a - o, b - o, c - o).is_some();
+            let h2 = intersect_triangle_f64(dir, a - o, c - o, d - o).is_some();
+            assert!(h1 || h2, "ray {i} leaked");
+        }
+    }
+
+    #[test]
+    fn lit_quad_matches_the_formula() {
+        // A quad at y = 0 lit from straight above by a point light with no falloff: diffuse = r_d·l.
+        let mut world = World::new();
+        let quad = MeshData {
+            positions: vec![DVec3::new(-1.0, 0.0, -1.0), DVec3::new(1.0, 0.0, -1.0), DVec3::new(1.0, 0.0, 1.0), DVec3::new(-1.0, 0.0, 1.0)]
+                .into_iter()
+                .map(|p| p.as_vec3())
+                .collect(),
+            indices: vec![0, 2, 1, 0, 3, 2],
+            ..Default::default()
+        };
+        world.spawn((Transform::IDENTITY, Mesh(Arc::new(quad)), Material::phong(glam::Vec3::splat(0.5), glam::Vec3::ZERO, 1.0)));
+        world.spawn((Transform::from_translation(glam::Vec3::new(0.0, 5.0, 0.0)), PointLight { color: glam::Vec3::ONE, intensity: 2.0, range: None }));
+        let q = glam::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+        world.spawn((Transform { translation: glam::Vec3::new(0.0, 3.0, 0.0), rotation: q, scale: glam::Vec3::ONE }, Camera::default()));
+        let settings = RenderSettings { width: 9, height: 9, falloff: Falloff::None, ..Default::default() };
+        let f = render_reference(&mut world, &settings, &ReferenceOptions::default()).unwrap();
+        let centre = f.film.pixels[4 * 9 + 4];
+        assert!((centre - DVec3::splat(1.0)).abs().max_element() < 1e-12, "{centre}");
+        assert_eq!(f.shadow_mask[4 * 9 + 4], 1);
+    }
+}

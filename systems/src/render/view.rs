@@ -1,0 +1,130 @@
+//! The camera as the ray generator sees it: where it is (the origin of render space), how it is
+//! oriented, and its projection. Also the automatic framing of scenes that have no camera.
+
+use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3, Vec2, Vec3};
+use hecs::{Entity, World};
+
+use crate::scene::components::{Camera, Projection, WorldTransform};
+use crate::accel::ray::Ray;
+
+/// A camera resolved for one frame.
+#[derive(Clone, Copy, Debug)]
+pub struct View {
+    /// World position of the camera: the origin of render space.
+    pub world_origin: DVec3,
+    /// Rotation from camera space (-Z forward, +Y up) to render/world axes (orthonormal).
+    pub render_from_camera: Mat3,
+    pub camera: Camera,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl View {
+    /// A view through `camera` placed at `world_from_camera` (scale and shear are removed).
+    pub fn new(camera: Camera, world_from_camera: &DAffine3, width: u32, height: u32) -> Self {
+        let m = world_from_camera.matrix3;
+        let rot = orthonormalize(m);
+        Self { world_origin: world_from_camera.translation, render_from_camera: rot.as_mat3(), camera, width, height }
+    }
+
+    /// The primary ray through image position `pixel + offset` (`offset` in `[0,1)²`, `(0.5, 0.5)` is
+    /// the pixel centre; `y` grows downwards). Directions are unit length, so `t` is a distance.
+    #[inline]
+    pub fn ray(&self, px: u32, py: u32, offset: Vec2) -> Ray {
+        let (w, h) = (self.width as f32, self.height as f32);
+        let sx = 2.0 * (px as f32 + offset.x) / w - 1.0;
+        let sy = 1.0 - 2.0 * (py as f32 + offset.y) / h;
+        let far = self.camera.zfar.unwrap_or(f32::INFINITY);
+        match self.camera.projection {
+            Projection::Perspective { yfov, .. } => {
+                // The image's own aspect ratio sets the horizontal extent; yfov is kept.
+                let tan = (0.5 * yfov).tan();
+                let dir_cam = Vec3::new(sx * tan * w / h, sy * tan, -1.0);
+                let inv_len = 1.0 / dir_cam.length();
+                let d = (self.render_from_camera * dir_cam) * inv_len;
+                // Near/far planes are distances along -Z: t = z / cos.
+                Ray::new(Vec3::ZERO, d, self.camera.znear / inv_len, far / inv_len)
+            }
+            Projection::Orthographic { xmag, ymag } => {
+                let o = self.render_from_camera * Vec3::new(sx * xmag, sy * ymag, 0.0);
+                let d = self.render_from_camera * Vec3::NEG_Z;
+                Ray::new(o, d, self.camera.znear, far)
+            }
+        }
+    }
+}
+
+fn orthonormalize(m: DMat3) -> DMat3 {
+    let z = m.z_axis.normalize_or(DVec3::Z);
+    let x = m.y_axis.cross(z).normalize_or(DVec3::X);
+    let y = z.cross(x);
+    DMat3::from_cols(x, y, z)
+}
+
+/// Why no camera could be chosen.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CameraChoiceError {
+    NotACamera,
+}
+
+/// The camera to render through: `chosen` when given, else the first entity with a [`Camera`] (in query
+/// order), else `None` (the caller frames one automatically, see [`auto_frame`]).
+pub fn find_camera(world: &World, chosen: Option<Entity>) -> Result<Option<(Camera, DAffine3)>, CameraChoiceError> {
+    if let Some(e) = chosen {
+        let cam = world.get::<&Camera>(e).map_err(|_| CameraChoiceError::NotACamera)?;
+        let w = world.get::<&WorldTransform>(e).map(|w| w.0).unwrap_or(DAffine3::IDENTITY);
+        return Ok(Some((*cam, w)));
+    }
+    let mut q = world.query::<(&Camera, Option<&WorldTransform>)>();
+    let first = q.iter().next().map(|(c, w)| (*c, w.map(|w| w.0).unwrap_or(DAffine3::IDENTITY)));
+    Ok(first)
+}
+
+/// A camera that frames world bounds `(lo, hi)`: looking at the centre from the front-right-above
+/// (direction (1, 0.6, 1.6), normalised) at the distance where the bounding sphere fills the 45° vertical
+/// field of view (and the narrower horizontal one when the image is portrait).
+pub fn auto_frame(lo: DVec3, hi: DVec3, aspect: f64) -> (Camera, DAffine3) {
+    let center = 0.5 * (lo + hi);
+    let radius = (0.5 * (hi - lo).length()).max(1e-3);
+    let yfov = 45f64.to_radians();
+    let half = (0.5 * yfov).min(((0.5 * yfov).tan() * aspect).atan());
+    let distance = radius / half.sin();
+    let dir = DVec3::new(1.0, 0.6, 1.6).normalize();
+    let eye = center + dir * distance;
+    let forward = (center - eye).normalize();
+    let rot = DQuat::from_mat3(&{
+        let z = -forward;
+        let x = DVec3::Y.cross(z).normalize();
+        DMat3::from_cols(x, z.cross(x), z)
+    });
+    let camera = Camera {
+        projection: Projection::Perspective { yfov: yfov as f32, aspect_ratio: None },
+        znear: (distance - radius).max(distance * 1e-4) as f32 * 0.5,
+        zfar: None,
+    };
+    (camera, DAffine3::from_rotation_translation(rot, eye))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centre_ray_looks_down_minus_z_and_corners_span_the_fov() {
+        let v = View::new(Camera::default(), &DAffine3::IDENTITY, 100, 50);
+        let r = v.ray(50, 25, Vec2::ZERO);
+        assert!((r.direction - Vec3::NEG_Z).length() < 1e-6);
+        let top = v.ray(50, 0, Vec2::new(0.0, 0.0));
+        let angle = top.direction.angle_between(Vec3::NEG_Z);
+        assert!((angle - 22.5f32.to_radians()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn auto_frame_sees_the_centre() {
+        let (cam, w) = auto_frame(DVec3::splat(-1.0), DVec3::splat(1.0), 1.0);
+        let v = View::new(cam, &w, 64, 64);
+        let r = v.ray(32, 32, Vec2::ZERO);
+        let to_centre = (-v.world_origin).normalize().as_vec3();
+        assert!(r.direction.dot(to_centre) > 0.9999);
+    }
+}

@@ -1,0 +1,122 @@
+//! What decides how a frame looks and how it is computed: [`RenderSettings`] and the choices inside it.
+
+use glam::Vec3;
+
+use crate::accel::build_bvh::BuildPreset;
+use crate::scene::components::{Falloff, Filter};
+
+/// Which tracer the frame uses. Both find the same hits, bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TracePath {
+    /// One ray at a time.
+    Single,
+    /// Packets of K rays on the widest instruction set this CPU has ([`crate::accel::packet::Isa::detect`]),
+    /// dropping to single rays when a packet loses coherence. The default: it finds the same hits
+    /// as `Single`, 2.9–6× faster on the peers' scenes (README).
+    #[default]
+    Packet,
+    /// Packets on a chosen instruction set (the detected one if this CPU lacks it): for benchmarks
+    /// and tests.
+    PacketIsa(crate::accel::packet::Isa),
+}
+
+impl TracePath {
+    /// The packet instruction set this path uses, or `None` for single rays.
+    pub fn isa(self) -> Option<crate::accel::packet::Isa> {
+        match self {
+            TracePath::Single => None,
+            TracePath::Packet => Some(crate::accel::packet::Isa::detect()),
+            TracePath::PacketIsa(isa) => Some(isa.or_detected()),
+        }
+    }
+}
+
+/// Order in which a tile's shadow rays are traced (the image does not depend on it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ShadowOrder {
+    /// In the order shading emitted them (pixel order: the lights of one pixel interleaved).
+    Pixel,
+    /// Grouped by light, then direction octant, then origin (Morton order), by a radix sort.
+    Grouped,
+    /// Grouped by light only, pixel order within each light: one counting pass.
+    ByLight,
+    /// Per tile: `ByLight` when consecutive rays start close together (camera-coherent hits), else
+    /// `Grouped` (see `trace_shadow_rays::adaptive_order`).
+    #[default]
+    Adaptive,
+}
+
+impl ShadowOrder {
+    pub const ALL: [ShadowOrder; 4] = [ShadowOrder::Pixel, ShadowOrder::Grouped, ShadowOrder::ByLight, ShadowOrder::Adaptive];
+}
+
+/// Everything that decides what a frame looks like and how it is computed.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel, on a fixed per-pixel pattern ([`crate::render::tiles::sample_offset`]).
+    pub spp: u32,
+    /// Render through this camera entity; `None`: the first camera, or an automatic framing.
+    pub camera: Option<hecs::Entity>,
+    pub falloff: Falloff,
+    /// Radiance of rays that hit nothing (linear RGB).
+    pub background: Vec3,
+    /// Edge length of the square screen tiles that are the unit of parallel work.
+    pub tile_size: u32,
+    pub path: TracePath,
+    pub shadow_order: ShadowOrder,
+    pub build_preset: BuildPreset,
+    /// Record nodes visited per pixel (for the profiler's heat maps).
+    pub record_pixel_counts: bool,
+    /// Filter every texture lookup with this instead of each binding's own filter (`None`: as bound).
+    pub texture_filter: Option<Filter>,
+    /// Light culling, **changes the image**: a light whose unshadowed contribution at a surface point
+    /// (largest RGB channel of `l·(r_d·(n·l) + r_s·(n·h)^ns)`, linear radiance) is below this gets no
+    /// shadow ray and adds nothing there. 0 (the default): off.
+    pub light_cull_threshold: f32,
+    /// Work that `analyse_scene` found unnecessary is skipped (exact: never changes a pixel).
+    pub skips: FeatureSkips,
+}
+
+/// Which of `analyse_scene`'s exact skips are enabled. Each leaves the image bit-identical; they
+/// exist as switches only so that tests and the accuracy report can compare and time them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FeatureSkips {
+    /// Interpolate only the vertex attributes (UV sets, colours) an instance's material reads.
+    pub attributes: bool,
+    /// Leave out lights that cannot reach any instance (range or cone misses the scene bounds).
+    pub unreachable_lights: bool,
+}
+
+impl FeatureSkips {
+    pub const ALL: Self = Self { attributes: true, unreachable_lights: true };
+    pub const NONE: Self = Self { attributes: false, unreachable_lights: false };
+}
+
+impl Default for FeatureSkips {
+    fn default() -> Self {
+        Self::ALL
+    }
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 480,
+            spp: 1,
+            camera: None,
+            falloff: Falloff::InverseSquare,
+            background: Vec3::ZERO,
+            tile_size: 16,
+            path: TracePath::default(),
+            shadow_order: ShadowOrder::default(),
+            build_preset: BuildPreset::default(),
+            record_pixel_counts: false,
+            texture_filter: None,
+            light_cull_threshold: 0.0,
+            skips: FeatureSkips::ALL,
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! Shading: what a hit point knows (position with its error bound, interpolated attributes), texture
+//! lookups, the Phong lighting model that turns hits into film radiance and shadow rays, and the
+//! analysis that finds the shading work a scene does not need.
+
+pub mod analyse_scene;
+pub mod shade_hits;
+pub mod surface;
+pub mod texture;

@@ -1,0 +1,221 @@
+//! System: shade a tile's hits with the Phong lighting model, emitting one shadow ray per light that
+//! can contribute.
+//!
+//! Reads: the [`SceneBvh`] (instances, materials), the [`LightSet`], the tile's rays and hits.
+//! Writes: ambient + emitted light (and the background for misses) straight into the tile's radiance,
+//! and the shadow-ray stream: for light `j`, the term `l·(r_d·(n·l) + r_s·(n·h)^ns)` that reaches the
+//! pixel if the ray to the light is unblocked. Runs after `trace_rays`, before `trace_shadow_rays`.
+//!
+//! Per RGB channel, with `n` the shading normal, `l` the unit direction to the light, `v` the unit
+//! direction to the eye and `h = normalize(l + v)`:
+//! `I = Σ_lights visible·[n·l > 0]·(l_s·r_s·max(n·h, 0)^ns + l_d·r_d·(n·l)) + l_a·r_a + k_e`,
+//! with `l_d = l_s` given by [`crate::scene::lights`] and the material terms by [`Material`]'s doc.
+
+use glam::{Vec3, Vec4Swizzles};
+
+use crate::accel::bvh::SceneBvh;
+use crate::scene::components::{Falloff, Filter, Material};
+use crate::accel::streams::{RayBatch, ShadowRays};
+use crate::stats::SkipCounters;
+use crate::scene::lights::{Incident, LightSet};
+use crate::accel::ray::Hit;
+use crate::shade::surface::{offset_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
+
+/// Shadow rays toward point and spot lights stop this fraction short of the light.
+pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
+
+/// The reflectances of a material at a surface point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reflectances {
+    pub diffuse: Vec3,
+    pub specular: Vec3,
+    pub shininess: f32,
+    pub ambient: Vec3,
+    pub emitted: Vec3,
+}
+
+/// Evaluates `material`'s textures and vertex colour at `s`.
+#[inline]
+pub fn reflectances(material: &Material, s: &SurfacePoint) -> Reflectances {
+    reflectances_filtered(material, s, None)
+}
+
+/// [`reflectances`] with every texture filtered by `filter` when given (instead of its binding's).
+#[inline]
+pub fn reflectances_filtered(material: &Material, s: &SurfacePoint, filter: Option<Filter>) -> Reflectances {
+    let sample = |b: &crate::scene::components::TextureBinding| b.sample_filtered(s.uv, filter.unwrap_or(b.filter));
+    let mut t = Vec3::ONE;
+    if let Some(tex) = &material.base_color_texture {
+        t *= sample(tex).xyz();
+    }
+    if material.use_vertex_colors {
+        t *= s.color.xyz();
+    }
+    let mut emitted = material.emissive;
+    if let Some(tex) = &material.emissive_texture {
+        if emitted != Vec3::ZERO {
+            emitted *= sample(tex).xyz();
+        }
+    }
+    Reflectances {
+        diffuse: material.diffuse * t,
+        specular: material.specular + material.specular_tinted * t,
+        shininess: material.shininess,
+        ambient: material.ambient * t,
+        emitted,
+    }
+}
+
+/// The direct term `l·(r_d·(n·l) + r_s·max(n·h,0)^ns)` for one light, or `None` when `n·l ≤ 0`.
+#[inline]
+pub fn direct_term(r: &Reflectances, n: Vec3, to_light: Vec3, to_eye: Vec3, l: Vec3, has_specular: bool) -> Option<Vec3> {
+    let n_dot_l = n.dot(to_light);
+    if !(n_dot_l > 0.0) {
+        return None;
+    }
+    let mut term = r.diffuse * n_dot_l;
+    if has_specular {
+        let h = (to_light + to_eye).normalize_or_zero();
+        term += r.specular * n.dot(h).max(0.0).powf(r.shininess);
+    }
+    Some(l * term)
+}
+
+/// The options of [`shade_hits_with`] beyond the lights and the scene.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadeOptions<'a> {
+    pub falloff: Falloff,
+    /// Radiance of rays that hit nothing.
+    pub background: Vec3,
+    /// Overrides every texture binding's filter.
+    pub texture_filter: Option<Filter>,
+    /// See `RenderSettings::light_cull_threshold` (0: off).
+    pub light_cull_threshold: f32,
+    /// Per instance, the attributes to interpolate; empty: all of them.
+    pub needs: &'a [AttributeNeeds],
+}
+
+impl ShadeOptions<'_> {
+    pub fn new(falloff: Falloff, background: Vec3) -> Self {
+        Self { falloff, background, texture_filter: None, light_cull_threshold: 0.0, needs: &[] }
+    }
+}
+
+/// Shades every hit of the batch; `weight` is the sample's share of its pixel (1/spp).
+#[allow(clippy::too_many_arguments)]
+pub fn shade_hits(
+    scene: &SceneBvh,
+    lights: &LightSet,
+    falloff: Falloff,
+    background: Vec3,
+    batch: &RayBatch,
+    hits: &[Hit],
+    weight: f32,
+    radiance: &mut [Vec3],
+    shadow: &mut ShadowRays,
+    skipped: &mut SkipCounters,
+) {
+    let opts = ShadeOptions::new(falloff, background);
+    shade_hits_with(scene, lights, &opts, batch, hits, weight, radiance, shadow, skipped);
+}
+
+/// [`shade_hits`] with the full set of options.
+///
+/// Robustness (audited): every value written is finite or left out. A hit on a degenerate surface
+/// gets the normals `surface_point` documents; a light exactly at the shaded point delivers nothing
+/// (`Light::incident`); a light lying in the surface's plane has `n·l = 0` and is skipped as facing
+/// away; a light inside closed geometry is blocked by the shadow rays; a camera inside geometry sees
+/// back faces, shaded with normals turned toward it. Contributions that overflow (a light nearly on
+/// the surface under inverse-square falloff) or are NaN (a NaN material value) are dropped and counted
+/// as `zero_contribution`; non-finite ambient/emitted sums become 0 in `resolve_film`.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_hits_with(
+    scene: &SceneBvh,
+    lights: &LightSet,
+    opts: &ShadeOptions,
+    batch: &RayBatch,
+    hits: &[Hit],
+    weight: f32,
+    radiance: &mut [Vec3],
+    shadow: &mut ShadowRays,
+    skipped: &mut SkipCounters,
+) {
+    let background = opts.background;
+    for (i, hit) in hits.iter().enumerate() {
+        let pixel = batch.pixel[i];
+        if !hit.is_hit() {
+            radiance[pixel as usize] += background * weight;
+            continue;
+        }
+        let ray = &batch.rays[i];
+        let inst = &scene.instances[hit.instance as usize];
+        let material = &scene.materials[inst.material as usize];
+        let to_eye = -ray.direction.normalize_or_zero();
+        let needs = opts.needs.get(hit.instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
+        let s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs);
+        let r = reflectances_filtered(material, &s, opts.texture_filter);
+        radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
+        if !material.reflects_direct_light() {
+            skipped.no_direct_term += lights.lights.len() as u64;
+            continue;
+        }
+        let has_specular = material.has_specular();
+        emit_light_rays(lights, opts.falloff, opts.light_cull_threshold, &s, &r, to_eye, has_specular, weight, pixel, shadow, skipped);
+    }
+}
+
+/// The shadow-ray segment from surface point `s` toward a light that delivers `inc` there: the origin
+/// offset past `p`'s error bound ([`offset_ray_origin`]) and the `t_max` that stops
+/// [`SHADOW_RAY_SHORTENING`] short of a point or spot light (infinite for directional lights).
+#[inline]
+pub fn shadow_ray_segment(s: &SurfacePoint, inc: &Incident) -> (Vec3, f32) {
+    let origin = offset_ray_origin(s, inc.to_light);
+    let t_max = if inc.distance.is_finite() { inc.distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
+    (origin, t_max)
+}
+
+/// The per-light half of shading one surface point: for each light that reaches `s` and faces it,
+/// pushes a shadow ray carrying `weight · direct_term` (see [`direct_term`]) for `pixel`, unless the
+/// term is below `cull_threshold`. Shared by
+/// [`shade_hits`] and the lightmap baker, so both see the same lights through the same shadow rays.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn emit_light_rays(
+    lights: &LightSet,
+    falloff: Falloff,
+    cull_threshold: f32,
+    s: &SurfacePoint,
+    r: &Reflectances,
+    to_eye: Vec3,
+    has_specular: bool,
+    weight: f32,
+    pixel: u32,
+    shadow: &mut ShadowRays,
+    skipped: &mut SkipCounters,
+) {
+    for (j, light) in lights.lights.iter().enumerate() {
+        let Some(inc) = light.incident(s.p, falloff) else {
+            skipped.out_of_range += 1;
+            continue;
+        };
+        let Some(term) = direct_term(r, s.ns, inc.to_light, to_eye, inc.radiance, has_specular) else {
+            skipped.facing_away += 1;
+            continue;
+        };
+        if !has_specular {
+            skipped.specular_skipped += 1;
+        }
+        // Light culling (off at 0): lights whose unshadowed term is below the threshold get no shadow ray.
+        if term.max_element() < cull_threshold {
+            skipped.culled += 1;
+            continue;
+        }
+        let contribution = term * weight;
+        if !(contribution.max_element() > 0.0) || !contribution.is_finite() {
+            skipped.zero_contribution += 1;
+            continue;
+        }
+        let (origin, t_max) = shadow_ray_segment(s, &inc);
+        shadow.push(origin, inc.to_light, t_max, pixel, contribution, j as u32);
+    }
+}

@@ -1,0 +1,5 @@
+//! Geometry as code for tests, benchmarks and the profiler's checks (feature `testing`): shapes
+//! (planes, boxes, icospheres), whole test scenes, and the one seeded generator tests draw from.
+
+pub mod scenes;
+pub mod shapes;
