@@ -32,16 +32,11 @@ use hecs::World;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use raylit_systems::build_bvh::build_bvh;
 use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{tiles, PacketStats, RayBatch, ShadowRays, SkipCounters, Tile, TraversalCounts64};
-use raylit_systems::gather_lights::gather_lights;
-use raylit_systems::generate_camera_rays::generate_camera_rays;
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
-use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::ray::{Hit, Ray};
-use raylit_systems::schedule::{camera_block, resolve_view};
-use raylit_systems::shade_hits::shade_hits;
+use raylit_systems::render::render_tiles::FramePlan;
 use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
 use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
 
@@ -149,46 +144,43 @@ impl FrameRays {
     }
 }
 
-/// Builds the BVH and prepares sample 0's camera rays (in the packet path's pixel blocks) and shadow
-/// rays of every tile.
+/// Prepares the frame as the renderer does (the same stages, settings and shading options) and keeps
+/// sample 0's camera rays (in the packet path's pixel blocks) and the shadow rays shading emitted for
+/// them, per tile.
 pub fn prepare_frame(world: &mut World, settings: &RenderSettings) -> Result<FrameRays, RenderError> {
-    if settings.width == 0 || settings.height == 0 {
-        return Err(RenderError::EmptyImage);
-    }
-    propagate_transforms(world);
-    let view = resolve_view(world, settings)?;
-    let lights = gather_lights(world, view.world_origin);
     let mut cache = BvhCache::new(settings.build_preset);
-    let start = Instant::now();
-    build_bvh(world, view.world_origin, &mut cache);
-    let build_time = start.elapsed();
-    let block = camera_block(TracePath::Packet);
-    let scene = &cache.scene;
-    let prepared: Vec<(TileRays, SkipCounters)> = tiles(settings.width, settings.height, settings.tile_size)
-        .par_iter()
-        .with_max_len(1)
-        .map(|tile| {
-            let mut camera = RayBatch::default();
-            generate_camera_rays(&view, tile, 0, 1, block, &mut camera);
-            let hits: Vec<Hit> = camera.rays.iter().map(|r| scene.intersect(r, &mut TraversalCounts::default())).collect();
-            let mut radiance = vec![glam::Vec3::ZERO; tile.pixel_count()];
-            let mut shadow = ShadowRays::default();
-            let mut skipped = SkipCounters::default();
-            shade_hits(scene, &lights, settings.falloff, settings.background, &camera, &hits, 1.0, &mut radiance, &mut shadow, &mut skipped);
-            let grouped = grouped_order(&shadow);
-            let by_light = by_light_order(&shadow);
-            let adaptive = adaptive_order(&shadow);
-            let pixel_order = (0..shadow.len() as u32).collect();
-            (TileRays { tile: *tile, camera, shadow, grouped, by_light, adaptive, pixel_order }, skipped)
-        })
-        .collect();
+    let prepared = raylit_systems::render::prepare_frame::prepare_frame(world, &mut cache, settings, &mut |_| {})?;
+    let prepared_tiles: Vec<(TileRays, SkipCounters)> = {
+        let plan = FramePlan::new(&cache.scene, &prepared.scene.lights, &prepared.view, settings);
+        let opts = plan.shade_options();
+        let scene = &cache.scene;
+        tiles(settings.width, settings.height, settings.tile_size)
+            .par_iter()
+            .with_max_len(1)
+            .map(|tile| {
+                let mut camera = RayBatch::default();
+                plan.camera_rays(tile, 0, &mut camera);
+                let hits: Vec<Hit> = camera.rays.iter().map(|r| scene.intersect(r, &mut TraversalCounts::default())).collect();
+                let mut radiance = vec![glam::Vec3::ZERO; tile.pixel_count()];
+                let mut shadow = ShadowRays::default();
+                let mut skipped = SkipCounters::default();
+                plan.shade(&opts, &camera, &hits, 1.0, &mut radiance, &mut shadow, &mut skipped);
+                let grouped = grouped_order(&shadow);
+                let by_light = by_light_order(&shadow);
+                let adaptive = adaptive_order(&shadow);
+                let pixel_order = (0..shadow.len() as u32).collect();
+                (TileRays { tile: *tile, camera, shadow, grouped, by_light, adaptive, pixel_order }, skipped)
+            })
+            .collect()
+    };
     let mut skipped = SkipCounters::default();
-    let mut out = Vec::with_capacity(prepared.len());
-    for (t, s) in prepared {
+    let mut out = Vec::with_capacity(prepared_tiles.len());
+    for (t, s) in prepared_tiles {
         skipped += s;
         out.push(t);
     }
-    Ok(FrameRays { cache, world_origin: view.world_origin, tiles: out, build_time, skipped })
+    let build_time = prepared.scene.build_time;
+    Ok(FrameRays { cache, world_origin: prepared.view.world_origin, tiles: out, build_time, skipped })
 }
 
 /// CPU time the calling thread has used so far (`CLOCK_THREAD_CPUTIME_ID`): unlike wall time it does

@@ -27,11 +27,10 @@ use hecs::World;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use raylit_systems::build_bvh::build_bvh;
 use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
 use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
-use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::render::prepare_frame::{prepare_scene, update_transforms};
 use raylit_systems::ray::{Hit, Ray};
 use raylit_systems::reference::ReferenceGeometry;
 use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
@@ -441,9 +440,10 @@ fn profile_here(
 ) -> RaysReport {
     let isa = options.isa.unwrap_or_else(Isa::detect).or_detected();
     let tuning = options.tuning;
-    propagate_transforms(world);
+    // The frame's stages up to the BVH, in the file's coordinates (render space = world space).
+    update_transforms(world, &mut |_| {});
     let mut cache = BvhCache::new(preset);
-    build_bvh(world, DVec3::ZERO, &mut cache);
+    prepare_scene(world, DVec3::ZERO, &mut cache);
     let scene = &cache.scene;
     let ray_count = slots.ray_count();
     let paths = [None, Some(isa)];

@@ -132,7 +132,7 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
     //    archetypes in hash-map order, so gather_lights's order varies from run to run), hence 1e-6
     //    relative (a couple of ulps) rather than bit equality.
     propagate_transforms::propagate_transforms(&mut world);
-    let (lo, hi) = schedule::world_bounds(&world).unwrap();
+    let (lo, hi) = raylit_systems::render::prepare_frame::world_bounds(&world).unwrap();
     let origin = (lo + hi) * 0.5;
     let lights = gather_lights::gather_lights(&world, origin);
     let mut cache = BvhCache::default();
@@ -165,7 +165,8 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
             let mut shadow = frame::ShadowRays::default();
             let mut skipped = frame::SkipCounters::default();
             let to_eye = Vec3::Y;
-            shade_hits::emit_light_rays(&lights, Falloff::InverseSquare, 0.0, &sp, &r, to_eye, material.has_specular(), 1.0, 0, &mut shadow, &mut skipped);
+            let opts = shade_hits::ShadeOptions::new(Falloff::InverseSquare, Vec3::ZERO);
+            shade_hits::light_point(&lights, &opts, &sp, &r, material.has_specular().then_some(to_eye), 1.0, 0, &mut shadow, &mut skipped);
             let mut counts = frame::TraversalCounts64::default();
             in_shadow += trace_shadow_rays::trace_shadow_rays(scene, &mut shadow, ShadowOrder::Pixel, TracePath::Single, &mut radiance, None, &mut counts, &mut Default::default());
             let (a, b) = (map.get(x, y), radiance[0]);

@@ -4,9 +4,10 @@
 //! load_gltf ──▶ World ──(load_animations)──▶ AnimationSet (clips) + Deformation components
 //! each frame at time t (seconds), in this order (render_animated_frame):
 //!   animate(clip, t)      ──▶ Transform, MorphWeights of the animated nodes
-//!   propagate_transforms  ──▶ WorldTransform (joints included)
-//!   deform_meshes         ──▶ Mesh of every skinned / morphed entity (a new Arc only when its inputs changed)
-//!   render_frame          ──▶ BVH update (refit for deformed meshes, TLAS only for moved instances), trace
+//!   render_frame_with     the frame schedule (raylit_systems::render::schedule):
+//!     propagate_transforms  ──▶ WorldTransform (joints included)
+//!     deform_meshes         ──▶ Mesh of every skinned / morphed entity (a new Arc only when its inputs changed)
+//!     view, lights, BVH update (refit for deformed meshes, TLAS only for moved instances), tiles, film
 //! ```
 //!
 //! Skinned primitives are detached from their node (the glTF spec ignores the skinned mesh node's
@@ -36,8 +37,7 @@ use std::time::{Duration, Instant};
 use hecs::{Entity, World};
 use raylit_systems::build_bvh::{BuildCounters, BvhCache};
 use raylit_systems::glam::{Quat, Vec3};
-use raylit_systems::propagate_transforms::propagate_transforms;
-use raylit_systems::{render_frame, FrameOutput, RenderError, RenderSettings, Transform};
+use raylit_systems::{render_frame_with, FrameOutput, RenderError, RenderSettings, Transform};
 
 pub use deform::{deform_meshes, DeformStats, Deformation};
 pub use import::{load_animations, load_animations_slice};
@@ -219,13 +219,13 @@ pub fn animate(world: &mut World, clip: &Clip, t: f32) -> usize {
 /// Where the time of an animated frame went (wall time).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct AnimatedFrameTimes {
-    /// Sampling the clip and propagating transforms.
+    /// Sampling the clip (writing the animated nodes' Transform and MorphWeights).
     pub animation: Duration,
     /// Skinning and morphing.
     pub deform: Duration,
     /// BVH build / refit / reuse (`BvhCache::last_build_time`).
     pub bvh: Duration,
-    /// The rest of `render_frame`: lights, camera rays, shading, shadow rays, film.
+    /// The rest of the frame: transforms, view, lights, camera rays, shading, shadow rays, film.
     pub trace: Duration,
 }
 
@@ -240,8 +240,9 @@ pub struct AnimatedFrameStats {
     pub counters: BuildCounters,
 }
 
-/// The animated frame schedule (the one place that knows its order): [`animate`] → `propagate_transforms`
-/// → [`deform_meshes`] → `render_frame` (which propagates again, a no-op by then, and updates the BVH).
+/// One animated frame: [`animate`] samples the clip at `t`, then the frame schedule runs
+/// (`render_frame_with`), with [`deform_meshes`] as its after-transforms step, so that transforms
+/// are propagated once and skins read this frame's joints.
 /// `clip` `None`: nothing is animated (skins and morphs still deform to their rest inputs).
 pub fn render_animated_frame(
     world: &mut World,
@@ -256,18 +257,24 @@ pub fn render_animated_frame(
         Some(clip) => animate(world, clip, t),
         None => 0,
     };
-    propagate_transforms(world);
-    let t_deform = Instant::now();
-    let deform = deform_meshes(world);
+    let sampled = start.elapsed();
+    // The frame schedule propagates transforms, then calls this before anything reads meshes.
+    let mut deform = DeformStats::default();
+    let mut deform_time = Duration::ZERO;
+    let mut deform_step = |world: &mut World| {
+        let t = Instant::now();
+        deform = deform_meshes(world);
+        deform_time = t.elapsed();
+    };
     let t_render = Instant::now();
-    let frame = render_frame(world, cache, settings)?;
+    let frame = render_frame_with(world, cache, settings, &mut deform_step)?;
     let render = t_render.elapsed();
     let bvh = cache.last_build_time;
     let times = AnimatedFrameTimes {
-        animation: t_deform - start,
-        deform: t_render - t_deform,
+        animation: sampled,
+        deform: deform_time,
         bvh,
-        trace: render.saturating_sub(bvh),
+        trace: render.saturating_sub(bvh + deform_time),
     };
     Ok((
         frame,

@@ -1,5 +1,5 @@
 //! Lights a batch of surface points exactly as the renderer shades a hit, minus the view-dependent
-//! specular term: `emit_light_rays` (the renderer's per-light loop) pushes one shadow ray per light into
+//! specular term: `light_point` (the renderer's per-light loop) pushes one shadow ray per light into
 //! a [`ShadowRays`] stream, ambient-occlusion rays join the same stream, and `trace_shadow_rays` (the
 //! renderer's shadow tracer, grouped by light / octant / Morton order of the origins) adds every
 //! unblocked contribution in stream order.
@@ -13,7 +13,7 @@ use glam::Vec3;
 use raylit_systems::bvh::SceneBvh;
 use raylit_systems::frame::{PacketStats, ShadowRays, SkipCounters, TraversalCounts64};
 use raylit_systems::lights::LightSet;
-use raylit_systems::shade_hits::{emit_light_rays, reflectances, Reflectances};
+use raylit_systems::shade_hits::{light_point, reflectances, Reflectances, ShadeOptions};
 use raylit_systems::surface::{offset_ray_origin, SurfacePoint};
 use raylit_systems::trace_shadow_rays::trace_shadow_rays;
 use raylit_systems::{Falloff, ShadowOrder, TracePath};
@@ -68,6 +68,7 @@ impl Context<'_> {
         let mut shadow = ShadowRays::default();
         let mut skipped = SkipCounters::default();
         let ao_light = self.lights.lights.len() as u32;
+        let opts = ShadeOptions::new(self.falloff, Vec3::ZERO);
         for (i, p) in points.iter().enumerate() {
             let (r, direct) = match self.kind {
                 BakeKind::Irradiance => (UNIT, true),
@@ -93,8 +94,8 @@ impl Context<'_> {
                 }
             }
             if direct {
-                // No specular: the bake is view-independent (`to_eye` is not read).
-                emit_light_rays(self.lights, self.falloff, 0.0, &p.s, &r, Vec3::ZERO, false, 1.0, i as u32, &mut shadow, &mut skipped);
+                // No eye: the bake is view-independent (no specular).
+                light_point(self.lights, &opts, &p.s, &r, None, 1.0, i as u32, &mut shadow, &mut skipped);
             }
         }
         let mut counts = TraversalCounts64::default();

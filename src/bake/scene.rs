@@ -1,5 +1,5 @@
 //! The scene a bake traces: world transforms computed without touching the caller's World, a scratch
-//! World holding only what `gather_lights` and `build_bvh` read (same entity handles, so the caller's
+//! World holding only what the frame's `prepare_scene` stage reads (same entity handles, so the caller's
 //! [`BvhCache`] keeps matching), and the list of entities to bake.
 
 use std::collections::HashMap;
@@ -7,12 +7,10 @@ use std::sync::Arc;
 
 use glam::DVec3;
 use hecs::{Entity, EntityBuilder, World};
-use raylit_systems::build_bvh::build_bvh;
 use raylit_systems::bvh::SceneBvh;
-use raylit_systems::gather_lights::gather_lights;
 use raylit_systems::lights::LightSet;
 use raylit_systems::propagate_transforms::compute_world_transforms;
-use raylit_systems::schedule::world_bounds;
+use raylit_systems::render::prepare_frame::{prepare_scene, world_bounds};
 use raylit_systems::{
     AmbientLight, BvhCache, DirectionalLight, Material, Mesh, Name, Parent, PointLight, SpotLight, WorldTransform,
 };
@@ -103,9 +101,8 @@ pub(crate) fn prepare<'c>(world: &World, settings: &BakeSettings, cache: &'c mut
 
     // Render space is centred on the meshes' bounds (the renderer centres it on the camera).
     let origin = world_bounds(&scratch).map(|(lo, hi)| (lo + hi) * 0.5).unwrap_or(DVec3::ZERO);
-    let lights = gather_lights(&scratch, origin);
     cache.preset = settings.build_preset;
-    build_bvh(&scratch, origin, cache);
+    let lights = prepare_scene(&scratch, origin, cache).lights;
 
     let by_entity: HashMap<Entity, usize> =
         cache.scene.instances.iter().enumerate().map(|(i, inst)| (inst.entity, i)).collect();

@@ -73,7 +73,7 @@ fn check_rays(scene: &SceneBvh, rays: &[Ray], what: &str) -> usize {
 fn camera_rays(world: &mut hecs::World, w: u32, h: u32) -> Vec<Ray> {
     let settings = RenderSettings { width: w, height: h, ..Default::default() };
     propagate_transforms(world);
-    let view = schedule::resolve_view(world, &settings).unwrap();
+    let view = raylit_systems::render::prepare_frame::resolve_view(world, &settings).unwrap();
     let mut out = Vec::new();
     for by in (0..h).step_by(4) {
         for bx in (0..w).step_by(4) {

@@ -75,26 +75,10 @@ pub const LEAF_PRIMITIVES: u32 = 16;
 /// The cost of a node step in obvhs's leaf-collapse SAH, in units of one triangle test (obvhs's
 /// presets: 3.0; a leaf is merged with its sibling when `A(parent)·(n − cost) ≤ Σ A(child)·n(child)`).
 ///
-/// raylit never tests a triangle alone: its kernels take a leaf's triangles four at a time (one
-/// `Triangle4` block per test, eight with the single-ray AVX2 leaf pairs, 4 × K / 4 with the packets'
-/// grouped tests), while a node step costs a dependent load and a box test per child, so a triangle
-/// test is cheaper beside a node step than obvhs's cost assumes, and larger leaves pay. Measured with
-/// `profile-rays` on raylit's dumped frame rays (1 thread, best of two rounds of three, every
-/// configuration side by side in each round; single / packet Mrays/s, obvhs's (8, 3.0) against
-/// (16, 6.0)):
-/// - slivers shadow rays 0.77 / 1.48 → 0.87 / 1.61 (nodes per ray 77.6 → 58.4, triangle tests
-///   167 → 254), primary 0.83 / 1.95 → 0.94 / 2.11;
-/// - spheres1m shadow 3.28 / 7.79 → 3.58 / 8.30, primary 3.91 / 8.46 → 4.11 / 8.78;
-/// - spheres100k within noise (primary 5.13 / 14.61 → 5.22 / 14.55, shadow 4.63 / 14.93 → 4.71 / 15.35);
-/// - `raylit profile` on five glTF scenes (the built-in default, FlightHelmet, DamagedHelmet, the
-///   Stanford bunny, LightsPunctualLamp): every figure within noise (−6 % to +9 %, no sign that
-///   holds across rounds); BVH build time unchanged.
-///
-/// Also measured: (24, 8.0) and (32, 8.0) were no faster than (16, 6.0), (12, 4.0) was between, and
-/// (24, 12.0) was 16 % slower on slivers shadow rays (one round); smaller costs (2.0, 1.5, 1.0) were 9–35 % slower on
-/// slivers. A collapse of raylit's own that counts blocks of four in its SAH (a leaf of n triangles
-/// costs ⌈n / 4⌉ block tests), from obvhs leaves of one triangle, measured the same as (16, 6.0) but
-/// built 35 % slower (obvhs's reinsertion then works on a tree twice the size), so it was dropped.
+/// raylit never tests a triangle alone (four at a time per `Triangle4` block, eight with the
+/// single-ray AVX2 leaf pairs), so a node step costs more beside a triangle test than obvhs's SAH
+/// assumes, and larger leaves pay: measured against obvhs's (8, 3.0) and other settings in
+/// docs/design-notes.md, "Leaf size and leaf-collapse cost".
 pub const LEAF_TRAVERSAL_COST: f32 = 6.0;
 
 fn raylit_leaves(params: BvhBuildParams) -> BvhBuildParams {

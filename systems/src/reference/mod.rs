@@ -35,11 +35,11 @@ use rayon::prelude::*;
 use crate::scene::components::*;
 use crate::render::tiles::sample_offset;
 use crate::settings::RenderSettings;
-use crate::scene::propagate_transforms::propagate_transforms;
-use crate::render::schedule::{world_bounds, RenderError};
+use crate::render::prepare_frame::{frame_camera, update_transforms};
+use crate::render::schedule::RenderError;
 use crate::shade::shade_hits::SHADOW_RAY_SHORTENING;
 use crate::shade::texture::wrap_index;
-use crate::render::view::{auto_frame, find_camera};
+use crate::render::view::camera_axes;
 
 /// A linear-light f64 image (rows top to bottom).
 #[derive(Clone, Debug, PartialEq)]
@@ -155,13 +155,6 @@ struct Found {
     triangle: u32,
     /// Barycentric weights of vertices 0, 1, 2.
     w: [f64; 3],
-}
-
-fn orthonormal_camera_axes(m: DMat3) -> DMat3 {
-    // Same construction as the fast path's View (z from the camera's z axis, x ⟂ y_axis), in f64.
-    let z = m.z_axis.normalize_or(DVec3::Z);
-    let x = m.y_axis.cross(z).normalize_or(DVec3::X);
-    DMat3::from_cols(x, z.cross(x), z)
 }
 
 fn gather(world: &World, origin: DVec3) -> RefScene {
@@ -551,17 +544,10 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
     if width == 0 || height == 0 {
         return Err(RenderError::EmptyImage.into());
     }
-    propagate_transforms(world);
-    let found = find_camera(world, settings.camera).map_err(|_| RenderError::NotACamera)?;
-    let (camera, world_from_camera) = match found {
-        Some(c) => c,
-        None => {
-            let (lo, hi) = world_bounds(world).unwrap_or((DVec3::splat(-1.0), DVec3::splat(1.0)));
-            auto_frame(lo, hi, width as f64 / height as f64)
-        }
-    };
+    update_transforms(world, &mut |_| {});
+    let (camera, world_from_camera) = frame_camera(world, settings)?;
     let origin = world_from_camera.translation;
-    let render_from_camera = orthonormal_camera_axes(world_from_camera.matrix3);
+    let render_from_camera = camera_axes(world_from_camera.matrix3);
     let scene = gather(world, origin);
     let spp = settings.spp.max(1);
     let estimated = (width as u64 * height as u64 * spp as u64).saturating_mul(scene.triangle_count.max(1)).saturating_mul(1 + scene.lights.len() as u64);

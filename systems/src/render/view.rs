@@ -23,7 +23,7 @@ impl View {
     /// A view through `camera` placed at `world_from_camera` (scale and shear are removed).
     pub fn new(camera: Camera, world_from_camera: &DAffine3, width: u32, height: u32) -> Self {
         let m = world_from_camera.matrix3;
-        let rot = orthonormalize(m);
+        let rot = camera_axes(m);
         Self { world_origin: world_from_camera.translation, render_from_camera: rot.as_mat3(), camera, width, height }
     }
 
@@ -54,7 +54,9 @@ impl View {
     }
 }
 
-fn orthonormalize(m: DMat3) -> DMat3 {
+/// The orthonormal camera axes of a camera placed by `m` (its scale and shear removed): z from the
+/// camera's z axis, x perpendicular to its y axis. In f64; the f64 reference uses it as it is.
+pub fn camera_axes(m: DMat3) -> DMat3 {
     let z = m.z_axis.normalize_or(DVec3::Z);
     let x = m.y_axis.cross(z).normalize_or(DVec3::X);
     let y = z.cross(x);

@@ -16,6 +16,7 @@ use glam::{Vec3, Vec4Swizzles};
 use crate::accel::bvh::SceneBvh;
 use crate::scene::components::{Falloff, Filter, Material};
 use crate::accel::streams::{RayBatch, ShadowRays};
+use crate::settings::RenderSettings;
 use crate::stats::SkipCounters;
 use crate::scene::lights::{Incident, LightSet};
 use crate::accel::ray::Hit;
@@ -81,7 +82,7 @@ pub fn direct_term(r: &Reflectances, n: Vec3, to_light: Vec3, to_eye: Vec3, l: V
     Some(l * term)
 }
 
-/// The options of [`shade_hits_with`] beyond the lights and the scene.
+/// The options of [`shade_hits`] and [`light_point`] beyond the lights and the scene.
 #[derive(Clone, Copy, Debug)]
 pub struct ShadeOptions<'a> {
     pub falloff: Falloff,
@@ -95,31 +96,26 @@ pub struct ShadeOptions<'a> {
     pub needs: &'a [AttributeNeeds],
 }
 
-impl ShadeOptions<'_> {
+impl<'a> ShadeOptions<'a> {
+    /// Options with every choice at its default: no filter override, no light culling, every
+    /// attribute interpolated.
     pub fn new(falloff: Falloff, background: Vec3) -> Self {
         Self { falloff, background, texture_filter: None, light_cull_threshold: 0.0, needs: &[] }
+    }
+
+    /// The options a frame rendered with `settings` shades with; `needs` per instance (empty: all).
+    pub fn from_settings(settings: &RenderSettings, needs: &'a [AttributeNeeds]) -> Self {
+        Self {
+            falloff: settings.falloff,
+            background: settings.background,
+            texture_filter: settings.texture_filter,
+            light_cull_threshold: settings.light_cull_threshold,
+            needs,
+        }
     }
 }
 
 /// Shades every hit of the batch; `weight` is the sample's share of its pixel (1/spp).
-#[allow(clippy::too_many_arguments)]
-pub fn shade_hits(
-    scene: &SceneBvh,
-    lights: &LightSet,
-    falloff: Falloff,
-    background: Vec3,
-    batch: &RayBatch,
-    hits: &[Hit],
-    weight: f32,
-    radiance: &mut [Vec3],
-    shadow: &mut ShadowRays,
-    skipped: &mut SkipCounters,
-) {
-    let opts = ShadeOptions::new(falloff, background);
-    shade_hits_with(scene, lights, &opts, batch, hits, weight, radiance, shadow, skipped);
-}
-
-/// [`shade_hits`] with the full set of options.
 ///
 /// Robustness (audited): every value written is finite or left out. A hit on a degenerate surface
 /// gets the normals `surface_point` documents; a light exactly at the shaded point delivers nothing
@@ -129,7 +125,7 @@ pub fn shade_hits(
 /// the surface under inverse-square falloff) or are NaN (a NaN material value) are dropped and counted
 /// as `zero_contribution`; non-finite ambient/emitted sums become 0 in `resolve_film`.
 #[allow(clippy::too_many_arguments)]
-pub fn shade_hits_with(
+pub fn shade_hits(
     scene: &SceneBvh,
     lights: &LightSet,
     opts: &ShadeOptions,
@@ -159,8 +155,8 @@ pub fn shade_hits_with(
             skipped.no_direct_term += lights.lights.len() as u64;
             continue;
         }
-        let has_specular = material.has_specular();
-        emit_light_rays(lights, opts.falloff, opts.light_cull_threshold, &s, &r, to_eye, has_specular, weight, pixel, shadow, skipped);
+        let eye = material.has_specular().then_some(to_eye);
+        light_point(lights, opts, &s, &r, eye, weight, pixel, shadow, skipped);
     }
 }
 
@@ -174,25 +170,28 @@ pub fn shadow_ray_segment(s: &SurfacePoint, inc: &Incident) -> (Vec3, f32) {
     (origin, t_max)
 }
 
-/// The per-light half of shading one surface point: for each light that reaches `s` and faces it,
-/// pushes a shadow ray carrying `weight · direct_term` (see [`direct_term`]) for `pixel`, unless the
-/// term is below `cull_threshold`. Shared by
-/// [`shade_hits`] and the lightmap baker, so both see the same lights through the same shadow rays.
+/// The per-light half of shading one surface point, shared by [`shade_hits`] and the lightmap baker
+/// so that both see the same lights through the same shadow rays: for each light that reaches `s`
+/// and faces it, pushes a shadow ray carrying `weight · direct_term` (see [`direct_term`]) for
+/// `pixel`, unless the term is below `opts.light_cull_threshold`. `to_eye` is the unit direction to
+/// the eye for view-dependent shading (specular included), `None` for view-independent lighting
+/// (no specular: what a bake stores).
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub fn emit_light_rays(
+pub fn light_point(
     lights: &LightSet,
-    falloff: Falloff,
-    cull_threshold: f32,
+    opts: &ShadeOptions,
     s: &SurfacePoint,
     r: &Reflectances,
-    to_eye: Vec3,
-    has_specular: bool,
+    to_eye: Option<Vec3>,
     weight: f32,
     pixel: u32,
     shadow: &mut ShadowRays,
     skipped: &mut SkipCounters,
 ) {
+    let has_specular = to_eye.is_some();
+    let to_eye = to_eye.unwrap_or(Vec3::ZERO);
+    let (falloff, cull_threshold) = (opts.falloff, opts.light_cull_threshold);
     for (j, light) in lights.lights.iter().enumerate() {
         let Some(inc) = light.incident(s.p, falloff) else {
             skipped.out_of_range += 1;

@@ -14,36 +14,7 @@ use hecs::World;
 use crate::scene::components::{Camera, Material, Mesh, MeshData, PointLight, Projection, Transform};
 use crate::testing::shapes;
 
-/// A small deterministic generator (SplitMix64; Steele, Lea & Flood, OOPSLA 2014).
-#[derive(Clone, Debug)]
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `[0, 1)`.
-    pub fn f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.f32()
-    }
-    /// A uniformly distributed unit vector.
-    pub fn unit(&mut self) -> Vec3 {
-        loop {
-            let v = Vec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
-            let l = v.length_squared();
-            if l > 1e-4 && l <= 1.0 {
-                return v / l.sqrt();
-            }
-        }
-    }
-}
+pub use crate::testing::rng::Rng;
 
 /// A unit icosphere with `20·4^level` triangles (shared vertices, outward winding): [`shapes::icosphere`].
 pub fn icosphere(level: u32) -> MeshData {

@@ -46,19 +46,8 @@ pub fn first_lanes(n: usize) -> Mask {
 /// Below this many active lanes, a packet hands its remaining lanes to the single-ray traversal for the
 /// rest of the subtree (Embree's hybrid traversal does the same).
 ///
-/// Re-measured on the 4-wide BVH with `raylit profile S.glb --threads 1 --repeat 3 --fallback-below N`
-/// (AVX-512 K = 16, 1024×768, peers' scenes; packet Mrays/s, primary / shadow; shared 2-core Xeon,
-/// rounds ±5 %):
-///
-/// | fallback below | 1 (never) | 2 | 3 | 4 | 6 |
-/// |---|---:|---:|---:|---:|---:|
-/// | spheres1m | 7.69 / 5.48 | 7.68 / 6.58 | 7.29 / 6.36 | 6.80 / 6.20 | 6.41 / 5.68 |
-/// | slivers | 1.38 / 1.25 | 1.44 / 1.23 | 1.22 / 1.11 | 1.35 / 1.06 | 0.89 / 0.87 |
-///
-/// 2 is the best or within noise of it on both, as it was on the binary tree before (criterion, 320×240:
-/// 5.91 against 5.09 never / 4.12 at 4 lanes on 48k-triangle spheres, 1.28 against 1.21 / 0.99 on slivers).
-/// Also tried: a higher threshold at leaves only (single rays test 4 triangles at once there), 3–6
-/// lanes: 2–12 % slower on both scenes, since each single-ray walk re-derives its ray's set-up.
+/// 2 lanes is the fastest threshold measured on the peers' sphere and sliver scenes, and a higher
+/// threshold at leaves only was slower: docs/design-notes.md, "Packet fallback threshold".
 pub const FALLBACK_LANES: u32 = 2;
 
 /// The packet tracer's two trade-offs between packet work and other work, which `raylit profile` can
