@@ -99,7 +99,7 @@ pub fn plane(half: f32, n: u32, colors: bool) -> MeshData {
 /// A procedural checkerboard texture, `n`×`n` texels of two colours.
 pub fn checker(n: u32) -> Arc<Texture> {
     let texels = (0..n * n)
-        .map(|i| if (i % n + i / n) % 2 == 0 { Vec4::new(0.9, 0.85, 0.2, 1.0) } else { Vec4::new(0.1, 0.3, 0.8, 1.0) })
+        .map(|i| if (i % n + i / n).is_multiple_of(2) { Vec4::new(0.9, 0.85, 0.2, 1.0) } else { Vec4::new(0.1, 0.3, 0.8, 1.0) })
         .collect();
     Arc::new(Texture { width: n, height: n, texels })
 }

@@ -100,7 +100,7 @@ impl WideNode {
     /// The row at float offset `at` ([`WideNode::plane_offsets`]).
     #[inline(always)]
     pub fn row(&self, at: usize) -> &[f32; N] {
-        debug_assert!(at % N == 0 && at < 6 * N);
+        debug_assert!(at.is_multiple_of(N) && at < 6 * N);
         // SAFETY: `WideNode` is `repr(C)` and starts with `lo` and `hi`, 6 rows of N floats with no
         // padding between them, and `at` is the offset of one of those rows.
         unsafe { &*((self as *const WideNode as *const f32).add(at) as *const [f32; N]) }

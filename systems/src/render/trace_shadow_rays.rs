@@ -189,6 +189,16 @@ pub fn by_light_order(rays: &ShadowRays) -> Vec<u32> {
     order
 }
 
+/// Spreads the low 10 bits of `v` to every third bit.
+fn morton3(v: u32) -> u32 {
+    let mut x = v & 0x3ff;
+    x = (x | (x << 16)) & 0x030000ff;
+    x = (x | (x << 8)) & 0x0300f00f;
+    x = (x | (x << 4)) & 0x030c30c3;
+    x = (x | (x << 2)) & 0x09249249;
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,7 +212,7 @@ mod tests {
                 x ^= x >> 7;
                 x ^= x << 17;
                 // Few distinct keys, so ties are common.
-                (x % 97) << 33 | (x >> 40) % 3
+                ((x % 97) << 33) | ((x >> 40) % 3)
             })
             .collect();
         let mut expected: Vec<(u64, u32)> = keys.iter().enumerate().map(|(i, &k)| (k, i as u32)).collect();
@@ -212,14 +222,4 @@ mod tests {
         assert_eq!(radix_order(&[]), Vec::<u32>::new());
         assert_eq!(radix_order(&[0, 0, 0]), vec![0, 1, 2]);
     }
-}
-
-/// Spreads the low 10 bits of `v` to every third bit.
-fn morton3(v: u32) -> u32 {
-    let mut x = v & 0x3ff;
-    x = (x | (x << 16)) & 0x030000ff;
-    x = (x | (x << 8)) & 0x0300f00f;
-    x = (x | (x << 4)) & 0x030c30c3;
-    x = (x | (x << 2)) & 0x09249249;
-    x
 }

@@ -138,7 +138,7 @@ impl MeshData {
     /// Checks the invariants the tracer relies on (index range, attribute lengths).
     pub fn validate(&self) -> Result<(), MeshError> {
         let n = self.positions.len();
-        if self.indices.len() % 3 != 0 {
+        if !self.indices.len().is_multiple_of(3) {
             return Err(MeshError::IndexCountNotMultipleOfThree(self.indices.len()));
         }
         if let Some(&index) = self.indices.iter().find(|&&i| i as usize >= n) {

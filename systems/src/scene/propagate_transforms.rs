@@ -78,7 +78,7 @@ pub fn compute_world_transforms(world: &World) -> (HashMap<Entity, DAffine3>, us
             }
         }
         for &e in chain.iter().rev() {
-            base = base * local[&e].0;
+            base *= local[&e].0;
             done.insert(e, base);
         }
     }

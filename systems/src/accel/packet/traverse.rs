@@ -448,7 +448,7 @@ unsafe fn leaf_triangles<B: Backend<K>, const K: usize, const COUNT: bool, const
     let mut limit = B::load(t_max);
     let per_group = K / 4;
     let uniform = match rays.axes {
-        simd::Axes::Uniform(k) if K >= 8 && K % 4 == 0 && tr.tuning.grouped_leaves => Some(k),
+        simd::Axes::Uniform(k) if K >= 8 && K.is_multiple_of(4) && tr.tuning.grouped_leaves => Some(k),
         _ => None,
     };
     for (b, valid) in leaf.blocks() {

@@ -853,7 +853,7 @@ mod tests {
                 }
                 assert_eq!(out, out_s);
             }
-            if round % 4 == 0 && K % 4 == 0 && mask != 0 {
+            if round % 4 == 0 && K.is_multiple_of(4) && mask != 0 {
                 check_grouped::<B, K>(&mut rng, &p.triangles, &ps.triangles, &tr, t_max, mask);
             }
         }
