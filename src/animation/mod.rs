@@ -26,7 +26,6 @@
 //! ```
 
 mod deform;
-mod import;
 pub mod morph;
 pub mod sample;
 pub mod skin;
@@ -40,7 +39,7 @@ use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::{render_frame, FrameOutput, RenderError, RenderSettings, Transform};
 
 pub use deform::{deform_meshes, DeformStats, Deformation};
-pub use import::{load_animations, load_animations_slice};
+pub use crate::import::animation::{load_animations, load_animations_slice};
 pub use morph::MorphTargets;
 pub use sample::{Interpolation, Sampler};
 pub use skin::{Skin, SkinBinding};

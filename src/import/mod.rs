@@ -11,6 +11,7 @@
 //! crate (which panics on a few malformed files) runs under `catch_unwind`.
 
 pub(crate) mod accessors;
+pub(crate) mod animation;
 mod error;
 mod lights;
 mod material;

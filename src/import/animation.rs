@@ -13,8 +13,8 @@
 //! - an entity (with its `Transform` and `Parent` chain) for each skin joint that is not in the
 //!   loaded scene, so that it can be animated and propagated like the others.
 //!
-//! Every accessor is type- and bounds-checked (`crate::import::accessors::check`) before it is read;
-//! normalised-integer rotations and weights are decoded with the spec's formulas ([`super::sample`]).
+//! Every accessor is type- and bounds-checked (`super::accessors::check`) before it is read;
+//! normalised-integer rotations and weights are decoded with the spec's formulas ([`crate::animation::sample`]).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -26,12 +26,12 @@ use hecs::Entity;
 use raylit_systems::glam::{DAffine3, DMat4, Vec3};
 use raylit_systems::{DeformingMesh, Mesh, Name, Parent, Transform};
 
-use super::morph::MorphTargets;
-use super::sample::{decode_i16, decode_i8, decode_u16, decode_u8, Interpolation, Sampler};
-use super::skin::{normalise_weights, Skin, SkinBinding};
-use super::{AnimationError, AnimationSet, Channel, Clip, Deformation, MorphWeights, Property};
-use crate::import::accessors::{buffer_bytes, check};
-use crate::import::{catch_quietly, read_document, ImportError, LoadedScene};
+use super::accessors::{buffer_bytes, check};
+use super::{catch_quietly, read_document, ImportError, LoadedScene};
+use crate::animation::morph::MorphTargets;
+use crate::animation::sample::{decode_i16, decode_i8, decode_u16, decode_u8, Interpolation, Sampler};
+use crate::animation::skin::{normalise_weights, Skin, SkinBinding};
+use crate::animation::{AnimationError, AnimationSet, Channel, Clip, Deformation, MorphWeights, Property};
 use crate::scene::{DEFAULT_SCENE_GLB, DEFAULT_SCENE_NAME};
 
 const TIME: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Scalar)];
@@ -226,7 +226,7 @@ impl Reader<'_> {
         }
         for &n in chain.iter().rev() {
             let gltf_node = self.document.nodes().nth(n)?;
-            let (transform, _) = crate::import::transform::node_transform(gltf_node.transform());
+            let (transform, _) = super::transform::node_transform(gltf_node.transform());
             let mut builder = hecs::EntityBuilder::new();
             builder.add(transform);
             if let Some(p) = parent_entity {
@@ -371,7 +371,7 @@ impl Reader<'_> {
     ) -> Result<MorphTargets, AnimationError> {
         let invalid = |problem: String| AnimationError::InvalidMorph {
             file: self.file.to_string(),
-            mesh: crate::import::mesh_display_name(mesh),
+            mesh: super::mesh_display_name(mesh),
             primitive: primitive.index(),
             problem,
         };
@@ -426,7 +426,7 @@ impl Reader<'_> {
                 Some(w) => {
                     return Err(AnimationError::InvalidMorph {
                         file: self.file.to_string(),
-                        mesh: crate::import::mesh_display_name(&mesh),
+                        mesh: super::mesh_display_name(&mesh),
                         primitive: primitive_index,
                         problem: format!("{} default weights (or a non-finite one) for {count} targets", w.len()),
                     })
