@@ -76,6 +76,8 @@ use hecs::{Entity, World};
 use rayon::prelude::*;
 use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError, ShadowOrder, TracePath};
 
+use crate::import::SourcePrimitive;
+
 pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport};
 pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, WriteOptions};
 pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
@@ -273,15 +275,6 @@ impl std::ops::AddAssign for BakeStats {
         self.seconds += o.seconds;
         self.shadow_seconds += o.shadow_seconds;
     }
-}
-
-/// A glTF (node, primitive) an entity was imported from; lets [`write_vertex_colors_gltf`] find the
-/// primitive to write `COLOR_0` into. An importer attaches it to each primitive entity; without it the
-/// writer matches names (see [`write_vertex_colors_gltf`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub struct SourcePrimitive {
-    pub node: usize,
-    pub primitive: usize,
 }
 
 /// One baked entity.

@@ -17,7 +17,8 @@ use raylit_systems::{
     AmbientLight, BvhCache, DirectionalLight, Material, Mesh, Name, Parent, PointLight, SpotLight, WorldTransform,
 };
 
-use super::{BakeError, BakeSettings, BakeWarning, SourcePrimitive};
+use super::{BakeError, BakeSettings, BakeWarning};
+use crate::import::SourcePrimitive;
 
 /// One entity to bake.
 #[derive(Clone, Debug)]

@@ -57,6 +57,15 @@ pub struct LoadedScene {
     pub primitive_entities: Vec<(usize, usize, hecs::Entity)>,
 }
 
+/// Component: the glTF (node, primitive) an entity was imported from. The importer attaches it to each
+/// primitive entity; [`crate::bake::write_vertex_colors_gltf`] uses it to find the primitive to write
+/// `COLOR_0` into (without it, that writer matches names).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct SourcePrimitive {
+    pub node: usize,
+    pub primitive: usize,
+}
+
 /// Loads a `.gltf` or `.glb` file; external buffers and images are resolved next to it.
 pub fn load_gltf(path: &Path, options: &LoadOptions) -> Result<LoadedScene, ImportError> {
     let file = path.display().to_string();
@@ -374,7 +383,7 @@ impl Importer<'_> {
                             Some((lo, hi)) => (lo.min(p), hi.max(p)),
                         });
                     }
-                    let source = crate::bake::SourcePrimitive { node: index, primitive: primitive.index() };
+                    let source = SourcePrimitive { node: index, primitive: primitive.index() };
                     let e = world.spawn((Transform::IDENTITY, Parent(entity), Mesh(data), material, source));
                     primitive_entities.push((index, primitive.index(), e));
                 }
