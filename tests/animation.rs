@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use raylit::animation::{animate, deform_meshes, load_animations, render_animated_frame, AnimationSet};
-use raylit::import::{load_gltf, LoadOptions, LoadedScene};
+use raylit::animation::{animate, deform_meshes, render_animated_frame, AnimationSet};
+use raylit::import::{load_animations, load_gltf, LoadOptions, LoadedScene};
 use raylit_systems::glam::{DMat4, DQuat, DVec3, Quat, Vec3};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::{BvhCache, Camera, Mesh, Projection, RenderSettings, Transform};
@@ -17,7 +17,7 @@ fn asset(relative: &str) -> PathBuf {
 fn load(relative: &str) -> (LoadedScene, AnimationSet) {
     let path = asset(relative);
     let mut scene = load_gltf(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{relative}: {e}"));
-    let set = load_animations(Some(&path), &mut scene).unwrap_or_else(|e| panic!("{relative}: {e}"));
+    let set = load_animations(&mut scene).unwrap_or_else(|e| panic!("{relative}: {e}"));
     (scene, set)
 }
 
@@ -664,7 +664,7 @@ fn run_frames(relative: Option<&str>, frames: u32) -> Vec<raylit_systems::build_
         Some(r) => load(r),
         None => {
             let mut s = raylit::scene::load_scene(None, &LoadOptions::default()).unwrap();
-            let set = load_animations(None, &mut s).unwrap();
+            let set = load_animations(&mut s).unwrap();
             (s, set)
         }
     };
@@ -767,5 +767,30 @@ fn refitted_frames_render_exactly_what_a_fresh_build_renders() {
             alone == sequential[f as usize],
             "frame {f} differs between a refitted and a fresh BVH"
         );
+    }
+}
+
+#[test]
+fn animations_are_read_from_the_import_not_from_the_file_again() {
+    // A copy of Fox (document, buffer, texture), deleted between the import and load_animations.
+    let dir = std::env::temp_dir().join(format!("raylit-animation-read-once-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for file in ["Fox.gltf", "Fox.bin", "Texture.png"] {
+        std::fs::copy(asset("Fox").join(file), dir.join(file)).unwrap();
+    }
+    let mut scene = load_gltf(&dir.join("Fox.gltf"), &LoadOptions::default()).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let set = load_animations(&mut scene).expect("animations from the document the import kept");
+    let (_, expected) = load("Fox/Fox.gltf");
+    assert_eq!(set.clips.len(), 3);
+    assert_eq!(set.clips.len(), expected.clips.len());
+    assert_eq!(set.deformed_entities, expected.deformed_entities);
+    assert!(set.deformed_entities > 0);
+    for (a, b) in set.clips.iter().zip(&expected.clips) {
+        assert_eq!((&a.name, a.duration, a.channels.len()), (&b.name, b.duration, b.channels.len()));
+        for (x, y) in a.channels.iter().zip(&b.channels) {
+            assert_eq!((x.node, x.property), (y.node, y.property));
+            assert_eq!((&x.sampler.times, &x.sampler.values), (&y.sampler.times, &y.sampler.values));
+        }
     }
 }

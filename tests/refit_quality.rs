@@ -9,8 +9,8 @@
 use std::path::Path;
 use std::time::Instant;
 
-use raylit::animation::{animate, deform_meshes, load_animations};
-use raylit::import::{load_gltf, LoadOptions};
+use raylit::animation::{animate, deform_meshes};
+use raylit::import::{load_animations, load_gltf, LoadOptions};
 use raylit_systems::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset, REFIT_REBUILD_RATIO};
 use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::{DeformingMesh, Mesh};
@@ -25,7 +25,7 @@ fn refitting_skinned_clips_stays_within_the_rebuild_ratio() {
     ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(file);
         let mut scene = load_gltf(&path, &LoadOptions::default()).unwrap();
-        let set = load_animations(Some(&path), &mut scene).unwrap();
+        let set = load_animations(&mut scene).unwrap();
         let c = set.choose(clip).unwrap().unwrap();
         let frames = (set.clips[c].duration * 24.0).ceil() as u32 + 1;
         let mut tree = None;

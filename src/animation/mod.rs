@@ -1,7 +1,8 @@
-//! glTF animation: keyframed node transforms and morph weights, skins and morph targets.
+//! glTF animation at run time: keyframed node transforms and morph weights, skins and morph targets.
+//! They are read from the file by [`crate::import::load_animations`].
 //!
 //! ```text
-//! load_gltf ──▶ World ──(load_animations)──▶ AnimationSet (clips) + Deformation components
+//! load_gltf ──▶ World ──(import::load_animations)──▶ AnimationSet (clips) + Deformation components
 //! each frame at time t (seconds), in this order (render_animated_frame):
 //!   animate(clip, t)      ──▶ Transform, MorphWeights of the animated nodes
 //!   propagate_transforms  ──▶ WorldTransform (joints included)
@@ -14,11 +15,11 @@
 //! their `WorldTransform` is the identity. Cameras and lights on animated nodes follow their node.
 //!
 //! ```no_run
-//! use raylit::animation::{load_animations, render_animated_frame};
-//! use raylit::{import::{load_gltf, LoadOptions}, BvhCache, RenderSettings};
+//! use raylit::animation::render_animated_frame;
+//! use raylit::{import::{load_animations, load_gltf, LoadOptions}, BvhCache, RenderSettings};
 //! let path = std::path::Path::new("assets/Fox/Fox.gltf");
 //! let mut scene = load_gltf(path, &LoadOptions::default()).unwrap();
-//! let animations = load_animations(Some(path), &mut scene).unwrap();
+//! let animations = load_animations(&mut scene).unwrap();
 //! let clip = animations.choose(Some("Walk")).unwrap();
 //! let mut cache = BvhCache::default();
 //! let settings = RenderSettings { width: 160, height: 90, ..Default::default() };
@@ -39,40 +40,9 @@ use raylit_systems::propagate_transforms::propagate_transforms;
 use raylit_systems::{render_frame, FrameOutput, RenderError, RenderSettings, Transform};
 
 pub use deform::{deform_meshes, DeformStats, Deformation};
-pub use crate::import::animation::{load_animations, load_animations_slice};
 pub use morph::MorphTargets;
 pub use sample::{Interpolation, Sampler};
 pub use skin::{Skin, SkinBinding};
-
-/// Why a file's animations, skins or morph targets could not be read. Each message names the file.
-#[derive(Debug, thiserror::Error)]
-pub enum AnimationError {
-    /// Reading the file again (document or buffers) failed.
-    #[error(transparent)]
-    Import(#[from] crate::import::ImportError),
-    /// An animation channel or sampler is malformed (accessor types, key times, value count).
-    #[error("{file}: animation '{animation}' channel {channel}: {problem}")]
-    InvalidChannel {
-        file: String,
-        animation: String,
-        channel: usize,
-        problem: String,
-    },
-    /// A skin is malformed (inverse bind matrices) or a skinned primitive's JOINTS/WEIGHTS are.
-    #[error("{file}: skin {skin}: {problem}")]
-    InvalidSkin { file: String, skin: usize, problem: String },
-    /// A primitive's morph targets or a mesh's default weights are malformed.
-    #[error("{file}: mesh '{mesh}' primitive {primitive}: morph targets: {problem}")]
-    InvalidMorph {
-        file: String,
-        mesh: String,
-        primitive: usize,
-        problem: String,
-    },
-    /// The gltf crate panicked on the file while it was read again; the message is kept.
-    #[error("{file}: the glTF reader crashed on malformed input: {message}")]
-    Panicked { file: String, message: String },
-}
 
 /// `--animation` named no animation of the file.
 #[derive(Debug, thiserror::Error)]

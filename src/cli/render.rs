@@ -5,8 +5,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use raylit::animation::{load_animations, render_animated_frame, AnimationSet};
-use raylit::import::LoadOptions;
+use raylit::animation::{render_animated_frame, AnimationSet};
+use raylit::import::{load_animations, LoadOptions};
 use raylit::sequence::{parse_frames, render_sequence, FrameOutcome, OutputPattern, Sequence, SequenceOptions};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use raylit::output::write_film;
@@ -35,7 +35,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     let options = LoadOptions { scene: args.scene.scene_index };
     let path = args.scene.scene.as_deref();
     let mut scene = load_scene(path, &options).map_err(CliError::failure)?;
-    let animations = load_animations(path, &mut scene).map_err(CliError::failure)?;
+    let animations = load_animations(&mut scene).map_err(CliError::failure)?;
     for w in &animations.warnings {
         eprintln!("raylit: warning: {w}");
     }

@@ -1,8 +1,9 @@
 //! Reading animations, skins and morph targets from a glTF file into an imported scene.
 //!
-//! The importer (`crate::import`) turns nodes and meshes into entities; this reads the file again
-//! (document and buffers only: no images) for what moves them, so static scenes pay nothing:
-//! [`load_animations`] returns at once when the import report lists no animation, skin or morph target.
+//! The importer (`super`) turns nodes and meshes into entities; this reads what moves them from the
+//! document and buffers that the import parsed and loaded (the file is not read again). Static scenes
+//! pay nothing: the import keeps the document only when its report lists an animation, a skin or a
+//! morph target, and [`load_animations`] returns at once otherwise.
 //!
 //! What it adds to the World:
 //! - on each skinned and/or morphed primitive entity: a [`Deformation`] (rest mesh, morph deltas,
@@ -17,7 +18,6 @@
 //! normalised-integer rotations and weights are decoded with the spec's formulas ([`crate::animation::sample`]).
 
 use std::collections::HashMap;
-use std::path::Path;
 use std::sync::Arc;
 
 use gltf::accessor::{Accessor, DataType, Dimensions, Item, Iter};
@@ -27,12 +27,11 @@ use raylit_systems::glam::{DAffine3, DMat4, Vec3};
 use raylit_systems::{DeformingMesh, Mesh, Name, Parent, Transform};
 
 use super::accessors::{buffer_bytes, check};
-use super::{catch_quietly, read_document, ImportError, LoadedScene};
+use super::{catch_quietly, GltfData, LoadedScene};
 use crate::animation::morph::MorphTargets;
 use crate::animation::sample::{decode_i16, decode_i8, decode_u16, decode_u8, Interpolation, Sampler};
 use crate::animation::skin::{normalise_weights, Skin, SkinBinding};
-use crate::animation::{AnimationError, AnimationSet, Channel, Clip, Deformation, MorphWeights, Property};
-use crate::scene::{DEFAULT_SCENE_GLB, DEFAULT_SCENE_NAME};
+use crate::animation::{AnimationSet, Channel, Clip, Deformation, MorphWeights, Property};
 
 const TIME: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Scalar)];
 const VEC3: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Vec3)];
@@ -58,47 +57,50 @@ const SKIN_WEIGHTS: &[(DataType, Dimensions)] = &[
     (DataType::U16, Dimensions::Vec4),
 ];
 
-/// Reads the animations, skins and morph targets of `path` (the file `scene` was imported from;
-/// `None`: the built-in default scene) and attaches them to `scene` (see the module docs).
-pub fn load_animations(path: Option<&Path>, scene: &mut LoadedScene) -> Result<AnimationSet, AnimationError> {
-    if !needs_reading(scene) {
-        return Ok(AnimationSet::default());
-    }
-    let Some(path) = path else {
-        return load_animations_slice(DEFAULT_SCENE_GLB, None, DEFAULT_SCENE_NAME, scene);
-    };
-    let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io {
-        file: file.clone(),
-        source,
-    })?;
-    let base_dir = match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => parent,
-        _ => Path::new("."),
-    };
-    load_animations_slice(&bytes, Some(base_dir), &file, scene)
+/// Why a file's animations, skins or morph targets could not be read. Each message names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum AnimationError {
+    /// An animation channel or sampler is malformed (accessor types, key times, value count).
+    #[error("{file}: animation '{animation}' channel {channel}: {problem}")]
+    InvalidChannel {
+        file: String,
+        animation: String,
+        channel: usize,
+        problem: String,
+    },
+    /// A skin is malformed (inverse bind matrices) or a skinned primitive's JOINTS/WEIGHTS are.
+    #[error("{file}: skin {skin}: {problem}")]
+    InvalidSkin { file: String, skin: usize, problem: String },
+    /// A primitive's morph targets or a mesh's default weights are malformed.
+    #[error("{file}: mesh '{mesh}' primitive {primitive}: morph targets: {problem}")]
+    InvalidMorph {
+        file: String,
+        mesh: String,
+        primitive: usize,
+        problem: String,
+    },
+    /// The gltf crate panicked on the file while its animations, skins or morph targets were read; the
+    /// message is kept.
+    #[error("{file}: the glTF reader crashed on malformed input: {message}")]
+    Panicked { file: String, message: String },
 }
 
-/// [`load_animations`] for a file in memory (`base_dir` resolves external buffers; `name` is used in
-/// messages). Reads the file even when the report lists nothing animated.
-pub fn load_animations_slice(
-    bytes: &[u8],
-    base_dir: Option<&Path>,
-    name: &str,
-    scene: &mut LoadedScene,
-) -> Result<AnimationSet, AnimationError> {
-    match catch_quietly(|| read(bytes, base_dir, name, scene)) {
+/// Reads the animations, skins and morph targets of the file `scene` was imported from, from the
+/// document and buffers its import kept, and attaches them to `scene` (see the module docs). A scene
+/// whose report lists none of them gets an empty set and is left as it is.
+pub fn load_animations(scene: &mut LoadedScene) -> Result<AnimationSet, AnimationError> {
+    let Some(data) = scene.gltf.take() else {
+        return Ok(AnimationSet::default());
+    };
+    let result = match catch_quietly(|| read(&data, scene)) {
         Ok(result) => result,
         Err(message) => Err(AnimationError::Panicked {
-            file: name.to_string(),
+            file: data.file.clone(),
             message,
         }),
-    }
-}
-
-fn needs_reading(scene: &LoadedScene) -> bool {
-    let r = &scene.report;
-    !r.animations.is_empty() || r.features.contains("skins") || r.features.contains("morph targets")
+    };
+    scene.gltf = Some(data);
+    result
 }
 
 struct Reader<'a> {
@@ -111,13 +113,8 @@ struct Reader<'a> {
     set: AnimationSet,
 }
 
-fn read(
-    bytes: &[u8],
-    base_dir: Option<&Path>,
-    file: &str,
-    scene: &mut LoadedScene,
-) -> Result<AnimationSet, AnimationError> {
-    let (document, buffers) = read_document(bytes, base_dir, file)?;
+fn read(data: &GltfData, scene: &mut LoadedScene) -> Result<AnimationSet, AnimationError> {
+    let GltfData { file, document, buffers } = data;
     let mut parents = vec![None; document.nodes().len()];
     for node in document.nodes() {
         for child in node.children() {
@@ -128,8 +125,8 @@ fn read(
     }
     let mut reader = Reader {
         file,
-        document: &document,
-        buffers: &buffers,
+        document,
+        buffers,
         parents,
         skins: HashMap::new(),
         set: AnimationSet::default(),

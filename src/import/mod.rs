@@ -1,4 +1,11 @@
-//! glTF 2.0 import: a file (or bytes) → a `hecs::World` of raylit components and an [`ImportReport`].
+//! glTF 2.0 import: a file (or bytes) → a `hecs::World` of raylit components and an [`ImportReport`];
+//! then, for files with animations, skins or morph targets, [`load_animations`] (`animation.rs`).
+//!
+//! ```text
+//! file ──read once──▶ document + buffers ─┬─▶ scene: entities, meshes, materials (images decoded here)
+//!                                        └─▶ kept in LoadedScene if the file animates
+//!                                              ──(load_animations)──▶ AnimationSet, Deformation components
+//! ```
 //!
 //! One entity per node of the chosen scene, holding its [`Transform`] (TRS), [`Parent`] and [`Name`]
 //! where it has them, and its [`Camera`] or light. Each triangle primitive of a node's mesh becomes a
@@ -11,7 +18,7 @@
 //! crate (which panics on a few malformed files) runs under `catch_unwind`.
 
 pub(crate) mod accessors;
-pub(crate) mod animation;
+mod animation;
 mod error;
 mod lights;
 mod material;
@@ -29,6 +36,7 @@ use gltf::accessor::{DataType, Dimensions};
 use raylit_systems::glam::{DAffine3, DVec3};
 use raylit_systems::{Material, Mesh, MeshData, Name, Parent, Texture, Transform};
 
+pub use animation::{load_animations, AnimationError};
 pub use error::ImportError;
 pub(crate) use mesh::mesh_name as mesh_display_name;
 pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMINANCE, DEFAULT_LIGHT_NAME};
@@ -55,6 +63,18 @@ pub struct LoadedScene {
     /// entity is the node entity's child that holds the primitive's `Mesh` (skins and morph targets
     /// attach to it).
     pub primitive_entities: Vec<(usize, usize, hecs::Entity)>,
+    /// The file as the import read it, kept for [`load_animations`] when the report lists animations,
+    /// skins or morph targets; `None` for static scenes, which keep nothing.
+    pub(crate) gltf: Option<GltfData>,
+}
+
+/// A parsed glTF document with its loaded buffers: what one read of a file gives the scene importer
+/// and the animation reader.
+pub(crate) struct GltfData {
+    /// The file's name in messages.
+    pub(crate) file: String,
+    pub(crate) document: gltf::Document,
+    pub(crate) buffers: Vec<gltf::buffer::Data>,
 }
 
 /// Component: the glTF (node, primitive) an entity was imported from. The importer attaches it to each
@@ -120,20 +140,20 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     })
 }
 
-/// Parses the document and loads its buffers (the first steps of an import), for readers of the parts
-/// the importer does not turn into components (animations, skins, morph targets). Run it inside
+/// Parses the document and loads its buffers, the first steps of an import. Run it inside
 /// [`catch_quietly`].
-pub(crate) fn read_document(
-    bytes: &[u8],
-    base_dir: Option<&Path>,
-    file: &str,
-) -> Result<(gltf::Document, Vec<gltf::buffer::Data>), ImportError> {
+fn read_document(bytes: &[u8], base_dir: Option<&Path>, file: &str) -> Result<GltfData, ImportError> {
     let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_error)?;
     check_version(&document, file)?;
     let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
     check_node_loops(&document, file)?;
-    Ok((document, buffers))
+    Ok(GltfData { file: file.to_string(), document, buffers })
+}
+
+/// Whether [`load_animations`] has anything to read: the file has animations, skins or morph targets.
+fn animates(report: &ImportReport) -> bool {
+    !report.animations.is_empty() || report.features.contains("skins") || report.features.contains("morph targets")
 }
 
 fn import(
@@ -142,11 +162,8 @@ fn import(
     file: &str,
     options: &LoadOptions,
 ) -> Result<LoadedScene, ImportError> {
-    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_error)?;
-    check_version(&document, file)?;
-    let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
-    check_node_loops(&document, file)?;
+    let data = read_document(bytes, base_dir, file)?;
+    let document = &data.document;
     let scene = match options.scene {
         Some(index) => document.scenes().nth(index),
         None => document.default_scene().or_else(|| document.scenes().next()),
@@ -158,7 +175,7 @@ fn import(
     })?;
     let mut importer = Importer {
         file,
-        buffers: &buffers,
+        buffers: &data.buffers,
         base_dir,
         report: ImportReport::default(),
         mesh_cache: HashMap::new(),
@@ -166,9 +183,13 @@ fn import(
         texture_cache: HashMap::new(),
     };
     importer.report.extensions_used = document.extensions_used().map(str::to_string).collect();
-    importer.file_features(&document);
-    importer.list_animations(&document);
-    importer.scene(&document, &scene)
+    importer.file_features(document);
+    importer.list_animations(document);
+    let mut loaded = importer.scene(document, &scene)?;
+    if animates(&loaded.report) {
+        loaded.gltf = Some(data);
+    }
+    Ok(loaded)
 }
 
 /// Rejects `asset.version` with a major version other than 2 and `asset.minVersion` above 2.0.
@@ -410,6 +431,7 @@ impl Importer<'_> {
             node_entities,
             cameras: cameras.into_iter().map(|c| (c.1, c.2)).collect(),
             primitive_entities,
+            gltf: None,
         })
     }
 }
