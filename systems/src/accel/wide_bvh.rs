@@ -258,7 +258,8 @@ impl WideBvh {
         };
 
         // Work list: (binary node, wide node and slot to write its reference into, depth).
-        let mut work: Vec<(usize, Option<(usize, usize)>, usize)> = vec![(0, None, 1)];
+        type WorkItem = (usize, Option<(usize, usize)>, usize);
+        let mut work: Vec<WorkItem> = vec![(0, None, 1)];
         let mut scratch = (Vec::new(), Vec::new());
         w.nodes.reserve(nodes.len() / 3 + 1);
         w.blocks.reserve(triangles.len() / M + 1);
@@ -613,8 +614,8 @@ mod tests {
                             let id = w.ids[b * M + lane];
                             seen[id as usize] += 1;
                             let p = mesh.triangle(id as usize).map(|i| mesh.positions[i as usize]);
-                            for j in 0..3 {
-                                assert_eq!(w.blocks[b].vertex(j, lane), p[j]);
+                            for (j, &v) in p.iter().enumerate() {
+                                assert_eq!(w.blocks[b].vertex(j, lane), v);
                             }
                             // With pre-splits (the slow preset) a leaf bounds only its piece of a
                             // triangle; the triangle's own box must still overlap it.

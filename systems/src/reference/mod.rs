@@ -555,7 +555,9 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
         return Err(ReferenceError::TooLarge { estimated, limit: options.max_triangle_tests });
     }
     let filter = settings.texture_filter;
-    let rows: Vec<(Vec<DVec3>, Vec<ReferenceHit>, Vec<u8>, u64)> = (0..height)
+    // Per row: radiance, first hits, shadow masks, triangle tests.
+    type Row = (Vec<DVec3>, Vec<ReferenceHit>, Vec<u8>, u64);
+    let rows: Vec<Row> = (0..height)
         .into_par_iter()
         .map(|py| {
             let mut tests = 0u64;

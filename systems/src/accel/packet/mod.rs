@@ -263,6 +263,7 @@ mod batch {
     use crate::accel::packet::traverse::{intersect_packet, occluded_packet, Traversal};
 
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub unsafe fn intersect<B: Backend<K>, const K: usize, const COUNT: bool>(
         scene: &SceneBvh,
         rays: &[Ray],
@@ -351,6 +352,7 @@ macro_rules! entry_points {
         mod $name {
             use super::*;
             $($feature)*
+            #[allow(clippy::too_many_arguments)]
             pub unsafe fn intersect(scene: &SceneBvh, rays: &[Ray], groups: &[u32], hits: &mut [Hit], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, tuning: Tuning) {
                 match counts {
                     Some(c) => batch::intersect::<$backend, $k, true>(scene, rays, groups, hits, c, stats, totals, tuning),
@@ -358,6 +360,7 @@ macro_rules! entry_points {
                 }
             }
             $($feature)*
+            #[allow(clippy::too_many_arguments)]
             pub unsafe fn occluded<S: RaySource + ?Sized>(scene: &SceneBvh, rays: &S, order: &[u32], visible: &mut [bool], counts: RayCounts, stats: &mut PacketStats, totals: &mut TraversalCounts64, tuning: Tuning) {
                 match counts {
                     Some(c) => batch::occluded::<$backend, $k, true, S>(scene, rays, order, visible, c, stats, totals, tuning),

@@ -41,6 +41,9 @@ pub fn lanes(mut mask: Mask) -> impl Iterator<Item = usize> {
     })
 }
 
+/// A packet's set-up for box tests: origins, reciprocal directions, the box-test form, its lanes.
+type BoxSetup<F> = ([F; 3], [F; 3], simd::BoxRays<F>, Mask);
+
 /// Scratch space and counters of one thread's packet tracing (reused across packets).
 ///
 /// The counters are kept only by the counting instances of the walks (`COUNT = true`); the others
@@ -195,7 +198,7 @@ struct LaneSplit<B: Backend<K>, const K: usize> {
     /// Every lane the packet kernels start with (before set-up dropped any to `single`).
     packet: Mask,
     single: Mask,
-    prepared: Option<([B::F; 3], [B::F; 3], simd::BoxRays<B::F>, Mask)>,
+    prepared: Option<BoxSetup<B::F>>,
 }
 
 #[inline(always)]

@@ -836,8 +836,8 @@ mod tests {
                 assert_eq!(out_b, out);
                 assert_eq!(hit, intersect_block_triangle_lanes::<B, K>(&p.triangles, &block, 2, B::load(&t_max), None, mask));
                 assert_eq!(hit & !mask, 0);
-                for i in 0..K {
-                    let want = intersect_triangle(&tr[i], tri[0], tri[1], tri[2], tr[i].t_max);
+                for (i, r) in tr.iter().enumerate() {
+                    let want = intersect_triangle(r, tri[0], tri[1], tri[2], r.t_max);
                     let active = mask >> i & 1 != 0;
                     match want.filter(|_| active) {
                         Some(h) => {
