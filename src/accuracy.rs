@@ -28,6 +28,7 @@ use raylit_systems::reference::{render_reference, ReferenceError, ReferenceFilm,
 use raylit_systems::*;
 
 use crate::flip::{flip_ldr, srgb8, DEFAULT_PPD};
+use crate::output::atomic;
 
 /// Every trace path the report times: single rays, packets on the detected instruction set, and
 /// packets on each instruction set this CPU runs (the match below stops compiling when a variant is
@@ -247,8 +248,13 @@ impl AccuracyReport {
         front
     }
 
+    /// Writes [`AccuracyReport::write_csv_to`] to `path` (atomically).
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+        atomic::write_with(path, |w| self.write_csv_to(w))
+    }
+
+    /// The rows as CSV, a header line first.
+    pub fn write_csv_to(&self, f: &mut impl Write) -> std::io::Result<()> {
         let front = self.pareto_front();
         writeln!(f, "setting,group,exact,time_s,speedup_vs_reference,rmse,rel_mse,max_error,share_off1,share_off8,mean_flip,shadow_mismatch,diff_vs_base,pareto")?;
         for (i, r) in self.rows.iter().enumerate() {
@@ -274,10 +280,17 @@ impl AccuracyReport {
         f.flush()
     }
 
+    /// Writes [`AccuracyReport::plot`] to `path` (atomically; the format from its extension).
+    pub fn write_plot(&self, path: &Path) -> image::ImageResult<()> {
+        let format = image::ImageFormat::from_path(path)?;
+        let img = self.plot();
+        atomic::write_with(path, |w| img.write_to(w, format))
+    }
+
     /// A plot of RMSE (log, y) against time (log, x): one dot per row, coloured by group, the Pareto
     /// front joined by a red line, light grey lines at every power of ten. RMSE 0 sits on the floor
     /// (1e-10). No text: the CSV names the points.
-    pub fn write_plot(&self, path: &Path) -> image::ImageResult<()> {
+    pub fn plot(&self) -> RgbImage {
         let (w, h, m) = (800u32, 560u32, 50i64);
         let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
         let xs: Vec<f64> = self.rows.iter().map(|r| r.time.as_secs_f64().max(1e-6).log10()).collect();
@@ -343,7 +356,7 @@ impl AccuracyReport {
                 }
             }
         }
-        img.save(path)
+        img
     }
 }
 

@@ -26,6 +26,7 @@ pub mod profile_rays;
 pub mod ray_file;
 pub mod scene;
 pub mod sequence;
+pub mod threads;
 
 pub use raylit_systems::*;
 pub use raylit_systems as systems;

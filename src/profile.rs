@@ -45,7 +45,7 @@ use raylit_systems::shade_hits::shade_hits;
 use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
 use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
 
-use crate::output::OutputError;
+use crate::output::{atomic, OutputError};
 use crate::ray_file::{write_rays, RaySlots};
 
 /// How to profile.
@@ -603,14 +603,10 @@ pub fn profile_frame(world: &mut World, settings: &RenderSettings, options: &Pro
     on_threads(options.threads, || profile_here(world, settings, options))
 }
 
-/// Runs `f` on a rayon pool of `threads` workers (`None`: one per core), or on the current pool when
-/// a new one cannot be started.
+/// Runs `f` on a [`crate::threads::pool`] of `threads` workers, or on the current pool when a new
+/// one cannot be started.
 pub(crate) fn on_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> T {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        builder = builder.num_threads(n.max(1));
-    }
-    match builder.build() {
+    match crate::threads::pool(threads) {
         Ok(pool) => pool.install(f),
         Err(_) => f(),
     }
@@ -744,20 +740,6 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
     Ok((report, frame_rays))
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a reader
-/// never sees a half-written file.
-fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    match write(&tmp) {
-        Ok(()) => std::fs::rename(&tmp, path),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
-}
-
 /// A perceptually ordered ramp (black → blue → magenta → orange → yellow → white), `x` in `[0, 1]`.
 fn heat_colour(x: f32) -> [u8; 3] {
     const STOPS: [[f32; 3]; 6] =
@@ -777,7 +759,7 @@ impl ProfileReport {
     /// Writes [`ProfileReport::to_json`] to `path` (atomically).
     pub fn write_json(&self, path: &Path) -> std::io::Result<()> {
         let json = self.to_json();
-        write_atomically(path, |tmp| std::fs::write(tmp, json.as_bytes()))
+        atomic::write(path, json.as_bytes())
     }
 
     /// Writes `heatmap_single.png` and `heatmap_packet.png` into `dir` (created if missing): nodes
@@ -796,9 +778,7 @@ impl ProfileReport {
                 *px = image::Rgb(heat_colour(counts[i] as f32 / max as f32));
             }
             let path = dir.join(format!("heatmap_{name}.png"));
-            write_atomically(&path, |tmp| {
-                img.save_with_format(tmp, image::ImageFormat::Png).map_err(std::io::Error::other)
-            })?;
+            atomic::write_with(&path, |w| img.write_to(w, image::ImageFormat::Png).map_err(std::io::Error::other))?;
             written.push(path);
         }
         Ok(written)

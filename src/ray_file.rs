@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
-use crate::output::{write_atomically, OutputError};
+use crate::output::{atomic, OutputError};
 use crate::systems::ray::Ray;
 
 const RAYS_MAGIC: u32 = 0x5359_4152;
@@ -195,7 +195,7 @@ pub fn write_rays(path: &Path, slots: &RaySlots) -> Result<(), OutputError> {
             bytes.extend_from_slice(&x.to_le_bytes());
         }
     }
-    write_atomically(path, &bytes)
+    atomic::write(path, &bytes).map_err(|source| OutputError::Io { path: path.to_owned(), source })
 }
 
 /// Writes a hit file (atomically).
@@ -223,7 +223,7 @@ pub fn write_hits(path: &Path, hits: &ReferenceHits) -> Result<(), OutputError> 
             }
         }
     }
-    write_atomically(path, &bytes)
+    atomic::write(path, &bytes).map_err(|source| OutputError::Io { path: path.to_owned(), source })
 }
 
 #[cfg(test)]

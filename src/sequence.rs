@@ -7,8 +7,8 @@
 //! - Output names follow Blender's convention: each run of `#` in the file name becomes the frame
 //!   number zero-padded to the run's length (`frame_####.png` → `frame_0012.png`); a file name
 //!   without `#` gets `_####` before its extension.
-//! - Every file is written atomically ([`crate::output::write_atomically`]: temporary file, then
-//!   rename), so a frame on disk is always whole; with `skip_existing` such frames are left alone.
+//! - Every file is written atomically ([`crate::output::atomic`]: temporary file, then rename), so
+//!   a frame on disk is always whole; with `skip_existing` such frames are left alone.
 //! - A frame that fails is reported and the others still render; `stop` is checked between frames,
 //!   so an interrupted run stops after the frame in flight.
 

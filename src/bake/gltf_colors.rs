@@ -15,7 +15,7 @@ use std::path::{Component, Path, PathBuf};
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use super::output::temp_path;
+use crate::output::atomic;
 use super::*;
 
 /// What [`write_vertex_colors_gltf`] did.
@@ -35,12 +35,7 @@ pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path) ->
         _ => PathBuf::from("."),
     };
     let (bytes, report) = vertex_colors_gltf(source, bake, &out_dir)?;
-    let temp = temp_path(out);
-    std::fs::write(&temp, &bytes).map_err(|source| BakeError::Io { path: temp.clone(), source })?;
-    std::fs::rename(&temp, out).map_err(|source| {
-        let _ = std::fs::remove_file(&temp);
-        BakeError::Io { path: out.to_path_buf(), source }
-    })?;
+    atomic::write(out, &bytes).map_err(|source| BakeError::Io { path: out.to_path_buf(), source })?;
     Ok(report)
 }
 

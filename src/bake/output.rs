@@ -1,8 +1,8 @@
 //! Writing a bake to a folder: one linear f32 RGBA EXR per lightmap (alpha = 1 on valid texels),
 //! optional sRGB PNG previews, per-vertex colours (a glTF copy with `COLOR_0`, or raw f32 RGB files),
 //! and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
-//! have been written; on any failure the temporary files (and files already renamed) are removed, so a
-//! failed or cancelled bake leaves no new file behind.
+//! have been written ([`Staged`]); on any failure the temporary files (and files already renamed) are
+//! removed, so a failed or cancelled bake leaves no new file behind.
 
 use std::collections::HashSet;
 use std::fs::File;
@@ -11,6 +11,8 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use hecs::World;
+
+use crate::output::atomic::Staged;
 
 use super::gltf_colors::vertex_colors_gltf;
 use super::*;
@@ -100,41 +102,17 @@ pub fn bake_to_dir_with_progress(
 /// File name of the manifest.
 pub const MANIFEST: &str = "manifest.json";
 
-/// A file to be renamed into place.
-struct Staged {
-    temp: PathBuf,
-    path: PathBuf,
-}
-
 /// Writes `output` into `dir` (see the module doc). Returns the manifest and the files written.
 pub fn write_bake(output: &BakeOutput, dir: &Path, options: &WriteOptions) -> Result<(Manifest, Vec<PathBuf>), BakeError> {
     std::fs::create_dir_all(dir).map_err(|source| BakeError::Io { path: dir.to_path_buf(), source })?;
-    let mut staged: Vec<Staged> = Vec::new();
-    let result = stage_all(output, dir, options, &mut staged);
-    let manifest = match result {
-        Ok(m) => m,
-        Err(e) => {
-            for s in &staged {
-                let _ = std::fs::remove_file(&s.temp);
-            }
-            return Err(e);
-        }
-    };
-    for (i, s) in staged.iter().enumerate() {
-        if let Err(source) = std::fs::rename(&s.temp, &s.path) {
-            for done in &staged[..i] {
-                let _ = std::fs::remove_file(&done.path);
-            }
-            for rest in &staged[i..] {
-                let _ = std::fs::remove_file(&rest.temp);
-            }
-            return Err(BakeError::Io { path: s.path.clone(), source });
-        }
-    }
-    Ok((manifest, staged.into_iter().map(|s| s.path).collect()))
+    // Dropped on an error, the staging removes every temporary file it wrote.
+    let mut staged = Staged::new();
+    let manifest = stage_all(output, dir, options, &mut staged)?;
+    let files = staged.commit().map_err(|e| BakeError::Io { path: e.path, source: e.source })?;
+    Ok((manifest, files))
 }
 
-fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &mut Vec<Staged>) -> Result<Manifest, BakeError> {
+fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &mut Staged) -> Result<Manifest, BakeError> {
     let stems = unique_stems(&output.entities);
     let mut entries = Vec::new();
     let mut any_vertex = false;
@@ -210,31 +188,24 @@ pub(crate) enum ImageOrIo {
     Image(image::ImageError),
 }
 
-/// Writes one file under a temporary name beside its final one and records it.
+impl From<std::io::Error> for ImageOrIo {
+    fn from(e: std::io::Error) -> Self {
+        ImageOrIo::Io(e)
+    }
+}
+
+/// Writes one file of the bake under a temporary name beside its final one ([`Staged::write`]).
 fn stage(
     dir: &Path,
     name: &str,
-    staged: &mut Vec<Staged>,
+    staged: &mut Staged,
     write: impl FnOnce(&mut BufWriter<File>) -> Result<(), ImageOrIo>,
 ) -> Result<(), BakeError> {
     let path = dir.join(name);
-    let temp = temp_path(&path);
-    let err = |path: &Path, e: ImageOrIo| match e {
-        ImageOrIo::Io(source) => BakeError::Io { path: path.to_path_buf(), source },
-        ImageOrIo::Image(source) => BakeError::Image { path: path.to_path_buf(), source },
-    };
-    let file = File::create(&temp).map_err(|source| BakeError::Io { path: temp.clone(), source })?;
-    staged.push(Staged { temp: temp.clone(), path: path.clone() });
-    let mut w = BufWriter::new(file);
-    write(&mut w).map_err(|e| err(&path, e))?;
-    w.flush().map_err(|source| BakeError::Io { path: path.clone(), source })?;
-    Ok(())
-}
-
-/// `dir/.name.<pid>.tmp`: hidden, in the same folder (so the rename stays on one file system).
-pub(crate) fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+    staged.write(&path, write).map_err(|e| match e {
+        ImageOrIo::Io(source) => BakeError::Io { path: path.clone(), source },
+        ImageOrIo::Image(source) => BakeError::Image { path: path.clone(), source },
+    })
 }
 
 fn write_exr(map: &Lightmap, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {

@@ -2,7 +2,7 @@
 
 use raylit::accuracy::{accuracy_report, AccuracyOptions};
 use raylit::import::LoadOptions;
-use raylit::output::write_atomically;
+use raylit::output::atomic::Staged;
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
 
@@ -35,16 +35,13 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.output).map_err(|e| CliError::failure(format!("{}: {e}", args.output.display())))?;
     let csv = args.output.join("accuracy.csv");
     let plot = args.output.join("accuracy.png");
-    // Write to temporaries, then rename: a failed run leaves no partial report.
-    let tmp_csv = args.output.join(".accuracy.csv.tmp");
-    let tmp_plot = args.output.join(".accuracy.tmp.png");
-    report.write_csv(&tmp_csv).map_err(|e| CliError::failure(format!("{}: {e}", csv.display())))?;
-    report.write_plot(&tmp_plot).map_err(|e| CliError::failure(format!("{}: {e}", plot.display())))?;
-    for (tmp, dst) in [(&tmp_csv, &csv), (&tmp_plot, &plot)] {
-        let bytes = std::fs::read(tmp).map_err(|e| CliError::failure(format!("{}: {e}", tmp.display())))?;
-        write_atomically(dst, &bytes).map_err(CliError::failure)?;
-        let _ = std::fs::remove_file(tmp);
-        println!("wrote {}", dst.display());
+    // Both files are renamed into place once both are written: a failed run leaves no partial report.
+    let fail = |path: &std::path::Path, e: &dyn std::fmt::Display| CliError::failure(format!("{}: {e}", path.display()));
+    let mut staged = Staged::new();
+    staged.write(&csv, |w| report.write_csv_to(w)).map_err(|e| fail(&csv, &e))?;
+    staged.write(&plot, |w| report.plot().write_to(w, image::ImageFormat::Png)).map_err(|e| fail(&plot, &e))?;
+    for written in staged.commit().map_err(CliError::failure)? {
+        println!("wrote {}", written.display());
     }
     if !report.exact_settings_ok() {
         return Err(CliError::failure(format!("settings that cannot change the image did: {:?}", report.violations)));

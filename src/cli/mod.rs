@@ -316,17 +316,12 @@ impl CliError {
     }
 }
 
-/// Runs `f` on a rayon pool of `threads` workers (default: one per core).
+/// Runs `f` on a rayon pool of `--threads` workers (default: one per core), [`raylit::threads`].
 pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T, CliError> {
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        if n == 0 {
-            return Err(CliError::usage("--threads must be at least 1"));
-        }
-        b = b.num_threads(n);
+    if threads == Some(0) {
+        return Err(CliError::usage("--threads must be at least 1"));
     }
-    let pool = b.build().map_err(|e| CliError::failure(format!("could not start worker threads: {e}")))?;
-    Ok(pool.install(f))
+    raylit::threads::install(threads, f).map_err(|e| CliError::failure(format!("could not start worker threads: {e}")))
 }
 
 pub fn main() -> ExitCode {

@@ -29,7 +29,7 @@ pub fn run(args: ProfileRaysArgs) -> Result<(), CliError> {
     })?;
     println!("{report}");
     if let Some(path) = &args.json {
-        raylit::output::write_atomically(path, report.to_json().as_bytes()).map_err(CliError::failure)?;
+        raylit::output::atomic::write(path, report.to_json().as_bytes()).map_err(|e| CliError::failure(format!("{}: could not write: {e}", path.display())))?;
         println!("wrote {}", path.display());
     }
     if !report.paths_identical {

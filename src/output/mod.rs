@@ -1,11 +1,12 @@
 //! Image output: linear film → PNG (sRGB-encoded 8-bit), EXR (linear f32) or Radiance HDR, chosen by
-//! the file extension, always written atomically (a temporary file beside the target, then a rename),
-//! so an interrupted run never leaves a truncated image.
+//! the file extension, always written atomically ([`atomic`]: a temporary file beside the target,
+//! then a rename), so an interrupted run never leaves a truncated image.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use raylit_systems::Film;
+
+pub mod atomic;
 
 /// Why an image could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -87,27 +88,7 @@ pub fn encode_film(film: &Film, format: ImageFormat) -> Result<Vec<u8>, image::I
 pub fn write_film(film: &Film, path: &Path) -> Result<(), OutputError> {
     let format = ImageFormat::from_path(path).ok_or_else(|| OutputError::UnsupportedFormat { path: path.to_owned() })?;
     let bytes = encode_film(film, format).map_err(|source| OutputError::Encode { path: path.to_owned(), source })?;
-    write_atomically(path, &bytes)
-}
-
-/// Writes `bytes` to a temporary file next to `path`, syncs it and renames it over `path`. On any
-/// failure the temporary file is removed and `path` is left as it was.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let io = |source| OutputError::Io { path: path.to_owned(), source };
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| io(std::io::Error::other("no file name")))?;
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
-    Ok(())
+    atomic::write(path, &bytes).map_err(|source| OutputError::Io { path: path.to_owned(), source })
 }
 
 #[cfg(test)]
@@ -125,15 +106,17 @@ mod tests {
     }
 
     #[test]
-    fn a_failed_write_leaves_no_file_behind() {
+    fn a_film_that_cannot_be_written_leaves_no_file_behind() {
         let dir = std::env::temp_dir().join(format!("raylit-out-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
+        let film = Film { width: 2, height: 1, pixels: vec![raylit_systems::glam::Vec3::splat(0.5); 2] };
         let target = dir.join("missing-subdir").join("x.png");
-        assert!(write_atomically(&target, b"abc").is_err());
+        assert!(matches!(write_film(&film, &target), Err(OutputError::Io { .. })));
         assert!(!target.exists());
-        let ok = dir.join("x.bin");
-        write_atomically(&ok, b"abc").unwrap();
-        assert_eq!(std::fs::read(&ok).unwrap(), b"abc");
+        assert!(matches!(write_film(&film, &dir.join("x.tga")), Err(OutputError::UnsupportedFormat { .. })));
+        let ok = dir.join("x.png");
+        write_film(&film, &ok).unwrap();
+        assert_eq!(image::open(&ok).unwrap().to_rgb8().as_raw(), &vec![188; 6]);
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file left");
         std::fs::remove_dir_all(&dir).unwrap();
     }
