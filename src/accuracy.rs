@@ -27,8 +27,8 @@ use raylit_systems::hecs::World;
 use raylit_systems::reference::{render_reference, ReferenceError, ReferenceFilm, ReferenceOptions};
 use raylit_systems::*;
 
-use crate::flip::{flip_ldr, srgb8, DEFAULT_PPD};
-use crate::output::atomic;
+use crate::flip::{flip_ldr, DEFAULT_PPD};
+use crate::output::{atomic, srgb};
 
 /// Every trace path the report times: single rays, packets on the detected instruction set, and
 /// packets on each instruction set this CPU runs (the match below stops compiling when a variant is
@@ -111,7 +111,7 @@ fn median(mut v: Vec<Duration>) -> Duration {
 }
 
 fn to_srgb(pixels: &[DVec3]) -> Vec<[u8; 3]> {
-    pixels.iter().map(|p| [srgb8(p.x), srgb8(p.y), srgb8(p.z)]).collect()
+    pixels.iter().map(|p| [srgb::encode8(p.x), srgb::encode8(p.y), srgb::encode8(p.z)]).collect()
 }
 
 struct Truth {

@@ -17,24 +17,10 @@
 
 use std::f64::consts::PI;
 
+use crate::output::srgb;
+
 /// Pixels per degree of the paper's default viewing setup: a 0.7 m wide, 3840-pixel monitor at 0.7 m.
 pub const DEFAULT_PPD: f64 = 0.7 * (3840.0 / 0.7) * PI / 180.0;
-
-/// sRGB transfer function (IEC 61966-2-1), linear → 8-bit code, clamped to [0, 1] first.
-pub fn srgb8(x: f64) -> u8 {
-    let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
-    let v = if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
-    (v * 255.0 + 0.5).floor() as u8
-}
-
-fn srgb_to_linear(c: u8) -> f64 {
-    let v = c as f64 / 255.0;
-    if v <= 0.04045 {
-        v / 12.92
-    } else {
-        ((v + 0.055) / 1.055).powf(2.4)
-    }
-}
 
 /// Linear sRGB (D65) to XYZ (IEC 61966-2-1).
 const RGB_TO_XYZ: [[f64; 3]; 3] = [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]];
@@ -167,7 +153,7 @@ pub fn flip_ldr(reference: &[[u8; 3]], test: &[[u8; 3]], width: usize, height: u
     let (edge_x, edge_y) = feature_kernel(ppd, false);
     let (point_x, point_y) = feature_kernel(ppd, true);
     let prepare = |img: &[[u8; 3]]| {
-        let ycc: Vec<[f64; 3]> = img.iter().map(|p| c.ycxcz(p.map(srgb_to_linear))).collect();
+        let ycc: Vec<[f64; 3]> = img.iter().map(|p| c.ycxcz(p.map(srgb::decode8::<f64>))).collect();
         let filtered: Vec<Vec<f64>> = (0..3)
             .map(|ch| convolve(&ycc.iter().map(|v| v[ch]).collect::<Vec<_>>(), width, height, &csf[ch]))
             .collect();

@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use hecs::World;
 
 use crate::output::atomic::Staged;
+use crate::output::srgb;
 
 use super::gltf_colors::vertex_colors_gltf;
 use super::*;
@@ -219,17 +220,8 @@ fn write_exr(map: &Lightmap, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
     img.write_to(w, image::ImageFormat::OpenExr).map_err(ImageOrIo::Image)
 }
 
-/// The sRGB transfer function (IEC 61966-2-1).
-pub fn linear_to_srgb(x: f32) -> f32 {
-    if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
-}
-
 fn write_png(map: &Lightmap, exposure: f32, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
-    let encode = |v: f32| {
-        let v = (v * exposure).clamp(0.0, 1.0);
-        let v = if v.is_nan() { 0.0 } else { v };
-        (linear_to_srgb(v) * 255.0 + 0.5) as u8
-    };
+    let encode = |v: f32| srgb::encode8(v * exposure);
     let data: Vec<u8> = map.texels.iter().flat_map(|t| [encode(t.x), encode(t.y), encode(t.z)]).collect();
     let img = image::RgbImage::from_raw(map.width, map.height, data).expect("width × height × 3 values");
     img.write_to(w, image::ImageFormat::Png).map_err(ImageOrIo::Image)

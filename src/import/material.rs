@@ -8,6 +8,7 @@ use raylit_systems::{Filter, Material, Texture, TextureBinding, Wrap};
 
 use super::accessors::buffer_bytes;
 use super::{ImportError, Importer};
+use crate::output::srgb;
 
 /// Largest Phong exponent produced (a mirror-like glTF roughness of 0 would otherwise give ~2·10⁶).
 pub const MAX_SHININESS: f32 = 1e4;
@@ -45,15 +46,6 @@ pub fn phong_from_metallic_roughness(base: Vec3, metallic: f32, roughness: f32, 
         base_color_texture: None,
         emissive_texture: None,
         use_vertex_colors: true,
-    }
-}
-
-/// The sRGB electro-optical transfer function (IEC 61966-2-1): encoded value in [0, 1] → linear.
-pub fn srgb_to_linear(encoded: f32) -> f32 {
-    if encoded <= 0.04045 {
-        encoded / 12.92
-    } else {
-        ((encoded + 0.055) / 1.055).powf(2.4)
     }
 }
 
@@ -185,7 +177,7 @@ fn decode_srgb(decoded: &image::DynamicImage) -> Texture {
     let (width, height) = (decoded.width(), decoded.height());
     let eight_bit = decoded.color().bytes_per_pixel() == decoded.color().channel_count();
     let texels = if eight_bit {
-        let table: Vec<f32> = (0..=255u8).map(|v| srgb_to_linear(f32::from(v) / 255.0)).collect();
+        let table: Vec<f32> = (0..=255u8).map(srgb::decode8::<f32>).collect();
         let rgba = decoded.to_rgba8();
         rgba.pixels()
             .map(|p| {
@@ -198,7 +190,7 @@ fn decode_srgb(decoded: &image::DynamicImage) -> Texture {
         rgba.pixels()
             .map(|p| {
                 let [r, g, b, a] = p.0;
-                Vec4::new(srgb_to_linear(r), srgb_to_linear(g), srgb_to_linear(b), a)
+                Vec4::new(srgb::decode(r), srgb::decode(g), srgb::decode(b), a)
             })
             .collect()
     };
@@ -208,16 +200,6 @@ fn decode_srgb(decoded: &image::DynamicImage) -> Texture {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn srgb_decode_matches_the_standard() {
-        assert_eq!(srgb_to_linear(0.0), 0.0);
-        assert!((srgb_to_linear(1.0) - 1.0).abs() < 1e-6);
-        assert!((srgb_to_linear(0.04045) - 0.04045 / 12.92).abs() < 1e-7, "linear segment");
-        assert!((srgb_to_linear(0.5) - 0.214_041_14).abs() < 1e-6, "mid grey");
-        // Continuous at the knee.
-        assert!((srgb_to_linear(0.040_451) - srgb_to_linear(0.040_449)).abs() < 1e-6);
-    }
 
     #[test]
     fn texture_transform_identity_and_offset() {

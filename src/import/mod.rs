@@ -31,7 +31,7 @@ use raylit_systems::{Material, Mesh, MeshData, Name, Parent, Texture, Transform}
 pub use error::ImportError;
 pub(crate) use mesh::mesh_name as mesh_display_name;
 pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMINANCE, DEFAULT_LIGHT_NAME};
-pub use material::{phong_from_metallic_roughness, srgb_to_linear, texture_transform_matrix, MAX_SHININESS};
+pub use material::{phong_from_metallic_roughness, texture_transform_matrix, MAX_SHININESS};
 pub use report::{AnimationInfo, CameraInfo, ImportReport, LightCounts};
 
 /// Which scene of the file to load.

@@ -1,12 +1,17 @@
 //! Image output: linear film → PNG (sRGB-encoded 8-bit), EXR (linear f32) or Radiance HDR, chosen by
 //! the file extension, always written atomically ([`atomic`]: a temporary file beside the target,
-//! then a rename), so an interrupted run never leaves a truncated image.
+//! then a rename), so an interrupted run never leaves a truncated image. [`srgb`] holds the transfer
+//! function every sRGB conversion in the crate uses.
 
 use std::path::{Path, PathBuf};
 
 use raylit_systems::Film;
 
 pub mod atomic;
+pub mod srgb;
+
+/// A linear value as an 8-bit sRGB code (shorthand for [`srgb::encode8`]).
+pub use srgb::encode8 as srgb8;
 
 /// Why an image could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -41,29 +46,9 @@ impl ImageFormat {
     }
 }
 
-/// The sRGB transfer function (IEC 61966-2-1) applied to a linear value in [0, 1].
-#[inline]
-pub fn linear_to_srgb(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-/// A linear value as an 8-bit sRGB code (clamped, rounded to nearest). NaN maps to 0.
-#[inline]
-pub fn srgb8(v: f32) -> u8 {
-    if v.is_nan() {
-        return 0;
-    }
-    (linear_to_srgb(v) * 255.0 + 0.5) as u8
-}
-
 /// The film as 8-bit sRGB RGB bytes, row by row.
 pub fn film_to_srgb8(film: &Film) -> Vec<u8> {
-    film.pixels.iter().flat_map(|p| [srgb8(p.x), srgb8(p.y), srgb8(p.z)]).collect()
+    film.pixels.iter().flat_map(|p| [srgb::encode8(p.x), srgb::encode8(p.y), srgb::encode8(p.z)]).collect()
 }
 
 /// Encodes `film` in the format `path`'s extension names, into memory.
@@ -94,16 +79,6 @@ pub fn write_film(film: &Film, path: &Path) -> Result<(), OutputError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn srgb_encoding_matches_the_standard_at_known_points() {
-        assert_eq!(srgb8(0.0), 0);
-        assert_eq!(srgb8(1.0), 255);
-        assert_eq!(srgb8(2.0), 255);
-        // 0.5 linear is 0.7354 sRGB → code 188 (IEC 61966-2-1).
-        assert_eq!(srgb8(0.5), 188);
-        assert_eq!(srgb8(f32::NAN), 0);
-    }
 
     #[test]
     fn a_film_that_cannot_be_written_leaves_no_file_behind() {

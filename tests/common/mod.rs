@@ -248,11 +248,7 @@ pub fn suite() -> Vec<SuiteScene> {
 }
 
 /// Linear → sRGB 8-bit code (IEC 61966-2-1 transfer function), clamped to [0, 1] first.
-pub fn srgb8(x: f64) -> u8 {
-    let x = x.clamp(0.0, 1.0);
-    let v = if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
-    (v * 255.0 + 0.5).floor() as u8
-}
+pub use raylit::output::srgb::encode8 as srgb8;
 
 /// Per-pixel largest 8-bit code difference between two films.
 pub fn code_differences(a: &Film, b: &Film) -> Vec<u8> {
