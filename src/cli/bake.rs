@@ -1,13 +1,12 @@
 //! `raylit bake`: lightmaps (or vertex colours) of direct light and shadows, written to a folder.
 
-use std::io::{IsTerminal, Write};
 use std::ops::ControlFlow;
 
 use raylit::bake::{bake_to_dir_with_progress, AmbientOcclusion, BakeKind, BakeMode, BakeSettings, Resolution, WriteOptions};
 use raylit::import::LoadOptions;
 use raylit::scene::load_scene;
 
-use super::{BakeArgs, BakeKindArg, CliError};
+use super::{progress, BakeArgs, BakeKindArg, CliError};
 
 pub fn run(args: BakeArgs) -> Result<(), CliError> {
     let resolution = match (args.resolution, args.texel_density) {
@@ -33,20 +32,18 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         ..Default::default()
     };
     let options = WriteOptions { png_previews: args.previews, preview_exposure: 1.0, source_gltf: scene_path };
-    let terminal = std::io::stderr().is_terminal();
+    let mut bar = None;
     let mut progress = |p: raylit::bake::BakeProgress| {
-        if terminal && p.samples_total > 0 {
-            let share = p.samples_done as f64 / p.samples_total as f64;
-            let filled = (share * 30.0) as usize;
-            eprint!("\rbaking {} entities [{}{}] {:5.1}%", p.entities, "#".repeat(filled), " ".repeat(30 - filled.min(30)), 100.0 * share);
-            let _ = std::io::stderr().flush();
+        if p.samples_total > 0 {
+            bar.get_or_insert_with(|| progress::bake_bar(p.samples_total, p.entities)).set(p.samples_done, p.samples_total);
         }
         ControlFlow::Continue(())
     };
-    let summary = bake_to_dir_with_progress(&scene.world, &settings, &args.output, &options, &mut progress).map_err(CliError::failure)?;
-    if terminal {
-        eprintln!();
+    let summary = bake_to_dir_with_progress(&scene.world, &settings, &args.output, &options, &mut progress);
+    if let Some(bar) = &bar {
+        bar.finish();
     }
+    let summary = summary.map_err(CliError::failure)?;
     for w in &summary.output.warnings {
         eprintln!("warning: {w}");
     }

@@ -12,6 +12,7 @@ mod bake;
 mod info;
 mod profile;
 mod profile_rays;
+mod progress;
 mod render;
 
 #[derive(Parser, Debug)]

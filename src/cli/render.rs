@@ -1,13 +1,12 @@
 //! `raylit render`: load, render, write.
 
-use std::io::{IsTerminal, Write};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use raylit::animation::{load_animations, render_animated_frame, AnimationSet};
 use raylit::import::LoadOptions;
-use raylit::sequence::{parse_frames, render_sequence, FrameOutcome, OutputPattern, Sequence, SequenceOptions};
+use raylit::sequence::{parse_frames, render_sequence, OutputPattern, Sequence, SequenceOptions};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use raylit::output::write_film;
 use raylit::scene::{choose_camera, load_scene};
@@ -15,6 +14,7 @@ use raylit::glam::Vec3;
 use raylit::import::{LoadedScene, DEFAULT_LIGHT_NAME};
 use raylit::{BvhCache, Falloff, Name, PointLight, RenderSettings, Transform};
 
+use super::progress::FrameProgress;
 use super::{with_threads, CliError, FalloffArg, RenderArgs};
 
 pub fn run(args: RenderArgs) -> Result<(), CliError> {
@@ -115,7 +115,7 @@ fn sequence(
     }
     let pattern = OutputPattern::new(&args.output);
     let options = SequenceOptions { fps: args.fps, skip_existing: args.skip_existing };
-    let mut progress = Progress::new(frames.len(), args.stats);
+    let mut progress = FrameProgress::new(frames.len(), args.stats);
     let summary = with_threads(args.threads, || {
         let mut cache = BvhCache::default();
         let mut seq = Sequence { world: &mut scene.world, animations, clip, cache: &mut cache, settings };
@@ -140,109 +140,6 @@ fn sequence(
         message += &format!("interrupted: {} frames not rendered ({})", list.len(), list.join(","));
     }
     Err(CliError::failure(message))
-}
-
-/// Per-frame reporting: a progress bar on stderr when it is a terminal, one JSON line per finished
-/// frame on stdout when stdout is not a terminal (a pipe, a log file: what a farm collects).
-struct Progress {
-    total: usize,
-    done: usize,
-    rendered: usize,
-    start: Instant,
-    bar: bool,
-    json: bool,
-    stats: bool,
-}
-
-impl Progress {
-    fn new(total: usize, stats: bool) -> Self {
-        Self {
-            total,
-            done: 0,
-            rendered: 0,
-            start: Instant::now(),
-            bar: std::io::stderr().is_terminal(),
-            json: !std::io::stdout().is_terminal(),
-            stats,
-        }
-    }
-
-    fn frame(&mut self, outcome: &FrameOutcome) {
-        self.done += 1;
-        let line = match outcome {
-            FrameOutcome::Written(r) => {
-                self.rendered += 1;
-                let t = &r.stats.times;
-                if self.stats {
-                    self.clear_bar();
-                    eprintln!(
-                        "frame {} t={:.4} s: animation {:.2} ms | skin/morph {:.2} ms ({} meshes) | bvh {:.2} ms | trace {:.2} ms | write {:.2} ms | {} rays",
-                        r.frame, r.time, ms(t.animation), ms(t.deform), r.stats.deform.deformed, ms(t.bvh), ms(t.trace), ms(r.write), r.rays
-                    );
-                }
-                serde_json::json!({
-                    "frame": r.frame, "file": r.path.display().to_string(), "status": "written",
-                    "seconds": r.seconds, "rays": r.rays, "time": r.time,
-                    "animation_ms": ms(t.animation), "deform_ms": ms(t.deform), "bvh_ms": ms(t.bvh),
-                    "trace_ms": ms(t.trace), "write_ms": ms(r.write),
-                    "blas_builds": r.stats.counters.blas_builds, "blas_refits": r.stats.counters.blas_refits,
-                    "tlas_builds": r.stats.counters.tlas_builds,
-                })
-            }
-            FrameOutcome::Skipped { frame, path } => {
-                serde_json::json!({"frame": frame, "file": path.display().to_string(), "status": "skipped"})
-            }
-            FrameOutcome::Failed { frame, path, error } => {
-                self.clear_bar();
-                eprintln!("raylit: frame {frame} ({}): {error}", path.display());
-                serde_json::json!({"frame": frame, "file": path.display().to_string(), "status": "failed", "error": error})
-            }
-        };
-        if self.json {
-            let mut out = std::io::stdout().lock();
-            let _ = writeln!(out, "{line}");
-            let _ = out.flush();
-        } else if !self.bar {
-            if let FrameOutcome::Written(r) = outcome {
-                println!("wrote {}", r.path.display());
-            }
-        }
-        self.draw_bar();
-    }
-
-    fn clear_bar(&self) {
-        if self.bar {
-            eprint!("\r\x1b[2K");
-        }
-    }
-
-    fn draw_bar(&self) {
-        if !self.bar {
-            return;
-        }
-        const WIDTH: usize = 30;
-        let filled = WIDTH * self.done / self.total.max(1);
-        let elapsed = self.start.elapsed().as_secs_f64();
-        let rate = if elapsed > 0.0 { self.rendered as f64 / elapsed } else { 0.0 };
-        let left = self.total - self.done;
-        let eta = if rate > 0.0 { format!("{:.0} s left", left as f64 / rate) } else { "-".to_string() };
-        eprint!(
-            "\r\x1b[2K[{}{}] {}/{} frames  {:.2} frames/s  {}",
-            "#".repeat(filled),
-            "-".repeat(WIDTH - filled),
-            self.done,
-            self.total,
-            rate,
-            eta
-        );
-        let _ = std::io::stderr().flush();
-    }
-
-    fn finish(&self) {
-        if self.bar && self.done > 0 {
-            eprintln!();
-        }
-    }
 }
 
 /// Parses `X,Y,Z,I[,R,G,B]` into a position, an intensity and a colour.
