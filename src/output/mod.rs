@@ -1,11 +1,17 @@
 //! Image output: linear film → PNG (sRGB-encoded 8-bit), EXR (linear f32) or Radiance HDR, chosen by
-//! the file extension, always written atomically (a temporary file beside the target, then a rename),
-//! so an interrupted run never leaves a truncated image.
+//! the file extension, always written atomically ([`atomic`]: a temporary file beside the target,
+//! then a rename), so an interrupted run never leaves a truncated image. [`srgb`] holds the transfer
+//! function every sRGB conversion in the crate uses.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use raylit_systems::Film;
+
+pub mod atomic;
+pub mod srgb;
+
+/// A linear value as an 8-bit sRGB code (shorthand for [`srgb::encode8`]).
+pub use srgb::encode8 as srgb8;
 
 /// Why an image could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -40,29 +46,9 @@ impl ImageFormat {
     }
 }
 
-/// The sRGB transfer function (IEC 61966-2-1) applied to a linear value in [0, 1].
-#[inline]
-pub fn linear_to_srgb(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-/// A linear value as an 8-bit sRGB code (clamped, rounded to nearest). NaN maps to 0.
-#[inline]
-pub fn srgb8(v: f32) -> u8 {
-    if v.is_nan() {
-        return 0;
-    }
-    (linear_to_srgb(v) * 255.0 + 0.5) as u8
-}
-
 /// The film as 8-bit sRGB RGB bytes, row by row.
 pub fn film_to_srgb8(film: &Film) -> Vec<u8> {
-    film.pixels.iter().flat_map(|p| [srgb8(p.x), srgb8(p.y), srgb8(p.z)]).collect()
+    film.pixels.iter().flat_map(|p| [srgb::encode8(p.x), srgb::encode8(p.y), srgb::encode8(p.z)]).collect()
 }
 
 /// Encodes `film` in the format `path`'s extension names, into memory.
@@ -87,27 +73,7 @@ pub fn encode_film(film: &Film, format: ImageFormat) -> Result<Vec<u8>, image::I
 pub fn write_film(film: &Film, path: &Path) -> Result<(), OutputError> {
     let format = ImageFormat::from_path(path).ok_or_else(|| OutputError::UnsupportedFormat { path: path.to_owned() })?;
     let bytes = encode_film(film, format).map_err(|source| OutputError::Encode { path: path.to_owned(), source })?;
-    write_atomically(path, &bytes)
-}
-
-/// Writes `bytes` to a temporary file next to `path`, syncs it and renames it over `path`. On any
-/// failure the temporary file is removed and `path` is left as it was.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let io = |source| OutputError::Io { path: path.to_owned(), source };
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| io(std::io::Error::other("no file name")))?;
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
-    Ok(())
+    atomic::write(path, &bytes).map_err(|source| OutputError::Io { path: path.to_owned(), source })
 }
 
 #[cfg(test)]
@@ -115,25 +81,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn srgb_encoding_matches_the_standard_at_known_points() {
-        assert_eq!(srgb8(0.0), 0);
-        assert_eq!(srgb8(1.0), 255);
-        assert_eq!(srgb8(2.0), 255);
-        // 0.5 linear is 0.7354 sRGB → code 188 (IEC 61966-2-1).
-        assert_eq!(srgb8(0.5), 188);
-        assert_eq!(srgb8(f32::NAN), 0);
-    }
-
-    #[test]
-    fn a_failed_write_leaves_no_file_behind() {
+    fn a_film_that_cannot_be_written_leaves_no_file_behind() {
         let dir = std::env::temp_dir().join(format!("raylit-out-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
+        let film = Film { width: 2, height: 1, pixels: vec![raylit_systems::glam::Vec3::splat(0.5); 2] };
         let target = dir.join("missing-subdir").join("x.png");
-        assert!(write_atomically(&target, b"abc").is_err());
+        assert!(matches!(write_film(&film, &target), Err(OutputError::Io { .. })));
         assert!(!target.exists());
-        let ok = dir.join("x.bin");
-        write_atomically(&ok, b"abc").unwrap();
-        assert_eq!(std::fs::read(&ok).unwrap(), b"abc");
+        assert!(matches!(write_film(&film, &dir.join("x.tga")), Err(OutputError::UnsupportedFormat { .. })));
+        let ok = dir.join("x.png");
+        write_film(&film, &ok).unwrap();
+        assert_eq!(image::open(&ok).unwrap().to_rgb8().as_raw(), &vec![188; 6]);
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file left");
         std::fs::remove_dir_all(&dir).unwrap();
     }
