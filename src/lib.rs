@@ -14,16 +14,12 @@
 //! let frame = raylit::render_frame(&mut scene.world, &mut BvhCache::default(), &settings).unwrap();
 //! write_film(&frame.film, std::path::Path::new("out.png")).unwrap();
 //! ```
-pub mod accuracy;
 pub mod bake;
-pub mod flip;
 pub mod animation;
 pub mod import;
 pub mod info;
 pub mod output;
 pub mod profile;
-pub mod profile_rays;
-pub mod ray_file;
 pub mod scene;
 pub mod sequence;
 pub mod threads;

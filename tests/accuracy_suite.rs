@@ -1,11 +1,11 @@
-//! The accuracy report (`raylit::accuracy`) on every suite scene: writes `target/accuracy/SCENE.csv`
+//! The accuracy report (`raylit::profile::accuracy`) on every suite scene: writes `target/accuracy/SCENE.csv`
 //! and `SCENE.png`, prints the table and fails if a setting that cannot change the image did.
 //! Timing work, so it is `#[ignore]`d: `cargo test --test accuracy_suite -- --ignored --nocapture`.
 
 mod common;
 
 use common::*;
-use raylit::accuracy::{accuracy_report, AccuracyOptions};
+use raylit::profile::accuracy::{accuracy_report, AccuracyOptions};
 
 #[test]
 #[ignore]

@@ -160,7 +160,7 @@ fn profile_takes_the_packet_width_fallback_leaf_test_and_preset_it_is_asked_for(
 
 #[test]
 fn profile_rays_traces_a_ray_file_and_refuses_bad_files_and_options() {
-    use raylit::ray_file::{write_hits, write_rays, RaySlots, ReferenceHits};
+    use raylit::profile::ray_file::{write_hits, write_rays, RaySlots, ReferenceHits};
     use raylit::systems::glam::Vec3;
     use raylit::systems::ray::Ray;
     let d = temp_dir("profile-rays");
@@ -211,10 +211,10 @@ fn profile_dumps_the_frames_rays_for_another_tracer() {
     assert!(o.status.success(), "{}", stderr(&o));
     for kind in ["primary", "shadow"] {
         let path = d.join(format!("frame.{kind}.rays"));
-        let slots = raylit::ray_file::read_rays(&path).unwrap();
+        let slots = raylit::profile::ray_file::read_rays(&path).unwrap();
         assert_eq!(slots.rays.len() % 8, 0, "{kind}: whole packets of the scalar twin's 8 lanes");
         assert!(slots.ray_count() > 0, "{kind}");
         assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("wrote {}", path.display())));
     }
-    assert_eq!(raylit::ray_file::read_rays(&d.join("frame.primary.rays")).unwrap().ray_count(), 24 * 16);
+    assert_eq!(raylit::profile::ray_file::read_rays(&d.join("frame.primary.rays")).unwrap().ray_count(), 24 * 16);
 }

@@ -4,8 +4,8 @@
 
 use glam::Vec3;
 use raylit::profile::ProfileOptions;
-use raylit::profile_rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
-use raylit::ray_file::{RaySlots, ReferenceHits, SlotHit};
+use raylit::profile::rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
+use raylit::profile::ray_file::{RaySlots, ReferenceHits, SlotHit};
 use raylit::systems::components::{Mesh, Transform};
 use raylit::systems::intersect::{intersect_triangle, TraversalRay};
 use raylit::systems::ray::Ray;
@@ -190,7 +190,7 @@ fn a_reference_for_other_slots_or_another_query_is_refused() {
 #[test]
 fn a_frames_dumped_rays_are_its_rays_in_its_packets() {
     use raylit::profile::prepare_frame;
-    use raylit::ray_file::read_rays;
+    use raylit::profile::ray_file::read_rays;
     use raylit::systems::bvh::TraversalCounts;
     use raylit::systems::components::Material;
     use raylit::systems::glam::{DVec3, Quat};

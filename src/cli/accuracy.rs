@@ -1,6 +1,6 @@
 //! `raylit accuracy`: run time against error over a grid of settings, against the f64 reference.
 
-use raylit::accuracy::{accuracy_report, AccuracyOptions};
+use raylit::profile::accuracy::{accuracy_report, AccuracyOptions};
 use raylit::import::LoadOptions;
 use raylit::output::atomic::Staged;
 use raylit::scene::load_scene;

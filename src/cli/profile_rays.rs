@@ -3,8 +3,8 @@
 
 use raylit::import::LoadOptions;
 use raylit::profile::ProfileOptions;
-use raylit::profile_rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
-use raylit::ray_file::{read_hits, read_rays};
+use raylit::profile::rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
+use raylit::profile::ray_file::{read_hits, read_rays};
 use raylit::scene::load_scene;
 
 use super::{CliError, ProfileRaysArgs};

@@ -1,4 +1,4 @@
-//! The profiler on given rays: traces the slots of a [ray file](crate::ray_file) one ray at a time and
+//! The profiler on given rays: traces the slots of a [ray file](crate::profile::ray_file) one ray at a time and
 //! in SIMD packets, and compares both with each other and, when given, with another tracer's answers
 //! for the same rays (the peers' Embree harness writes both files with `--dump-rays`).
 //!
@@ -11,8 +11,8 @@
 //!
 //! ```no_run
 //! use raylit::profile::ProfileOptions;
-//! use raylit::profile_rays::{profile_rays, Query, SlotOrder};
-//! use raylit::ray_file::{read_hits, read_rays};
+//! use raylit::profile::rays::{profile_rays, Query, SlotOrder};
+//! use raylit::profile::ray_file::{read_hits, read_rays};
 //! let mut scene = raylit::scene::load_scene(Some("spheres1m.glb".as_ref()), &Default::default()).unwrap();
 //! let rays = read_rays("spheres1m.shadow.rays".as_ref()).unwrap();
 //! let embree = read_hits("spheres1m.shadow.hits".as_ref()).unwrap();
@@ -37,7 +37,7 @@ use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
 use crate::profile::{cpu_since, on_threads, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, RunSetup, Stat};
-use crate::ray_file::{RaySlots, ReferenceHits, SlotHit};
+use crate::profile::ray_file::{RaySlots, ReferenceHits, SlotHit};
 
 /// Slots per job: a 16 × 16 pixel block of the harness's slot order, which is also its job size.
 pub const JOB_SLOTS: usize = 256;

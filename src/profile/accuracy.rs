@@ -12,7 +12,7 @@
 //! linear radiance: RMSE over pixels and channels; relative MSE `mean((x − r)² / (r² + 0.01))`
 //! (the 0.01 keeps dark pixels from dominating, as in Rousselle, Knaus & Zwicker 2011); maximum
 //! absolute error; the share of pixels whose sRGB 8-bit codes differ by ≥ 1 and ≥ 8 in some channel;
-//! mean LDR FLIP ([`crate::flip`]) of the 8-bit images; and shadow mismatches, pixels whose first
+//! mean LDR FLIP ([`crate::profile::flip`]) of the 8-bit images; and shadow mismatches, pixels whose first
 //! sample (always the pixel centre) has a different set of blocked/unblocked shadow rays.
 //! Time is the median wall time of `repeats` full `render_frame` calls (BVH built from scratch each
 //! time); the reference is timed once per setting. Speed-up is the ground truth's time over the row's.
@@ -27,7 +27,7 @@ use raylit_systems::hecs::World;
 use raylit_systems::reference::{render_reference, ReferenceError, ReferenceFilm, ReferenceOptions};
 use raylit_systems::*;
 
-use crate::flip::{flip_ldr, DEFAULT_PPD};
+use crate::profile::flip::{flip_ldr, DEFAULT_PPD};
 use crate::output::{atomic, srgb};
 
 /// Every trace path the report times: single rays, packets on the detected instruction set, and

@@ -15,7 +15,7 @@
 //! Reading checks the header and the exact file size; a bad file is an error naming it, never a panic.
 //!
 //! ```
-//! use raylit::ray_file::{read_rays, write_rays, RaySlots};
+//! use raylit::profile::ray_file::{read_rays, write_rays, RaySlots};
 //! use raylit::systems::ray::Ray;
 //! use glam::Vec3;
 //! let dir = std::env::temp_dir().join(format!("raylit-doc-rays-{}", std::process::id()));

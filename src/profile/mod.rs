@@ -24,6 +24,11 @@
 //! report.write_heatmaps("heatmaps".as_ref()).unwrap();
 //! ```
 
+pub mod accuracy;
+pub mod flip;
+pub mod ray_file;
+pub mod rays;
+
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -41,7 +46,7 @@ use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_
 use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
 
 use crate::output::{atomic, OutputError};
-use crate::ray_file::{write_rays, RaySlots};
+use crate::profile::ray_file::{write_rays, RaySlots};
 
 /// How to profile.
 #[derive(Clone, Debug)]
