@@ -6,8 +6,8 @@ mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::{prepare_frame, trace_primary_pass};
-use raylit_systems::build_bvh::build_blas;
-use raylit_systems::packet::{Isa, Tuning};
+use raylit_systems::accel::build_bvh::build_blas;
+use raylit_systems::accel::packet::{Isa, Tuning};
 use raylit_systems::{BuildPreset, Mesh, TracePath};
 
 fn bench(c: &mut Criterion) {

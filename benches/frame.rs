@@ -5,7 +5,7 @@
 mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use raylit_systems::packet::Isa;
+use raylit_systems::accel::packet::Isa;
 use raylit_systems::{render_frame, BvhCache, RenderSettings, TracePath};
 
 fn bench(c: &mut Criterion) {

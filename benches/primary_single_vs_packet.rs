@@ -5,7 +5,7 @@ mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::trace_primary_pass;
-use raylit_systems::packet::{Isa, Tuning, FALLBACK_LANES};
+use raylit_systems::accel::packet::{Isa, Tuning, FALLBACK_LANES};
 use raylit_systems::TracePath;
 
 fn bench(c: &mut Criterion) {

@@ -5,8 +5,8 @@ mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use raylit::profile::trace_shadow_pass;
-use raylit_systems::packet::{Isa, Tuning};
-use raylit_systems::trace_shadow_rays::grouped_order;
+use raylit_systems::accel::packet::{Isa, Tuning};
+use raylit_systems::render::trace_shadow_rays::grouped_order;
 use raylit_systems::{ShadowOrder, TracePath};
 
 fn bench(c: &mut Criterion) {

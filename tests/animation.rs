@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use raylit::animation::{animate, deform_meshes, render_animated_frame, AnimationSet};
 use raylit::import::{load_animations, load_gltf, LoadOptions, LoadedScene};
 use raylit_systems::glam::{DMat4, DQuat, DVec3, Quat, Vec3};
-use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::scene::propagate_transforms::propagate_transforms;
 use raylit_systems::{BvhCache, Camera, Mesh, Projection, RenderSettings, Transform};
 
 fn asset(relative: &str) -> PathBuf {
@@ -659,7 +659,7 @@ fn morph_primitives_test_uses_the_static_default_weights() {
 // ---------------------------------------------------------------------------------------------------
 // What is recomputed per frame.
 
-fn run_frames(relative: Option<&str>, frames: u32) -> Vec<raylit_systems::build_bvh::BuildCounters> {
+fn run_frames(relative: Option<&str>, frames: u32) -> Vec<raylit_systems::accel::build_bvh::BuildCounters> {
     let (mut scene, set) = match relative {
         Some(r) => load(r),
         None => {

@@ -11,6 +11,12 @@ use common::lightmapped::*;
 use raylit::bake::*;
 use raylit_systems::glam::{DVec3, Quat, Vec2, Vec3};
 use raylit_systems::*;
+use raylit_systems::accel::build_bvh;
+use raylit_systems::accel::streams::ShadowRays;
+use raylit_systems::render::trace_shadow_rays;
+use raylit_systems::scene::{gather_lights, propagate_transforms};
+use raylit_systems::shade::{shade_hits, surface};
+use raylit_systems::stats::{SkipCounters, TraversalCounts64};
 
 fn go(_: BakeProgress) -> ControlFlow<()> {
     ControlFlow::Continue(())
@@ -162,12 +168,12 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
             let sp = surface::surface_point(inst, t, u, v, Vec3::Y);
             let r = shade_hits::reflectances(material, &sp);
             let mut radiance = vec![lights.ambient * r.ambient + r.emitted];
-            let mut shadow = frame::ShadowRays::default();
-            let mut skipped = frame::SkipCounters::default();
+            let mut shadow = ShadowRays::default();
+            let mut skipped = SkipCounters::default();
             let to_eye = Vec3::Y;
             let opts = shade_hits::ShadeOptions::new(Falloff::InverseSquare, Vec3::ZERO);
             shade_hits::light_point(&lights, &opts, &sp, &r, material.has_specular().then_some(to_eye), 1.0, 0, &mut shadow, &mut skipped);
-            let mut counts = frame::TraversalCounts64::default();
+            let mut counts = TraversalCounts64::default();
             in_shadow += trace_shadow_rays::trace_shadow_rays(scene, &mut shadow, ShadowOrder::Pixel, TracePath::Single, &mut radiance, None, &mut counts, &mut Default::default());
             let (a, b) = (map.get(x, y), radiance[0]);
             assert!(((a - b).abs() / b).max_element() < 1e-6, "texel ({x},{y}) of instance {index}: {a} vs {b}");

@@ -162,7 +162,7 @@ fn profile_takes_the_packet_width_fallback_leaf_test_and_preset_it_is_asked_for(
 fn profile_rays_traces_a_ray_file_and_refuses_bad_files_and_options() {
     use raylit::profile::ray_file::{write_hits, write_rays, RaySlots, ReferenceHits};
     use raylit::systems::glam::Vec3;
-    use raylit::systems::ray::Ray;
+    use raylit::systems::accel::ray::Ray;
     let d = temp_dir("profile-rays");
     let rays = d.join("r.rays");
     let mut slots = RaySlots::default();

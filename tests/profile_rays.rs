@@ -6,10 +6,11 @@ use glam::Vec3;
 use raylit::profile::ProfileOptions;
 use raylit::profile::rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
 use raylit::profile::ray_file::{RaySlots, ReferenceHits, SlotHit};
-use raylit::systems::components::{Mesh, Transform};
-use raylit::systems::intersect::{intersect_triangle, TraversalRay};
-use raylit::systems::ray::Ray;
-use raylit::systems::scenes::{spheres_on_ground, Rng};
+use raylit::systems::scene::components::{Mesh, Transform};
+use raylit::systems::accel::intersect::{intersect_triangle, TraversalRay};
+use raylit::systems::accel::ray::Ray;
+use raylit::systems::testing::rng::Rng;
+use raylit::systems::testing::scenes::spheres_on_ground;
 use raylit::systems::BuildPreset;
 
 /// The scene's triangles (one mesh at the identity, as `spheres_on_ground(.., false)` builds it).
@@ -191,10 +192,10 @@ fn a_reference_for_other_slots_or_another_query_is_refused() {
 fn a_frames_dumped_rays_are_its_rays_in_its_packets() {
     use raylit::profile::prepare_frame;
     use raylit::profile::ray_file::read_rays;
-    use raylit::systems::bvh::TraversalCounts;
-    use raylit::systems::components::Material;
+    use raylit::systems::stats::TraversalCounts;
+    use raylit::systems::scene::components::Material;
     use raylit::systems::glam::{DVec3, Quat};
-    use raylit::systems::scenes::{ground_grid, icosphere, spawn_camera, spawn_light};
+    use raylit::systems::testing::scenes::{ground_grid, icosphere, spawn_camera, spawn_light};
     use raylit::systems::RenderSettings;
     use std::sync::Arc;
 

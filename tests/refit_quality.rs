@@ -11,8 +11,8 @@ use std::time::Instant;
 
 use raylit::animation::{animate, deform_meshes};
 use raylit::import::{load_animations, load_gltf, LoadOptions};
-use raylit_systems::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset, REFIT_REBUILD_RATIO};
-use raylit_systems::propagate_transforms::propagate_transforms;
+use raylit_systems::accel::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset, REFIT_REBUILD_RATIO};
+use raylit_systems::scene::propagate_transforms::propagate_transforms;
 use raylit_systems::{DeformingMesh, Mesh};
 
 #[test]

@@ -6,9 +6,9 @@ mod common;
 use std::sync::Arc;
 
 use common::*;
-use raylit_systems::bvh::TraversalCounts;
+use raylit_systems::stats::TraversalCounts;
 use raylit_systems::glam::{Vec2, Vec3, Vec4};
-use raylit_systems::ray::Ray;
+use raylit_systems::accel::ray::Ray;
 use raylit_systems::*;
 
 /// Appends five degenerate triangles: a repeated vertex, three equal vertices, three exactly collinear

@@ -15,10 +15,10 @@ mod common;
 use std::sync::Arc;
 
 use common::*;
-use raylit_systems::bvh::TraversalCounts;
+use raylit_systems::stats::TraversalCounts;
 use raylit_systems::glam::{Quat, Vec3};
-use raylit_systems::ray::Ray;
-use raylit_systems::surface::{offset_ray_origin, surface_point};
+use raylit_systems::accel::ray::Ray;
+use raylit_systems::shade::surface::{offset_ray_origin, surface_point};
 use raylit_systems::*;
 
 #[test]

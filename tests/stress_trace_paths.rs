@@ -14,10 +14,10 @@ use raylit_systems::*;
 /// added, so the list cannot silently fall behind the enum).
 fn trace_paths() -> Vec<TracePath> {
     let mut paths = Vec::new();
-    for p in [TracePath::Single, TracePath::Packet, TracePath::PacketIsa(raylit_systems::packet::Isa::Scalar)] {
+    for p in [TracePath::Single, TracePath::Packet, TracePath::PacketIsa(raylit_systems::accel::packet::Isa::Scalar)] {
         match p {
             TracePath::Single | TracePath::Packet => paths.push(p),
-            TracePath::PacketIsa(_) => paths.extend(raylit_systems::packet::Isa::available().into_iter().map(TracePath::PacketIsa)),
+            TracePath::PacketIsa(_) => paths.extend(raylit_systems::accel::packet::Isa::available().into_iter().map(TracePath::PacketIsa)),
         }
     }
     paths

@@ -19,9 +19,10 @@ mod common;
 
 use common::*;
 use rayon::prelude::*;
-use raylit_systems::bvh::{SceneBvh, TraversalCounts};
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::stats::TraversalCounts;
 use raylit_systems::glam::Vec3;
-use raylit_systems::ray::Ray;
+use raylit_systems::accel::ray::Ray;
 use raylit_systems::MeshData;
 
 const VERTEX_RAYS: usize = 400_000;
@@ -103,7 +104,7 @@ fn run(scene: &SceneBvh, tg: &Target, kind: &str, n: usize, seed: u64) -> Tally 
                 let leaked = match kind {
                     "inside" => {
                         let o = snap(tg.centre + rng.in_ball(0.5), tg.grid);
-                        let ray = Ray::new(o, rng.unit_vector(), 0.0, f32::INFINITY);
+                        let ray = Ray::new(o, rng.unit(), 0.0, f32::INFINITY);
                         !scene.intersect(&ray, &mut TraversalCounts::default()).is_hit()
                     }
                     _ => {

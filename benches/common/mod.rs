@@ -3,8 +3,9 @@
 #![allow(dead_code)]
 
 use raylit::profile::{prepare_frame, FrameRays};
-use raylit_systems::packet::Isa;
-use raylit_systems::{scenes, RenderSettings};
+use raylit_systems::accel::packet::Isa;
+use raylit_systems::testing::scenes;
+use raylit_systems::RenderSettings;
 
 /// Name, world builder and image size of each benchmark scene.
 pub fn scene(name: &str) -> (hecs::World, RenderSettings) {

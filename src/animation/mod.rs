@@ -35,7 +35,7 @@ pub mod skin;
 use std::time::{Duration, Instant};
 
 use hecs::{Entity, World};
-use raylit_systems::build_bvh::{BuildCounters, BvhCache};
+use raylit_systems::accel::build_bvh::{BuildCounters, BvhCache};
 use raylit_systems::glam::{Quat, Vec3};
 use raylit_systems::{render_frame_with, FrameOutput, RenderError, RenderSettings, Transform};
 

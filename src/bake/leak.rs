@@ -7,11 +7,12 @@
 //! so that neighbouring lanes of a packet are neighbouring points with the same direction. (Tracing them
 //! one point at a time, stopping at the first back face, made the probes most of a default bake's time.)
 
-use raylit_systems::bvh::{SceneBvh, TraversalCounts};
-use raylit_systems::frame::{PacketStats, TraversalCounts64};
-use raylit_systems::packet::{intersect_rays, Tuning};
-use raylit_systems::ray::{Hit, Ray};
-use raylit_systems::surface::{offset_ray_origin, SurfacePoint};
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::stats::TraversalCounts;
+use raylit_systems::stats::{PacketStats, TraversalCounts64};
+use raylit_systems::accel::packet::{intersect_rays, Tuning};
+use raylit_systems::accel::ray::{Hit, Ray};
+use raylit_systems::shade::surface::{offset_ray_origin, SurfacePoint};
 use raylit_systems::TracePath;
 
 use super::ao::tangent_frame;

@@ -10,12 +10,13 @@
 //! [`BakeKind::Irradiance`], `r_d = r_a = 1` and `k_e = 0`.
 
 use glam::Vec3;
-use raylit_systems::bvh::SceneBvh;
-use raylit_systems::frame::{PacketStats, ShadowRays, SkipCounters, TraversalCounts64};
-use raylit_systems::lights::LightSet;
-use raylit_systems::shade_hits::{light_point, reflectances, Reflectances, ShadeOptions};
-use raylit_systems::surface::{offset_ray_origin, SurfacePoint};
-use raylit_systems::trace_shadow_rays::trace_shadow_rays;
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::accel::streams::ShadowRays;
+use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts64};
+use raylit_systems::scene::lights::LightSet;
+use raylit_systems::shade::shade_hits::{light_point, reflectances, Reflectances, ShadeOptions};
+use raylit_systems::shade::surface::{offset_ray_origin, SurfacePoint};
+use raylit_systems::render::trace_shadow_rays::trace_shadow_rays;
 use raylit_systems::{Falloff, ShadowOrder, TracePath};
 
 use super::ao::{cosine_hemisphere, uniform2};

@@ -8,8 +8,8 @@
 //! (counter-clockwise in glTF, whatever the sign of the transform's determinant).
 
 use glam::{DVec2, Vec3};
-use raylit_systems::bvh::Instance;
-use raylit_systems::surface::{surface_point, SurfacePoint};
+use raylit_systems::accel::bvh::Instance;
+use raylit_systems::shade::surface::{surface_point, SurfacePoint};
 
 use super::ao::sample_seed;
 use super::dilate::{dilate, fill_unresolved};

@@ -14,7 +14,7 @@
 //! ```
 //!
 //! What a texel holds, per RGB channel, with `V_j` the visibility of light `j` (the renderer's shadow
-//! ray), `l_j` what light `j` delivers ([`raylit_systems::lights`]), `n` the shading normal, `A` the
+//! ray), `l_j` what light `j` delivers ([`raylit_systems::scene::lights`]), `n` the shading normal, `A` the
 //! ambient-occlusion factor (1 without AO) and `r_d, r_a, k_e` the material terms of
 //! [`raylit_systems::Material`] evaluated at the point (textures, vertex colours):
 //!

@@ -7,9 +7,9 @@ use std::sync::Arc;
 
 use glam::DVec3;
 use hecs::{Entity, EntityBuilder, World};
-use raylit_systems::bvh::SceneBvh;
-use raylit_systems::lights::LightSet;
-use raylit_systems::propagate_transforms::compute_world_transforms;
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::scene::lights::LightSet;
+use raylit_systems::scene::propagate_transforms::compute_world_transforms;
 use raylit_systems::render::prepare_frame::{prepare_scene, world_bounds};
 use raylit_systems::{
     AmbientLight, BvhCache, DirectionalLight, Material, Mesh, Name, Parent, PointLight, SpotLight, WorldTransform,

@@ -6,8 +6,8 @@
 //! around it. There is no supersampling and no leak test (a vertex has no footprint to move inside).
 
 use glam::Vec3;
-use raylit_systems::bvh::Instance;
-use raylit_systems::surface::surface_point;
+use raylit_systems::accel::bvh::Instance;
+use raylit_systems::shade::surface::surface_point;
 
 use super::ao::sample_seed;
 use super::light_points::{Context, Point};

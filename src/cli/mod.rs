@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use raylit_systems::packet::{Isa, Tuning};
+use raylit_systems::accel::packet::{Isa, Tuning};
 use raylit_systems::BuildPreset;
 
 mod accuracy;
@@ -140,7 +140,7 @@ pub struct TracerArgs {
     #[arg(long, default_value_t = 3)]
     pub repeat: u32,
     /// Packets hand their lanes to single rays below this many active lanes (1: never).
-    #[arg(long, default_value_t = raylit_systems::packet::FALLBACK_LANES)]
+    #[arg(long, default_value_t = raylit_systems::accel::packet::FALLBACK_LANES)]
     pub fallback_below: u32,
     /// Test every leaf triangle against all of a packet's lanes, never K / 4 lanes × 4 triangles at a
     /// time (to see what the grouped test saves).

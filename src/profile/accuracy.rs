@@ -35,10 +35,10 @@ use crate::output::{atomic, srgb};
 /// added, so the list cannot silently fall behind the enum).
 pub fn trace_paths() -> Vec<TracePath> {
     let mut paths = Vec::new();
-    for p in [TracePath::Single, TracePath::Packet, TracePath::PacketIsa(packet::Isa::Scalar)] {
+    for p in [TracePath::Single, TracePath::Packet, TracePath::PacketIsa(raylit_systems::accel::packet::Isa::Scalar)] {
         match p {
             TracePath::Single | TracePath::Packet => paths.push(p),
-            TracePath::PacketIsa(_) => paths.extend(packet::Isa::available().into_iter().map(TracePath::PacketIsa)),
+            TracePath::PacketIsa(_) => paths.extend(raylit_systems::accel::packet::Isa::available().into_iter().map(TracePath::PacketIsa)),
         }
     }
     paths

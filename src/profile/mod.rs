@@ -16,7 +16,7 @@
 //!
 //! ```no_run
 //! use raylit::profile::{profile, ProfileOptions};
-//! let mut world = raylit_systems::scenes::spheres_on_ground(9, 3, false);
+//! let mut world = raylit_systems::testing::scenes::spheres_on_ground(9, 3, false);
 //! let settings = raylit_systems::RenderSettings { width: 1024, height: 768, ..Default::default() };
 //! let report = profile(&mut world, &settings, &ProfileOptions { repeat: 5, ..Default::default() }).unwrap();
 //! println!("{report}");
@@ -37,12 +37,15 @@ use hecs::World;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use raylit_systems::bvh::{SceneBvh, TraversalCounts};
-use raylit_systems::frame::{tiles, PacketStats, RayBatch, ShadowRays, SkipCounters, Tile, TraversalCounts64};
-use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
-use raylit_systems::ray::{Hit, Ray};
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::stats::TraversalCounts;
+use raylit_systems::accel::streams::{RayBatch, ShadowRays};
+use raylit_systems::render::tiles::{tiles, Tile};
+use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts64};
+use raylit_systems::accel::packet::{intersect_rays, occluded_rays, Isa, Tuning};
+use raylit_systems::accel::ray::{Hit, Ray};
 use raylit_systems::render::render_tiles::FramePlan;
-use raylit_systems::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
+use raylit_systems::render::trace_shadow_rays::{adaptive_order, by_light_order, grouped_order};
 use raylit_systems::{render_frame, BvhCache, RenderError, RenderSettings, ShadowOrder, TracePath};
 
 use crate::output::{atomic, OutputError};
@@ -526,7 +529,7 @@ pub struct RunSetup {
     /// Whether leaf blocks that few lanes reach were tested K / 4 lanes × 4 triangles at a time.
     pub grouped_leaves: bool,
     /// What the single-ray walks (the single path, and the packets' fallbacks) run on this CPU
-    /// ([`raylit_systems::wide_bvh::single_ray_kernels`]).
+    /// ([`raylit_systems::accel::wide_bvh::single_ray_kernels`]).
     pub single_ray_kernels: &'static str,
 }
 
@@ -541,7 +544,7 @@ impl RunSetup {
             lanes: isa.lanes(),
             fallback_below: tuning.fallback_below,
             grouped_leaves: tuning.grouped_leaves,
-            single_ray_kernels: raylit_systems::wide_bvh::single_ray_kernels(),
+            single_ray_kernels: raylit_systems::accel::wide_bvh::single_ray_kernels(),
         }
     }
 }
@@ -857,7 +860,7 @@ mod tests {
 
     #[test]
     fn profiles_a_small_scene_and_writes_its_outputs() {
-        let mut world = raylit_systems::scenes::spheres_on_ground(2, 1, true);
+        let mut world = raylit_systems::testing::scenes::spheres_on_ground(2, 1, true);
         let settings = RenderSettings { width: 40, height: 30, ..Default::default() };
         let report = profile(&mut world, &settings, &ProfileOptions { threads: Some(1), repeat: 1, ..Default::default() }).unwrap();
         assert!(report.images_identical && report.hits_identical && report.shadows_identical);
@@ -881,7 +884,7 @@ mod tests {
     /// the same (lane, triangle) tests, on every instruction set, with and without single-ray fallback.
     #[test]
     fn grouped_leaf_tests_change_no_hit_and_no_count() {
-        let mut world = raylit_systems::scenes::spheres_on_ground(3, 2, true);
+        let mut world = raylit_systems::testing::scenes::spheres_on_ground(3, 2, true);
         let settings = RenderSettings { width: 96, height: 64, ..Default::default() };
         let frame = prepare_frame(&mut world, &settings).unwrap();
         let key = |p: &Pass| -> Vec<_> { p.hits.iter().flatten().map(|h| (h.instance, h.triangle, h.t.to_bits(), h.u.to_bits(), h.v.to_bits())).collect() };
@@ -889,7 +892,7 @@ mod tests {
         let single_shadow = trace_shadow_pass(&frame, TracePath::Single, ShadowOrder::default(), Tuning::default(), false);
         for isa in Isa::available() {
             let path = TracePath::PacketIsa(isa);
-            for fallback_below in [1, raylit_systems::packet::FALLBACK_LANES] {
+            for fallback_below in [1, raylit_systems::accel::packet::FALLBACK_LANES] {
                 let on = Tuning { fallback_below, grouped_leaves: true };
                 let off = Tuning { grouped_leaves: false, ..on };
                 let (a, b) = (trace_primary_pass(&frame, path, on, true), trace_primary_pass(&frame, path, off, true));

@@ -16,7 +16,7 @@
 //!
 //! ```
 //! use raylit::profile::ray_file::{read_rays, write_rays, RaySlots};
-//! use raylit::systems::ray::Ray;
+//! use raylit::systems::accel::ray::Ray;
 //! use glam::Vec3;
 //! let dir = std::env::temp_dir().join(format!("raylit-doc-rays-{}", std::process::id()));
 //! std::fs::create_dir_all(&dir).unwrap();
@@ -33,7 +33,7 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 
 use crate::output::{atomic, OutputError};
-use crate::systems::ray::Ray;
+use crate::systems::accel::ray::Ray;
 
 const RAYS_MAGIC: u32 = 0x5359_4152;
 const HITS_MAGIC: u32 = 0x5354_4948;

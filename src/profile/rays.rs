@@ -27,13 +27,15 @@ use hecs::World;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use raylit_systems::bvh::{SceneBvh, TraversalCounts};
-use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
-use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning};
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::stats::TraversalCounts;
+use raylit_systems::accel::streams::ShadowRays;
+use raylit_systems::stats::{PacketStats, TraversalCounts64};
+use raylit_systems::accel::packet::{intersect_rays, occluded_rays, Isa, Tuning};
 use raylit_systems::render::prepare_frame::{prepare_scene, update_transforms};
-use raylit_systems::ray::{Hit, Ray};
+use raylit_systems::accel::ray::{Hit, Ray};
 use raylit_systems::reference::ReferenceGeometry;
-use raylit_systems::trace_shadow_rays::{adaptive_order, grouped_order};
+use raylit_systems::render::trace_shadow_rays::{adaptive_order, grouped_order};
 use raylit_systems::{BuildPreset, BvhCache};
 
 use crate::profile::{cpu_since, on_threads, thread_cpu_time, CountsReport, PacketReport, ProfileOptions, RunSetup, Stat};
@@ -239,7 +241,7 @@ fn single_rays<T: Copy>(rays: &[Ray], empty: T, counts: &mut [TraversalCounts], 
 /// are scattered back to slot order after the timed part.
 fn trace_pass(scene: &SceneBvh, jobs: &[Job], slot_count: usize, query: Query, isa: Option<Isa>, tuning: Tuning, count: bool) -> PassResult {
     let start = Instant::now();
-    // One task per job, as the renderer's tiles (see `raylit_systems::schedule`): jobs of uneven cost
+    // One task per job, as the renderer's tiles (see `raylit_systems::render::schedule`): jobs of uneven cost
     // (sparse against full slots) otherwise left one thread idle for the end of the pass.
     let done: Vec<_> = jobs
         .par_iter()

@@ -45,27 +45,6 @@ pub use stats::FrameStats;
 pub use glam;
 pub use hecs;
 
-// The module paths of the flat layout, while callers move to the folders above.
-#[doc(hidden)]
-pub use accel::{build_bvh, bvh, intersect, packet, ray, wide_bvh};
-#[doc(hidden)]
-pub use render::{generate_camera_rays, resolve_film, schedule, trace_rays, trace_shadow_rays, view};
-#[doc(hidden)]
-pub use scene::{components, gather_lights, lights, propagate_transforms};
-#[doc(hidden)]
-pub use shade::{analyse_scene, shade_hits, surface, texture};
-#[doc(hidden)]
-#[cfg(any(test, feature = "testing"))]
-pub use testing::{scenes, shapes};
-#[doc(hidden)]
-pub mod frame {
-    pub use crate::accel::streams::*;
-    pub use crate::render::film::*;
-    pub use crate::render::tiles::*;
-    pub use crate::settings::*;
-    pub use crate::stats::*;
-}
-
 /// The folders' dependencies point one way: `scene` and `stats` depend on nothing, then `accel`,
 /// `settings`, `shade`, `render`, `reference`. A `use crate::X` (outside test modules and comments)
 /// from a folder to one later in this order is an import cycle in the making.

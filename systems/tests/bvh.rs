@@ -5,30 +5,16 @@ use std::sync::Arc;
 
 use glam::{DVec3, Quat, Vec2, Vec3};
 use hecs::World;
-use raylit_systems::build_bvh::{build_bvh, BvhCache};
-use raylit_systems::bvh::{SceneBvh, TraversalCounts};
-use raylit_systems::intersect::intersect_triangle;
-use raylit_systems::propagate_transforms::propagate_transforms;
-use raylit_systems::ray::{Hit, Ray};
-use raylit_systems::shapes::{cuboid, grid_plane, icosphere};
+use raylit_systems::accel::build_bvh::{build_bvh, BvhCache};
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::stats::TraversalCounts;
+use raylit_systems::accel::intersect::intersect_triangle;
+use raylit_systems::scene::propagate_transforms::propagate_transforms;
+use raylit_systems::accel::ray::{Hit, Ray};
+use raylit_systems::testing::shapes::{cuboid, grid_plane, icosphere};
 use raylit_systems::*;
 
-/// xorshift64*: a small seeded generator so the rays are the same on every run.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f32 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        ((self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32) / (1u64 << 24) as f32
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.next()
-    }
-    fn vec(&mut self, lo: f32, hi: f32) -> Vec3 {
-        Vec3::new(self.range(lo, hi), self.range(lo, hi), self.range(lo, hi))
-    }
-}
+use raylit_systems::testing::rng::Rng;
 
 fn brute_force(scene: &SceneBvh, ray: &Ray) -> Hit {
     let mut best = Hit::MISS;
@@ -118,7 +104,7 @@ fn closest_hits_equal_brute_force_with_instanced_meshes() {
         let mesh = if i % 3 == 0 { cube.clone() } else { sphere.clone() };
         let t = Transform {
             translation: rng.vec(-3.0, 3.0),
-            rotation: Quat::from_euler(glam::EulerRot::XYZ, rng.next() * 6.0, rng.next() * 6.0, rng.next() * 6.0),
+            rotation: Quat::from_euler(glam::EulerRot::XYZ, rng.f32() * 6.0, rng.f32() * 6.0, rng.f32() * 6.0),
             // Non-uniform and sometimes negative scale.
             scale: Vec3::new(rng.range(0.3, 1.0), rng.range(0.3, 1.0), rng.range(0.3, 1.0) * if i % 5 == 0 { -1.0 } else { 1.0 }),
         };

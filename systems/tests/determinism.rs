@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 use hecs::World;
-use raylit_systems::shapes::{cuboid, grid_plane, icosphere};
+use raylit_systems::testing::shapes::{cuboid, grid_plane, icosphere};
 use raylit_systems::*;
 
 fn scene() -> World {

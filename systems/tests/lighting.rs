@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use glam::{DVec3, Quat, Vec2, Vec3};
 use hecs::World;
-use raylit_systems::shapes::{grid_plane, icosphere, cuboid, mapped};
+use raylit_systems::testing::shapes::{grid_plane, icosphere, cuboid, mapped};
 use raylit_systems::*;
 
 fn look_at(eye: Vec3, target: Vec3) -> Transform {
@@ -231,9 +231,9 @@ fn instance_entities_match_query_order() {
     let mut world = World::new();
     let a = world.spawn((Transform::IDENTITY, Mesh(Arc::new(grid_plane(Vec2::ONE, 1, 1))), Material::default()));
     let b = world.spawn((Transform::IDENTITY, Mesh(Arc::new(icosphere(0))), Material::default()));
-    raylit_systems::propagate_transforms::propagate_transforms(&mut world);
+    raylit_systems::scene::propagate_transforms::propagate_transforms(&mut world);
     let mut cache = BvhCache::default();
-    raylit_systems::build_bvh::build_bvh(&world, DVec3::ZERO, &mut cache);
+    raylit_systems::accel::build_bvh::build_bvh(&world, DVec3::ZERO, &mut cache);
     let entities: Vec<_> = cache.scene.instances.iter().map(|i| i.entity).collect();
     assert_eq!(entities, vec![a, b]);
 }

@@ -5,14 +5,17 @@
 
 use std::sync::Arc;
 
-use raylit_systems::build_bvh::build_bvh;
-use raylit_systems::bvh::{SceneBvh, TraversalCounts};
-use raylit_systems::frame::{PacketStats, ShadowRays, TraversalCounts64};
+use raylit_systems::accel::build_bvh::build_bvh;
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::stats::TraversalCounts;
+use raylit_systems::accel::streams::ShadowRays;
+use raylit_systems::stats::{PacketStats, TraversalCounts64};
 use raylit_systems::glam::{DVec3, Quat, Vec3};
-use raylit_systems::packet::{intersect_rays, occluded_rays, Isa, Tuning, FALLBACK_LANES};
-use raylit_systems::propagate_transforms::propagate_transforms;
-use raylit_systems::ray::{Hit, Ray};
-use raylit_systems::scenes::{self, Rng};
+use raylit_systems::accel::packet::{intersect_rays, occluded_rays, Isa, Tuning, FALLBACK_LANES};
+use raylit_systems::scene::propagate_transforms::propagate_transforms;
+use raylit_systems::accel::ray::{Hit, Ray};
+use raylit_systems::testing::rng::Rng;
+use raylit_systems::testing::scenes;
 use raylit_systems::*;
 
 fn built(world: &mut hecs::World) -> BvhCache {

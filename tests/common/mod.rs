@@ -21,7 +21,7 @@ pub fn snap(p: Vec3, grid: f32) -> Vec3 {
 /// between triangles (closed and watertight by construction), outward winding, with vertex normals.
 /// Vertices are snapped to `grid` (0: not snapped) after projection onto the sphere.
 pub fn icosphere(subdivisions: u32, grid: f32) -> MeshData {
-    let mut m = raylit_systems::shapes::icosphere(subdivisions);
+    let mut m = raylit_systems::testing::shapes::icosphere(subdivisions);
     if grid > 0.0 {
         for p in &mut m.positions {
             *p = snap(*p, grid);
@@ -263,50 +263,17 @@ pub fn world_translation(world: &World, e: Entity) -> DVec3 {
     world.get::<&WorldTransform>(e).unwrap().translation()
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): a tiny deterministic generator for test rays.
-pub struct Rng(pub u64);
-
-impl Rng {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-    pub fn unit_vector(&mut self) -> Vec3 {
-        loop {
-            let v = Vec3::new(self.f32(), self.f32(), self.f32()) * 2.0 - Vec3::ONE;
-            let l = v.length_squared();
-            if l > 1e-4 && l <= 1.0 {
-                return v / l.sqrt();
-            }
-        }
-    }
-    pub fn in_ball(&mut self, r: f32) -> Vec3 {
-        loop {
-            let v = Vec3::new(self.f32(), self.f32(), self.f32()) * 2.0 - Vec3::ONE;
-            if v.length_squared() <= 1.0 {
-                return v * r;
-            }
-        }
-    }
-}
+/// The test generator: the one in `raylit_systems::testing`.
+#[allow(unused_imports)] // not every test binary that includes this module draws random numbers
+pub use raylit_systems::testing::rng::Rng;
 
 /// A World holding just `mesh` at the identity, built into a BVH with the render origin at 0.
 pub fn single_mesh_bvh(mesh: MeshData) -> (World, BvhCache) {
     let mut world = World::new();
     world.spawn((Transform::IDENTITY, Mesh(Arc::new(mesh)), Material::default()));
-    raylit_systems::propagate_transforms::propagate_transforms(&mut world);
+    raylit_systems::scene::propagate_transforms::propagate_transforms(&mut world);
     let mut cache = BvhCache::default();
-    raylit_systems::build_bvh::build_bvh(&world, DVec3::ZERO, &mut cache);
+    raylit_systems::accel::build_bvh::build_bvh(&world, DVec3::ZERO, &mut cache);
     (world, cache)
 }
 

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Mat3A, Vec3};
 use obvhs::bvh2::Bvh2;
 
-pub use crate::stats::TraversalCounts;
+use crate::stats::TraversalCounts;
 use crate::scene::components::{Material, MeshData};
 use crate::accel::intersect::{intersect_box, TraversalRay};
 use crate::accel::ray::{gamma, Hit, Ray};

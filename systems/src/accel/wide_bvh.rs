@@ -579,7 +579,7 @@ mod tests {
     use crate::accel::build_bvh::{build_blas, BuildPreset};
     use crate::accel::intersect::intersect_triangle;
     use crate::accel::ray::Ray;
-    use crate::testing::scenes::Rng;
+    use crate::testing::rng::Rng;
 
     /// A soup of random triangles (some tiny, some long) in a unit cube.
     fn soup(n: usize, seed: u64) -> crate::scene::components::MeshData {

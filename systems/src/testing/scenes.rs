@@ -12,9 +12,8 @@ use glam::{Quat, Vec3};
 use hecs::World;
 
 use crate::scene::components::{Camera, Material, Mesh, MeshData, PointLight, Projection, Transform};
+use crate::testing::rng::Rng;
 use crate::testing::shapes;
-
-pub use crate::testing::rng::Rng;
 
 /// A unit icosphere with `20·4^level` triangles (shared vertices, outward winding): [`shapes::icosphere`].
 pub fn icosphere(level: u32) -> MeshData {

@@ -687,7 +687,7 @@ mod tests {
     use super::*;
     use crate::accel::intersect::{intersect_box, intersect_triangle, TraversalRay};
     use crate::accel::ray::Ray;
-    use crate::testing::scenes::Rng;
+    use crate::testing::rng::Rng;
 
     const SENTINEL: f32 = -12345.0;
 
