@@ -12,13 +12,11 @@
 //! POV-Ray's output quantisation, the other half covers raylit's f32 rounding, ~1e-6), and ≥ 50 % of
 //! pixels compared.
 
-mod common;
-
 use std::fmt::Write as _;
 use std::process::Command;
 use std::sync::Arc;
 
-use common::*;
+use crate::common::*;
 use raylit_systems::glam::{DVec3, Vec3};
 use raylit_systems::*;
 

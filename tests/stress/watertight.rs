@@ -15,9 +15,7 @@
 //!
 //! Pass criterion: 0 leaks in every configuration (≥ 1e6 aimed rays and 2.5e5 interior rays each).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use rayon::prelude::*;
 use raylit_systems::bvh::{SceneBvh, TraversalCounts};
 use raylit_systems::glam::Vec3;

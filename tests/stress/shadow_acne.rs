@@ -10,11 +10,9 @@
 //! the lit side, shaded with the renderer's own `surface_point` and `offset_ray_origin`, and its
 //! shadow ray must be blocked. Pass: 0 unblocked (leaking) shadow rays.
 
-mod common;
-
 use std::sync::Arc;
 
-use common::*;
+use crate::common::*;
 use raylit_systems::bvh::TraversalCounts;
 use raylit_systems::glam::{Quat, Vec3};
 use raylit_systems::ray::Ray;

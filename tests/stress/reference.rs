@@ -12,9 +12,7 @@
 //!   ~1e-2 rad per pixel that is expected ~1e-5 times per edge pixel, i.e. never on these scenes.
 //!   (A scene change that makes this fire is worth a look, not a looser bound.)
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use raylit_systems::*;
 
 #[test]

@@ -3,8 +3,8 @@
 //! fresh build of the same pose, and their ratio (what `REFIT_REBUILD_RATIO` is compared against is
 //! refit / cost-at-last-build; this shows refit / fresh, the degradation itself).
 //!
-//! `cargo test --release --test refit_quality -- --nocapture`. Asserts that refitting never degrades a
-//! tree past the rebuild rule's ratio over these clips (times are printed, never asserted).
+//! `cargo test --release --test animation refit_quality -- --nocapture`. Asserts that refitting never
+//! degrades a tree past the rebuild rule's ratio over these clips (times are printed, never asserted).
 
 use std::path::Path;
 use std::time::Instant;

@@ -2,9 +2,7 @@
 //! suite scene; so does every BVH build preset and shadow-ray order, and switching `analyse_scene`'s
 //! exact skips off, and one thread against several (images bit-identical too).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use raylit_systems::*;
 
 /// Every `TracePath` variant. **Add `TracePath::Packet` here when the packet path lands**; the

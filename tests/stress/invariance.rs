@@ -2,9 +2,7 @@
 //! Each test moves the whole scene (camera and lights included) through the root entity's transform,
 //! which `propagate_transforms` composes in f64.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use raylit_systems::glam::Vec3;
 use raylit_systems::*;
 

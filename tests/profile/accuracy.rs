@@ -1,10 +1,8 @@
 //! The accuracy report (`raylit::accuracy`) on every suite scene: writes `target/accuracy/SCENE.csv`
 //! and `SCENE.png`, prints the table and fails if a setting that cannot change the image did.
-//! Timing work, so it is `#[ignore]`d: `cargo test --test accuracy_suite -- --ignored --nocapture`.
+//! Timing work, so it is `#[ignore]`d: `cargo test --test profile accuracy -- --ignored --nocapture`.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use raylit::accuracy::{accuracy_report, AccuracyOptions};
 
 #[test]

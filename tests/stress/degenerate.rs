@@ -1,11 +1,9 @@
 //! Stress test 6 and the robustness audit: degenerate input never changes an image, never panics and
 //! never yields a NaN pixel.
 
-mod common;
-
 use std::sync::Arc;
 
-use common::*;
+use crate::common::*;
 use raylit_systems::bvh::TraversalCounts;
 use raylit_systems::glam::{Vec2, Vec3, Vec4};
 use raylit_systems::ray::Ray;

@@ -1,0 +1,8 @@
+//! Integration tests of the systems, one test binary (`cargo test -p raylit-systems --test integration
+//! [NAME]`): the BVH against brute force (`bvh`), one film whatever the thread count (`determinism`),
+//! the lighting model against closed forms (`lighting`), packets against single rays (`packets`).
+
+mod bvh;
+mod determinism;
+mod lighting;
+mod packets;

@@ -1,0 +1,7 @@
+//! Animation: clips, skins and morph targets against the glTF spec (`clips`), `raylit render --frames`
+//! as a render farm runs it (`sequence`), and how far refitting degrades a skinned BLAS
+//! (`refit_quality`). One test binary: `cargo test --test animation [NAME]`.
+
+mod clips;
+mod refit_quality;
+mod sequence;
