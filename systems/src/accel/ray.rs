@@ -31,7 +31,7 @@ impl Ray {
     /// A ray the tracers can use: finite origin and direction, a direction whose largest component is
     /// at least `f32::MIN_POSITIVE` (a zero or subnormal-only direction would make the watertight
     /// shear `1/d[kz]` infinite, and the test NaN), and a non-empty, non-NaN `t` range. Anything else
-    /// misses without touching the BVH (zero nodes visited; tested in `tests/stress_degenerate.rs`).
+    /// misses without touching the BVH (zero nodes visited; tested in `tests/stress/degenerate.rs`).
     #[inline]
     pub fn is_traceable(&self) -> bool {
         self.origin.is_finite()
