@@ -7,7 +7,8 @@
 //! compared on pixels whose 3×3 neighbourhood sees one instance and one shadow state (away from
 //! silhouettes and shadow edges, where the two tracers may legitimately pick different sides).
 //!
-//! Skipped, with a printed reason, when `povray` is not on the PATH (`apt-get install povray`).
+//! Skipped, with a printed reason, when `povray` is not on the PATH (`apt-get install povray`), except
+//! where `CI=true`: there a missing POV-Ray fails the test.
 //! Pass criterion: max |difference| ≤ 1/65535 on compared pixels (one 16-bit step: half a step is
 //! POV-Ray's output quantisation, the other half covers raylit's f32 rounding, ~1e-6), and ≥ 50 % of
 //! pixels compared.
@@ -133,6 +134,8 @@ fn scenes() -> Vec<PovScene> {
 #[test]
 fn raylit_agrees_with_povray() {
     if !povray_available() {
+        // CI installs POV-Ray (.ci/run): there the comparison must run, never pass by skipping.
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "povray is not installed, and CI=true needs the POV-Ray comparison (apt-get install povray)");
         println!("povray: SKIPPED — `povray` is not installed (apt-get install povray)");
         return;
     }

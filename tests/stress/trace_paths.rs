@@ -2,25 +2,12 @@
 //! suite scene; so does every BVH build preset and shadow-ray order, and switching `analyse_scene`'s
 //! exact skips off, and one thread against several (images bit-identical too).
 
+use raylit::profile::accuracy::trace_paths;
 use crate::common::*;
 use raylit_systems::*;
 
 /// Every `TracePath` variant. **Add `TracePath::Packet` here when the packet path lands**; the
 /// exhaustive match below stops compiling until the list is updated.
-/// Every trace path the report times: single rays, packets on the detected instruction set, and
-/// packets on each instruction set this CPU runs (the match below stops compiling when a variant is
-/// added, so the list cannot silently fall behind the enum).
-fn trace_paths() -> Vec<TracePath> {
-    let mut paths = Vec::new();
-    for p in [TracePath::Single, TracePath::Packet, TracePath::PacketIsa(raylit_systems::accel::packet::Isa::Scalar)] {
-        match p {
-            TracePath::Single | TracePath::Packet => paths.push(p),
-            TracePath::PacketIsa(_) => paths.extend(raylit_systems::accel::packet::Isa::available().into_iter().map(TracePath::PacketIsa)),
-        }
-    }
-    paths
-}
-
 fn same_hits(a: &FrameOutput, b: &FrameOutput) -> usize {
     a.first_hits
         .iter()
