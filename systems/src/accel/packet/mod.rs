@@ -11,8 +11,8 @@
 //! K, as in Embree, is the number of rays per packet; it equals the backend's lane count.
 //!
 //! ```
-//! use raylit_systems::packet::{Isa, RayPacket, HitPacket};
-//! use raylit_systems::ray::Ray;
+//! use raylit_systems::accel::packet::{Isa, RayPacket, HitPacket};
+//! use raylit_systems::accel::ray::Ray;
 //! use raylit_systems::glam::Vec3;
 //! let rays = [Ray::new(Vec3::ZERO, Vec3::Z, 0.0, 1.0); 3];
 //! let (packet, mask) = RayPacket::<4>::from_rays(&rays);
