@@ -166,7 +166,7 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
             }
             let (t, u, v) = found.unwrap();
             let sp = surface::surface_point(inst, t, u, v, Vec3::Y);
-            let r = shade_hits::reflectances(material, &sp);
+            let r = raylit_systems::shade::material::reflectances(material, &sp);
             let mut radiance = vec![lights.ambient * r.ambient + r.emitted];
             let mut shadow = ShadowRays::default();
             let mut skipped = SkipCounters::default();

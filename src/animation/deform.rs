@@ -157,6 +157,9 @@ fn deform(job: &Job) -> MeshData {
         uv0: base.uv0.clone(),
         uv1: base.uv1.clone(),
         colors: base.colors.clone(),
+        // Tangents are not skinned: the normal map re-orthogonalises them against the deformed
+        // normal, which holds while a joint turns the surface by well under 90°.
+        tangents: base.tangents.clone(),
         indices: base.indices.clone(),
     }
 }

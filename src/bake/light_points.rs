@@ -14,7 +14,8 @@ use raylit_systems::accel::bvh::SceneBvh;
 use raylit_systems::accel::streams::ShadowRays;
 use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts64};
 use raylit_systems::scene::lights::LightSet;
-use raylit_systems::shade::shade_hits::{light_point, reflectances, Reflectances, ShadeOptions};
+use raylit_systems::shade::material::{reflectances, shading_normal, Reflectances};
+use raylit_systems::shade::shade_hits::{light_point, ShadeOptions};
 use raylit_systems::shade::surface::{offset_ray_origin, SurfacePoint};
 use raylit_systems::render::trace_shadow_rays::trace_shadow_rays;
 use raylit_systems::{Falloff, ShadowOrder, TracePath};
@@ -71,14 +72,20 @@ impl Context<'_> {
         let ao_light = self.lights.lights.len() as u32;
         let opts = ShadeOptions::new(self.falloff, Vec3::ZERO);
         for (i, p) in points.iter().enumerate() {
+            // A radiance bake shows the normal map; an irradiance bake stores the light arriving at
+            // the interpolated normal (an engine applies its normal map when it reads the map).
+            let mut s = p.s;
             let (r, direct) = match self.kind {
                 BakeKind::Irradiance => (UNIT, true),
                 BakeKind::Radiance => {
                     let inst = &self.scene.instances[p.instance as usize];
-                    let r = reflectances(&self.scene.materials[inst.material as usize], &p.s);
+                    let material = &self.scene.materials[inst.material as usize];
+                    s.ns = shading_normal(material, &p.s, None);
+                    let r = reflectances(material, &s);
                     (r, r.diffuse.max_element() > 0.0)
                 }
             };
+            let p = Point { s, ..*p };
             let ambient = self.lights.ambient * r.ambient;
             match self.ao {
                 None => out[i] = ambient + r.emitted,

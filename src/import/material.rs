@@ -1,52 +1,75 @@
-//! glTF metallic-roughness materials → Phong [`Material`]s, and their textures (decoded to linear RGBA).
+//! glTF materials → raylit [`Material`]s (metallic-roughness, kept as such and mapped to Phong per
+//! texel by `raylit_systems::shade::metallic_roughness`), and their textures (colour textures decoded
+//! from sRGB to linear, data textures — metallic-roughness, normal, occlusion — read as stored).
 
 use std::sync::Arc;
 
 use gltf::texture::{MagFilter, WrappingMode};
 use raylit_systems::glam::{Vec3, Vec4};
-use raylit_systems::{Filter, Material, Texture, TextureBinding, Wrap};
+use raylit_systems::shade::metallic_roughness::phong_terms;
+use raylit_systems::{Filter, Material, MetallicRoughness, NormalTexture, OcclusionTexture, Texture, TextureBinding, Wrap};
 
 use super::accessors::buffer_bytes;
 use super::{ImportError, Importer};
 use crate::output::srgb;
 
-/// Largest Phong exponent produced (a mirror-like glTF roughness of 0 would otherwise give ~2·10⁶).
-pub const MAX_SHININESS: f32 = 1e4;
+pub use raylit_systems::shade::metallic_roughness::MAX_SHININESS;
 
-/// Maps glTF metallic-roughness onto raylit's Phong [`Material`]. This is the one place the mapping
-/// is defined; with `base` = baseColorFactor.rgb, `m` = metallicFactor, `r` = roughnessFactor (both
-/// clamped to [0, 1]):
-///
-/// - `diffuse = base · (1 − m)` — the renderer multiplies it by the base-colour texture and vertex
-///   colour `t`, so `r_d = base · t · (1 − m)`.
-/// - `ambient = diffuse` — ambient light is reflected like diffuse light.
-/// - `specular = 0.04 · (1 − m)` (grey) and `specular_tinted = base · m`, so that
-///   `r_s = specular + specular_tinted · t = mix(0.04, base · t, m)`: the Fresnel reflectance at normal
-///   incidence of a dielectric (4 %) blended towards the base colour for metals.
-/// - `shininess = 2 / α² − 2` with `α = r²` (the Blinn-Phong exponent whose lobe matches a
-///   Beckmann/GGX lobe of roughness α), with `α ≥ 1e-3` so it stays finite, capped at
-///   [`MAX_SHININESS`] and ≥ 0 (r = 1 gives 0).
-/// - `emissive = emissiveFactor × KHR_materials_emissive_strength` (1 when absent).
-///
-/// Textures (`base_color_texture`, `emissive_texture`) are attached by the caller; the metallic-roughness
-/// texture, normal and occlusion maps are not used.
+/// The raylit [`Material`] of a glTF metallic-roughness material with no textures: base colour
+/// `base`, `metallicFactor`, `roughnessFactor` and emitted radiance `emissive` (emissiveFactor ×
+/// KHR_materials_emissive_strength). The metallic-roughness inputs are kept
+/// ([`Material::metallic_roughness`]) and mapped per texel when shading; the Phong fields hold the
+/// same mapping at these factors. The caller attaches textures.
 pub fn phong_from_metallic_roughness(base: Vec3, metallic: f32, roughness: f32, emissive: Vec3) -> Material {
-    let metallic = if metallic.is_finite() { metallic.clamp(0.0, 1.0) } else { 1.0 };
-    let roughness = if roughness.is_finite() { roughness.clamp(0.0, 1.0) } else { 1.0 };
-    let diffuse = base * (1.0 - metallic);
-    let alpha = (roughness * roughness).max(1e-3);
-    let shininess = (2.0 / (alpha * alpha) - 2.0).clamp(0.0, MAX_SHININESS);
+    let clamp01 = |x: f32| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+    let (metallic, roughness) = (clamp01(metallic), clamp01(roughness));
+    let f0 = Vec3::splat(MetallicRoughness::DIELECTRIC_F0);
+    let p = phong_terms(base, metallic, roughness, f0);
     Material {
-        diffuse,
-        specular: Vec3::splat(0.04 * (1.0 - metallic)),
-        specular_tinted: base * metallic,
-        shininess,
-        ambient: diffuse,
+        diffuse: p.diffuse,
+        specular: p.specular,
+        specular_tinted: Vec3::ZERO,
+        shininess: p.shininess,
+        ambient: p.ambient,
         emissive,
-        base_color_texture: None,
-        emissive_texture: None,
-        use_vertex_colors: true,
+        metallic_roughness: Some(MetallicRoughness { base_color: base, metallic, roughness, texture: None, dielectric_f0: f0 }),
+        ..Material::default()
     }
+}
+
+/// How a texture's stored values are read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum ColorSpace {
+    /// Colour (base colour, emissive): sRGB-encoded RGB, linear alpha.
+    Srgb,
+    /// Data (metallic-roughness, normal, occlusion): linear as stored.
+    Linear,
+}
+
+/// A `KHR_texture_transform` as read from a texture reference.
+struct UvTransform {
+    offset: [f32; 2],
+    rotation: f32,
+    scale: [f32; 2],
+    tex_coord: Option<u32>,
+}
+
+/// Reads `KHR_texture_transform` from a texture reference's extension JSON (normal and occlusion
+/// references, which the `gltf` crate does not parse it on).
+fn uv_transform_json(value: Option<&gltf::json::Value>) -> Option<UvTransform> {
+    let v = value?;
+    let pair = |key: &str, default: [f32; 2]| -> [f32; 2] {
+        match v.get(key).and_then(|a| a.as_array()) {
+            Some(a) if a.len() == 2 => [a[0].as_f64().unwrap_or(default[0] as f64) as f32, a[1].as_f64().unwrap_or(default[1] as f64) as f32],
+            _ => default,
+        }
+    };
+    Some(UvTransform {
+        offset: pair("offset", [0.0, 0.0]),
+        rotation: v.get("rotation").and_then(|r| r.as_f64()).unwrap_or(0.0) as f32,
+        scale: pair("scale", [1.0, 1.0]),
+        tex_coord: v.get("texCoord").and_then(|t| t.as_u64()).map(|t| t as u32),
+    })
 }
 
 /// The `KHR_texture_transform` matrix `T · R · S` as the rows of a 2×3 affine map, with
@@ -87,24 +110,60 @@ impl Importer<'_> {
             self.feature("KHR_materials_emissive_strength");
         }
         let emissive = Vec3::from(material.emissive_factor()) * strength;
-        let mut phong =
+        let mut out =
             phong_from_metallic_roughness(Vec3::new(r, g, b), pbr.metallic_factor(), pbr.roughness_factor(), emissive);
         if let Some(info) = pbr.base_color_texture() {
-            phong.base_color_texture = Some(self.texture_binding(&info)?);
+            out.base_color_texture = Some(self.texture_info_binding(&info, ColorSpace::Srgb)?);
         }
         if let Some(info) = material.emissive_texture() {
-            phong.emissive_texture = Some(self.texture_binding(&info)?);
+            out.emissive_texture = Some(self.texture_info_binding(&info, ColorSpace::Srgb)?);
         }
-        Ok(phong)
+        if let Some(info) = pbr.metallic_roughness_texture() {
+            let binding = self.texture_info_binding(&info, ColorSpace::Linear)?;
+            if let Some(mr) = out.metallic_roughness.as_mut() {
+                mr.texture = Some(binding);
+            }
+        }
+        if let Some(normal) = material.normal_texture() {
+            let transform = uv_transform_json(normal.extension_value("KHR_texture_transform"));
+            let binding = self.texture_binding(&normal.texture(), normal.tex_coord(), transform, ColorSpace::Linear)?;
+            out.normal_texture = Some(NormalTexture { binding, scale: normal.scale() });
+            self.feature("normal maps");
+        }
+        if let Some(occlusion) = material.occlusion_texture() {
+            let transform = uv_transform_json(occlusion.extension_value("KHR_texture_transform"));
+            let binding = self.texture_binding(&occlusion.texture(), occlusion.tex_coord(), transform, ColorSpace::Linear)?;
+            let strength = occlusion.strength();
+            let strength = if strength.is_finite() { strength.clamp(0.0, 1.0) } else { 1.0 };
+            out.occlusion_texture = Some(OcclusionTexture { binding, strength });
+            self.feature("occlusion maps");
+        }
+        Ok(out)
     }
 
-    /// A colour texture as a material uses it: decoded image (sRGB → linear, shared by image index),
+    /// The binding of a `textureInfo` reference (base colour, emissive, metallic-roughness).
+    fn texture_info_binding(&mut self, info: &gltf::texture::Info<'_>, space: ColorSpace) -> Result<TextureBinding, ImportError> {
+        let transform = info.texture_transform().map(|t| UvTransform {
+            offset: t.offset(),
+            rotation: t.rotation(),
+            scale: t.scale(),
+            tex_coord: t.tex_coord(),
+        });
+        self.texture_binding(&info.texture(), info.tex_coord(), transform, space)
+    }
+
+    /// A texture as a material uses it: decoded image (shared by image index and colour space),
     /// sampler modes, UV set and `KHR_texture_transform`.
-    fn texture_binding(&mut self, info: &gltf::texture::Info<'_>) -> Result<TextureBinding, ImportError> {
-        let texture = info.texture();
+    fn texture_binding(
+        &mut self,
+        texture: &gltf::Texture<'_>,
+        tex_coord: u32,
+        transform: Option<UvTransform>,
+        space: ColorSpace,
+    ) -> Result<TextureBinding, ImportError> {
         let image = texture.source();
-        let mut binding = TextureBinding::new(self.srgb_texture(&image)?);
-        binding.uv_set = info.tex_coord();
+        let mut binding = TextureBinding::new(self.decoded_texture(&image, space)?);
+        binding.uv_set = tex_coord;
         let sampler = texture.sampler();
         binding.wrap_s = wrap(sampler.wrap_s());
         binding.wrap_t = wrap(sampler.wrap_t());
@@ -112,11 +171,10 @@ impl Importer<'_> {
             Some(MagFilter::Nearest) => Filter::Nearest,
             _ => Filter::Bilinear,
         };
-        if let Some(transform) = info.texture_transform() {
+        if let Some(transform) = transform {
             self.feature("KHR_texture_transform");
-            binding.uv_transform =
-                texture_transform_matrix(transform.offset(), transform.rotation(), transform.scale());
-            if let Some(set) = transform.tex_coord() {
+            binding.uv_transform = texture_transform_matrix(transform.offset, transform.rotation, transform.scale);
+            if let Some(set) = transform.tex_coord {
                 binding.uv_set = set;
             }
         }
@@ -130,10 +188,10 @@ impl Importer<'_> {
         Ok(binding)
     }
 
-    /// Decodes image `image` as an sRGB colour texture, once per image.
-    fn srgb_texture(&mut self, image: &gltf::Image<'_>) -> Result<Arc<Texture>, ImportError> {
+    /// Decodes image `image` read as `space`, once per image and colour space.
+    fn decoded_texture(&mut self, image: &gltf::Image<'_>, space: ColorSpace) -> Result<Arc<Texture>, ImportError> {
         let index = image.index();
-        if let Some(cached) = self.texture_cache.get(&index) {
+        if let Some(cached) = self.texture_cache.get(&(index, space)) {
             return Ok(cached.clone());
         }
         let image_error = |source: Box<dyn std::error::Error + Send + Sync>| ImportError::Image {
@@ -155,10 +213,13 @@ impl Importer<'_> {
             }
         };
         let decoded = image::load_from_memory(&encoded).map_err(|e| image_error(Box::new(e)))?;
-        let texture = Arc::new(decode_srgb(&decoded));
+        let texture = Arc::new(match space {
+            ColorSpace::Srgb => decode_srgb(&decoded),
+            ColorSpace::Linear => decode_linear(&decoded),
+        });
         self.report.textures += 1;
         self.feature("textures");
-        self.texture_cache.insert(index, texture.clone());
+        self.texture_cache.insert((index, space), texture.clone());
         Ok(texture)
     }
 }
@@ -197,6 +258,13 @@ fn decode_srgb(decoded: &image::DynamicImage) -> Texture {
     Texture { width, height, texels }
 }
 
+/// A data image → RGBA texels as stored (8-bit values / 255, 16-bit / 65535, floats as they are).
+fn decode_linear(decoded: &image::DynamicImage) -> Texture {
+    let rgba = decoded.to_rgba32f();
+    let texels = rgba.pixels().map(|p| Vec4::from(p.0)).collect();
+    Texture { width: decoded.width(), height: decoded.height(), texels }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,26 +290,18 @@ mod tests {
     }
 
     #[test]
-    fn dielectric_and_metal_mapping() {
+    fn factors_are_kept_and_mapped() {
         let base = Vec3::new(0.8, 0.4, 0.2);
-        let dielectric = phong_from_metallic_roughness(base, 0.0, 1.0, Vec3::ZERO);
-        assert_eq!(dielectric.diffuse, base);
-        assert_eq!(dielectric.ambient, base);
-        assert_eq!(dielectric.specular, Vec3::splat(0.04));
-        assert_eq!(dielectric.specular_tinted, Vec3::ZERO);
-        assert_eq!(dielectric.shininess, 0.0);
-
-        let metal = phong_from_metallic_roughness(base, 1.0, 0.5, Vec3::ONE);
-        assert_eq!(metal.diffuse, Vec3::ZERO);
-        assert_eq!(metal.specular, Vec3::ZERO);
-        assert_eq!(metal.specular_tinted, base);
-        // α = 0.25, 2/α² − 2 = 30.
-        assert!((metal.shininess - 30.0).abs() < 1e-3);
-        assert_eq!(metal.emissive, Vec3::ONE);
-
-        let half = phong_from_metallic_roughness(base, 0.5, 1.0, Vec3::ZERO);
-        let r_s = half.specular + half.specular_tinted; // t = 1
-        assert!((r_s - (Vec3::splat(0.04) * 0.5 + base * 0.5)).abs().max_element() < 1e-6);
+        let m = phong_from_metallic_roughness(base, 0.25, 0.5, Vec3::ONE);
+        let mr = m.metallic_roughness.as_ref().expect("metallic-roughness form");
+        assert_eq!((mr.base_color, mr.metallic, mr.roughness), (base, 0.25, 0.5));
+        let p = phong_terms(base, 0.25, 0.5, Vec3::splat(0.04));
+        assert_eq!((m.diffuse, m.specular, m.shininess, m.ambient), (p.diffuse, p.specular, p.shininess, p.ambient));
+        assert_eq!(m.emissive, Vec3::ONE);
+        // Out-of-range factors are clamped before they are kept.
+        let m = phong_from_metallic_roughness(base, 2.0, -1.0, Vec3::ZERO);
+        let mr = m.metallic_roughness.unwrap();
+        assert_eq!((mr.metallic, mr.roughness), (1.0, 0.0));
     }
 
     #[test]

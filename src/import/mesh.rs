@@ -16,6 +16,7 @@ use super::{ImportError, Importer};
 
 const POSITION: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Vec3)];
 const NORMAL: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Vec3)];
+const TANGENT: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Vec4)];
 const TEXCOORD: &[(DataType, Dimensions)] =
     &[(DataType::F32, Dimensions::Vec2), (DataType::U8, Dimensions::Vec2), (DataType::U16, Dimensions::Vec2)];
 const COLOR: &[(DataType, Dimensions)] = &[
@@ -143,7 +144,28 @@ impl Importer<'_> {
         }
 
         let primitive_name = if mesh.primitives().len() > 1 { format!("{name}/{p}") } else { name.clone() };
-        let mut data = MeshData { name: primitive_name, positions, normals, uv0, uv1, colors, indices };
+        // Tangents are read (or generated) only for a normal map, the one thing that uses them.
+        let normal_map_uv = primitive.material().normal_texture().map(|n| n.tex_coord());
+        let mut tangents = Vec::new();
+        if let (Some(accessor), Some(_)) = (primitive.get(&Semantic::Tangents), normal_map_uv) {
+            check(&accessor, TANGENT, buffers).map_err(|e| invalid("TANGENT", e))?;
+            let raw: Vec<Vec4> = reader.read_tangents().ok_or_else(|| missing("TANGENT"))?.map(Vec4::from).collect();
+            if raw.iter().all(|t| t.is_finite() && t.truncate().length_squared() > 0.0) {
+                tangents = raw;
+            } else {
+                self.warn(format!("mesh '{name}' primitive {p}: zero-length or non-finite TANGENT; MikkTSpace tangents used"));
+            }
+        }
+        let mut data = MeshData { name: primitive_name, positions, normals, uv0, uv1, colors, tangents, indices };
+        if let (Some(set), true) = (normal_map_uv, data.tangents.is_empty()) {
+            if super::tangents::generate_tangents(&mut data, set.min(1)) {
+                self.feature("generated tangents");
+            } else {
+                self.warn(format!(
+                    "mesh '{name}' primitive {p}: its normal map needs NORMAL and TEXCOORD_{set} to derive tangents; the normal map is not applied"
+                ));
+            }
+        }
         data.validate().map_err(|source| ImportError::InvalidMesh {
             file: self.file.to_string(),
             mesh: name.clone(),

@@ -24,6 +24,7 @@ mod lights;
 mod material;
 mod mesh;
 mod report;
+mod tangents;
 pub(crate) mod transform;
 
 use std::cell::Cell;
@@ -267,7 +268,7 @@ pub(crate) struct Importer<'a> {
     /// material index (`None`: default material) → material.
     pub(crate) material_cache: HashMap<Option<usize>, Material>,
     /// image index → decoded linear texture.
-    pub(crate) texture_cache: HashMap<usize, Arc<Texture>>,
+    pub(crate) texture_cache: HashMap<(usize, material::ColorSpace), Arc<Texture>>,
 }
 
 impl Importer<'_> {

@@ -31,7 +31,7 @@ fn flat(mut m: MeshData) -> MeshData {
 }
 
 fn material(c: Vec3, d: f32, s: f32, ns: f32) -> Material {
-    Material { diffuse: c * d, specular: Vec3::splat(s), specular_tinted: Vec3::ZERO, shininess: ns, ambient: c, emissive: Vec3::ZERO, base_color_texture: None, emissive_texture: None, use_vertex_colors: false }
+    Material { diffuse: c * d, specular: Vec3::splat(s), specular_tinted: Vec3::ZERO, shininess: ns, ambient: c, emissive: Vec3::ZERO, base_color_texture: None, emissive_texture: None, use_vertex_colors: false, ..Material::default() }
 }
 
 /// (pigment, diffuse, specular, ns) per mesh entity, kept beside the World for the POV-Ray writer.

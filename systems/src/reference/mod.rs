@@ -37,6 +37,7 @@ use crate::render::tiles::sample_offset;
 use crate::settings::RenderSettings;
 use crate::render::prepare_frame::{frame_camera, update_transforms};
 use crate::render::schedule::RenderError;
+use crate::shade::metallic_roughness::phong_terms;
 use crate::shade::shade_hits::SHADOW_RAY_SHORTENING;
 use crate::shade::texture::wrap_index;
 use crate::render::view::camera_axes;
@@ -120,6 +121,8 @@ struct RefInstance {
     positions: Vec<DVec3>,
     /// Inverse transpose of the linear part (local normals to render space).
     normal_matrix: DMat3,
+    /// The linear part (local tangents to render space).
+    linear: DMat3,
     /// Triangles that can be hit (finite, non-zero area), by original index.
     triangles: Vec<u32>,
     lo: DVec3,
@@ -196,6 +199,7 @@ fn gather(world: &World, origin: DVec3) -> RefScene {
             material: material.unwrap_or(&default_material).clone(),
             positions,
             normal_matrix: render_from_local.matrix3.inverse().transpose(),
+            linear: render_from_local.matrix3,
             triangles,
             lo: lo - pad,
             hi: hi + pad,
@@ -447,11 +451,13 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         ng = -ng;
     }
     let mut ns = ng;
+    let mut turned = false;
     if !mesh.normals.is_empty() {
         let n = w0 * mesh.normals[i0].as_dvec3() + w1 * mesh.normals[i1].as_dvec3() + w2 * mesh.normals[i2].as_dvec3();
         let n = (inst.normal_matrix * n).normalize_or_zero();
         if n != DVec3::ZERO {
-            ns = if n.dot(ng) < 0.0 { -n } else { n };
+            turned = n.dot(ng) < 0.0;
+            ns = if turned { -n } else { n };
         }
     }
     let interp2 = |a: &Vec<Vec2>| {
@@ -463,6 +469,27 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
     };
     let uvs = [interp2(&mesh.uv0), interp2(&mesh.uv1)];
     let m = &inst.material;
+    // The normal map (`shade::material::shading_normal`, in f64).
+    if let (Some(map), false) = (&m.normal_texture, mesh.tangents.is_empty()) {
+        let tv = w0 * mesh.tangents[i0].as_dvec4() + w1 * mesh.tangents[i1].as_dvec4() + w2 * mesh.tangents[i2].as_dvec4();
+        let sign = if mesh.tangents[i0].w < 0.0 { -1.0 } else { 1.0 };
+        let mut tangent = inst.linear * tv.truncate();
+        let mut sign = sign;
+        if turned {
+            tangent = -tangent;
+            sign = -sign;
+        }
+        let tangent = (tangent - ns * ns.dot(tangent)).normalize_or_zero();
+        if tangent != DVec3::ZERO {
+            let b = sign * ns.cross(tangent);
+            let texel = sample_texture_f64(&map.binding, uvs, filter).truncate() * 2.0 - DVec3::ONE;
+            let scale = map.scale as f64;
+            let mapped = (tangent * (texel.x * scale) + b * (texel.y * scale) + ns * texel.z).normalize_or_zero();
+            if mapped.dot(ng) > 0.0 && mapped.is_finite() {
+                ns = mapped;
+            }
+        }
+    }
     let mut t = DVec3::ONE;
     if let Some(b) = &m.base_color_texture {
         t *= sample_texture_f64(b, uvs, filter).truncate();
@@ -476,10 +503,29 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
             emitted *= sample_texture_f64(b, uvs, filter).truncate();
         }
     }
-    let diffuse = m.diffuse.as_dvec3() * t;
-    let specular = m.specular.as_dvec3() + m.specular_tinted.as_dvec3() * t;
-    let shininess = m.shininess as f64;
-    let mut radiance = scene.ambient * (m.ambient.as_dvec3() * t) + emitted;
+    if m.unlit {
+        return PixelResult { radiance: m.diffuse.as_dvec3() * t + emitted, shadow: 0 };
+    }
+    // The metallic-roughness mapping is the material model's definition, not a numerical kernel:
+    // the reference evaluates the same function (its texture lookups are its own, in f64).
+    let (diffuse, specular, shininess, mut ambient) = match &m.metallic_roughness {
+        None => (m.diffuse.as_dvec3() * t, m.specular.as_dvec3() + m.specular_tinted.as_dvec3() * t, m.shininess as f64, m.ambient.as_dvec3() * t),
+        Some(mr) => {
+            let (mut metallic, mut roughness) = (mr.metallic as f64, mr.roughness as f64);
+            if let Some(b) = &mr.texture {
+                let texel = sample_texture_f64(b, uvs, filter);
+                roughness *= texel.y;
+                metallic *= texel.z;
+            }
+            let p = phong_terms((mr.base_color.as_dvec3() * t).as_vec3(), metallic as f32, roughness as f32, mr.dielectric_f0);
+            (p.diffuse.as_dvec3(), p.specular.as_dvec3(), p.shininess as f64, p.ambient.as_dvec3())
+        }
+    };
+    if let Some(o) = &m.occlusion_texture {
+        let occ = sample_texture_f64(&o.binding, uvs, filter).x;
+        ambient *= 1.0 + o.strength as f64 * (occ - 1.0);
+    }
+    let mut radiance = scene.ambient * ambient + emitted;
     let mut shadow = 0u8;
     if !m.reflects_direct_light() {
         return PixelResult { radiance, shadow };

@@ -96,6 +96,9 @@ pub struct MeshData {
     pub uv1: Vec<Vec2>,
     /// `COLOR_0`: linear RGBA vertex colours, multiplied into the base colour.
     pub colors: Vec<Vec4>,
+    /// `TANGENT`: local-space unit tangent (xyz) along increasing `u` of the normal map's UV set, and
+    /// the bitangent sign (w = ±1: `bitangent = w · normal × tangent`). Read only by normal maps.
+    pub tangents: Vec<Vec4>,
     /// Three indices per triangle, each `< positions.len()` (checked by [`MeshData::validate`]).
     pub indices: Vec<u32>,
 }
@@ -149,6 +152,7 @@ impl MeshData {
             ("uv0", self.uv0.len()),
             ("uv1", self.uv1.len()),
             ("colors", self.colors.len()),
+            ("tangents", self.tangents.len()),
         ] {
             if len != 0 && len != n {
                 return Err(MeshError::AttributeLength { attribute, len, vertex_count: n });
@@ -250,16 +254,25 @@ impl TextureBinding {
     }
 }
 
-/// Phong reflectances of a surface. With `t` = base-colour texture × vertex colour (1 where absent) and
-/// `e` = emissive texture (1 where absent), the terms of the lighting model are
+/// The reflectances of a surface, in one of two forms.
+///
+/// **Phong form** (`metallic_roughness: None`): with `t` = base-colour texture × vertex colour (1 where
+/// absent) and `e` = emissive texture (1 where absent), the terms of the lighting model are
 ///
 /// - `r_d = diffuse · t`
 /// - `r_s = specular + specular_tinted · t`
 /// - `r_a = ambient · t`
 /// - `k_e = emissive · e`
 ///
-/// `specular_tinted` exists so that a metal's specular colour follows its texture; the glTF importer
-/// documents how metallic-roughness maps onto these fields.
+/// `specular_tinted` exists so that a specular colour can follow the texture.
+///
+/// **Metallic-roughness form** (`metallic_roughness: Some`, what glTF materials import to): `r_d`,
+/// `r_s`, `ns` and `r_a` come per texel from the base colour, metallic and roughness at the point,
+/// through the one mapping `shade::metallic_roughness::phong_terms` documents; the Phong fields
+/// then hold that mapping at the material's factors (used by reports and conservative skips).
+///
+/// In both forms the occlusion texture scales `r_a`, the normal texture perturbs the shading normal,
+/// and an unlit material (`unlit`) reflects nothing and emits `diffuse · t` (KHR_materials_unlit).
 #[derive(Clone, Debug)]
 pub struct Material {
     pub diffuse: Vec3,
@@ -274,6 +287,51 @@ pub struct Material {
     pub emissive_texture: Option<TextureBinding>,
     /// Multiply the base colour by the mesh's `COLOR_0` when it has one.
     pub use_vertex_colors: bool,
+    /// glTF metallic-roughness inputs, mapped to Phong per texel; `None`: the Phong fields as they are.
+    pub metallic_roughness: Option<MetallicRoughness>,
+    /// Tangent-space normal map (linear RGB, glTF's +X right, +Y up convention).
+    pub normal_texture: Option<NormalTexture>,
+    /// Ambient occlusion in the red channel (linear).
+    pub occlusion_texture: Option<OcclusionTexture>,
+    /// KHR_materials_unlit: no lighting; the surface shows `diffuse · t` as emitted light.
+    pub unlit: bool,
+}
+
+/// A glTF `pbrMetallicRoughness` material before its mapping to Phong.
+#[derive(Clone, Debug)]
+pub struct MetallicRoughness {
+    /// Linear RGB base colour factor (multiplied by the base-colour texture and vertex colour).
+    pub base_color: Vec3,
+    /// `metallicFactor` in [0, 1], multiplied by the texture's blue channel.
+    pub metallic: f32,
+    /// `roughnessFactor` in [0, 1], multiplied by the texture's green channel.
+    pub roughness: f32,
+    /// glTF `metallicRoughnessTexture` (linear; B = metalness, G = roughness).
+    pub texture: Option<TextureBinding>,
+    /// Reflectance at normal incidence of the dielectric part: 0.04 (ior 1.5) unless
+    /// KHR_materials_ior / KHR_materials_specular say otherwise.
+    pub dielectric_f0: Vec3,
+}
+
+impl MetallicRoughness {
+    /// The default dielectric reflectance, `((ior − 1) / (ior + 1))²` at ior 1.5.
+    pub const DIELECTRIC_F0: f32 = 0.04;
+}
+
+/// A normal map as a material uses it: tangent-space normals `n = (2·rgb − 1)` with x and y scaled
+/// by `scale` (glTF `normalTexture.scale`).
+#[derive(Clone, Debug)]
+pub struct NormalTexture {
+    pub binding: TextureBinding,
+    pub scale: f32,
+}
+
+/// An occlusion map: `r_a` is multiplied by `1 + strength · (occlusion − 1)` (glTF
+/// `occlusionTexture.strength`, in [0, 1]).
+#[derive(Clone, Debug)]
+pub struct OcclusionTexture {
+    pub binding: TextureBinding,
+    pub strength: f32,
 }
 
 impl Default for Material {
@@ -289,6 +347,10 @@ impl Default for Material {
             base_color_texture: None,
             emissive_texture: None,
             use_vertex_colors: true,
+            metallic_roughness: None,
+            normal_texture: None,
+            occlusion_texture: None,
+            unlit: false,
         }
     }
 }
@@ -299,13 +361,34 @@ impl Material {
         Self { diffuse, specular, shininess, ambient: diffuse, ..Self::default() }
     }
 
+    /// Whether the specular term can be non-zero anywhere on the surface (conservative: a
+    /// metallic-roughness texture can make any texel glossy).
     pub fn has_specular(&self) -> bool {
+        if self.unlit {
+            return false;
+        }
+        if self.metallic_roughness.as_ref().is_some_and(|mr| mr.texture.is_some()) {
+            return true;
+        }
         self.specular.max_element() > 0.0 || self.specular_tinted.max_element() > 0.0
     }
 
     /// Whether any direct (diffuse or specular) light can reach the eye from this surface.
     pub fn reflects_direct_light(&self) -> bool {
-        self.has_specular() || self.diffuse.max_element() > 0.0
+        !self.unlit && (self.has_specular() || self.diffuse.max_element() > 0.0)
+    }
+
+    /// Every texture the material samples.
+    pub fn textures(&self) -> impl Iterator<Item = &TextureBinding> {
+        [
+            self.base_color_texture.as_ref(),
+            self.emissive_texture.as_ref(),
+            self.metallic_roughness.as_ref().and_then(|mr| mr.texture.as_ref()),
+            self.normal_texture.as_ref().map(|n| &n.binding),
+            self.occlusion_texture.as_ref().map(|o| &o.binding),
+        ]
+        .into_iter()
+        .flatten()
     }
 }
 

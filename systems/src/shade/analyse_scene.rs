@@ -28,7 +28,7 @@ use crate::shade::surface::AttributeNeeds;
 /// What the frame's scene uses.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SceneFeatures {
-    /// Some material has a base-colour or emissive texture.
+    /// Some material has a texture.
     pub textures: bool,
     /// Some instance reads `TEXCOORD_0` / `TEXCOORD_1`.
     pub uv_sets: [bool; 2],
@@ -94,14 +94,15 @@ pub fn analyse_scene(scene: &SceneBvh, lights: &LightSet) -> SceneFeatures {
     for inst in &scene.instances {
         let m = &scene.materials[inst.material as usize];
         let mesh = &*inst.mesh;
-        let mut needs = AttributeNeeds { uv: [false, false], color: false };
-        for b in [&m.base_color_texture, &m.emissive_texture].into_iter().flatten() {
+        let mut needs = AttributeNeeds { uv: [false, false], color: false, tangent: false };
+        for b in m.textures() {
             f.textures = true;
             needs.uv[(b.uv_set as usize).min(1)] = true;
         }
         needs.uv[0] &= !mesh.uv0.is_empty();
         needs.uv[1] &= !mesh.uv1.is_empty();
         needs.color = m.use_vertex_colors && !mesh.colors.is_empty();
+        needs.tangent = m.normal_texture.is_some() && !mesh.tangents.is_empty();
         f.uv_sets[0] |= needs.uv[0];
         f.uv_sets[1] |= needs.uv[1];
         f.vertex_colors |= needs.color;

@@ -3,6 +3,8 @@
 //! analysis that finds the shading work a scene does not need.
 
 pub mod analyse_scene;
+pub mod material;
+pub mod metallic_roughness;
 pub mod shade_hits;
 pub mod surface;
 pub mod texture;

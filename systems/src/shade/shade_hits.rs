@@ -9,63 +9,22 @@
 //! Per RGB channel, with `n` the shading normal, `l` the unit direction to the light, `v` the unit
 //! direction to the eye and `h = normalize(l + v)`:
 //! `I = Σ_lights visible·[n·l > 0]·(l_s·r_s·max(n·h, 0)^ns + l_d·r_d·(n·l)) + l_a·r_a + k_e`,
-//! with `l_d = l_s` given by [`crate::scene::lights`] and the material terms by [`Material`]'s doc.
+//! with `l_d = l_s` given by [`crate::scene::lights`] and the material terms by [`crate::scene::components::Material`]'s doc.
 
-use glam::{Vec3, Vec4Swizzles};
+use glam::Vec3;
 
 use crate::accel::bvh::SceneBvh;
-use crate::scene::components::{Falloff, Filter, Material};
+use crate::scene::components::{Falloff, Filter};
 use crate::accel::streams::{RayBatch, ShadowRays};
 use crate::settings::RenderSettings;
 use crate::stats::SkipCounters;
 use crate::scene::lights::{Incident, LightSet};
 use crate::accel::ray::Hit;
+use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances};
 use crate::shade::surface::{offset_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
-
-/// The reflectances of a material at a surface point.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Reflectances {
-    pub diffuse: Vec3,
-    pub specular: Vec3,
-    pub shininess: f32,
-    pub ambient: Vec3,
-    pub emitted: Vec3,
-}
-
-/// Evaluates `material`'s textures and vertex colour at `s`.
-#[inline]
-pub fn reflectances(material: &Material, s: &SurfacePoint) -> Reflectances {
-    reflectances_filtered(material, s, None)
-}
-
-/// [`reflectances`] with every texture filtered by `filter` when given (instead of its binding's).
-#[inline]
-pub fn reflectances_filtered(material: &Material, s: &SurfacePoint, filter: Option<Filter>) -> Reflectances {
-    let sample = |b: &crate::scene::components::TextureBinding| b.sample_filtered(s.uv, filter.unwrap_or(b.filter));
-    let mut t = Vec3::ONE;
-    if let Some(tex) = &material.base_color_texture {
-        t *= sample(tex).xyz();
-    }
-    if material.use_vertex_colors {
-        t *= s.color.xyz();
-    }
-    let mut emitted = material.emissive;
-    if let Some(tex) = &material.emissive_texture {
-        if emitted != Vec3::ZERO {
-            emitted *= sample(tex).xyz();
-        }
-    }
-    Reflectances {
-        diffuse: material.diffuse * t,
-        specular: material.specular + material.specular_tinted * t,
-        shininess: material.shininess,
-        ambient: material.ambient * t,
-        emitted,
-    }
-}
 
 /// The direct term `l·(r_d·(n·l) + r_s·max(n·h,0)^ns)` for one light, or `None` when `n·l ≤ 0`.
 #[inline]
@@ -148,7 +107,8 @@ pub fn shade_hits(
         let material = &scene.materials[inst.material as usize];
         let to_eye = -ray.direction.normalize_or_zero();
         let needs = opts.needs.get(hit.instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
-        let s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs);
+        let mut s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs);
+        s.ns = shading_normal(material, &s, opts.texture_filter);
         let r = reflectances_filtered(material, &s, opts.texture_filter);
         radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
         if !material.reflects_direct_light() {

@@ -20,6 +20,9 @@ pub struct SurfacePoint {
     pub uv: [Vec2; 2],
     /// Vertex colour (1 where the mesh has none).
     pub color: Vec4,
+    /// Render-space tangent (xyz, not unit) and bitangent sign (w), turned with `ns` when `ns` was
+    /// turned toward the viewer (so that the normal map's frame turns whole); zero without tangents.
+    pub tangent: Vec4,
 }
 
 /// Which interpolated vertex attributes a shading kernel will read (see `analyse_scene`). An attribute
@@ -30,10 +33,12 @@ pub struct AttributeNeeds {
     pub uv: [bool; 2],
     /// `COLOR_0`.
     pub color: bool,
+    /// `TANGENT` (normal maps).
+    pub tangent: bool,
 }
 
 impl AttributeNeeds {
-    pub const ALL: Self = Self { uv: [true, true], color: true };
+    pub const ALL: Self = Self { uv: [true, true], color: true, tangent: true };
 }
 
 /// The surface point of `instance`'s triangle `triangle` at barycentrics `(u, v)` (weights of vertices 1
@@ -71,12 +76,21 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
         ng = -ng;
     }
     let mut ns = ng;
+    let mut turned = false;
     if !mesh.normals.is_empty() {
         let n = w * mesh.normals[i0] + u * mesh.normals[i1] + v * mesh.normals[i2];
         let n = (inst.render_from_local_normal * n).normalize_or_zero();
         if n != Vec3::ZERO {
-            ns = if n.dot(ng) < 0.0 { -n } else { n };
+            turned = n.dot(ng) < 0.0;
+            ns = if turned { -n } else { n };
         }
+    }
+    let mut tangent = Vec4::ZERO;
+    if needs.tangent && !mesh.tangents.is_empty() {
+        let t = w * mesh.tangents[i0] + u * mesh.tangents[i1] + v * mesh.tangents[i2];
+        let sign = if mesh.tangents[i0].w < 0.0 { -1.0 } else { 1.0 };
+        let t = Vec3::from(inst.render_from_local.matrix3 * glam::Vec3A::from(t.truncate()));
+        tangent = if turned { (-t).extend(-sign) } else { t.extend(sign) };
     }
     let interp2 = |a: &Vec<Vec2>, need: bool| if a.is_empty() || !need { Vec2::ZERO } else { w * a[i0] + u * a[i1] + v * a[i2] };
     let color = if mesh.colors.is_empty() || !needs.color {
@@ -84,7 +98,7 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     } else {
         w * mesh.colors[i0] + u * mesh.colors[i1] + v * mesh.colors[i2]
     };
-    SurfacePoint { p, p_error, ng, ns, uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])], color }
+    SurfacePoint { p, p_error, ng, ns, uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])], color, tangent }
 }
 
 /// A shadow-ray origin that cannot re-hit the surface it leaves: `p` pushed along `ng` past its error

@@ -5,4 +5,5 @@
 mod bvh;
 mod determinism;
 mod lighting;
+mod materials;
 mod packets;
