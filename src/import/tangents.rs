@@ -33,11 +33,16 @@ impl mikktspace::Geometry for Corners<'_> {
         self.uv[self.mesh.indices[3 * face + vert] as usize].into()
     }
     fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
-        self.tangents[3 * face + vert] = Vec4::from(tangent);
+        // MikkTSpace's bitangent runs along increasing v; glTF's v runs down the image while a
+        // normal map's +Y is up the image, so the sign is negated (the same as running MikkTSpace
+        // on (u, 1 − v)). The Khronos sample assets that ship tangents (FlightHelmet,
+        // LightsPunctualLamp) agree: their signs are the negated ones at > 99.9 % of corners.
+        let [x, y, z, w] = tangent;
+        self.tangents[3 * face + vert] = Vec4::new(x, y, z, -w);
     }
 }
 
-/// Fills `mesh.tangents` from its normals and UV set `uv_set` (0 or 1). A vertex whose corners get
+/// Fills `mesh.tangents` (sign: see `set_tangent_encoded`) from its normals and UV set `uv_set` (0 or 1). A vertex whose corners get
 /// different tangents (a UV seam or mirrored UVs) is split into one vertex per distinct tangent,
 /// with all its other attributes copied. Returns `false`, leaving the mesh as it was, when the mesh
 /// has no normals or no such UV set, or when the algorithm fails.
@@ -166,5 +171,36 @@ mod tests {
                 assert!((m.tangents[i as usize].x - expected).abs() < 1e-5, "vertex {i}: {}", m.tangents[i as usize]);
             }
         }
+    }
+
+    /// The lamp ships TANGENTs made for its normal map: tangents generated from its positions,
+    /// normals and UVs match them in direction and sign.
+    #[test]
+    fn generated_tangents_match_a_sample_asset_that_ships_them() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/LightsPunctualLamp/LightsPunctualLamp.gltf");
+        let (doc, buffers, _) = gltf::import(path).unwrap();
+        let (mut same, mut total, mut dot) = (0usize, 0usize, 0.0f64);
+        for prim in doc.meshes().flat_map(|m| m.primitives().collect::<Vec<_>>()) {
+            let r = prim.reader(|b| Some(&buffers[b.index()]));
+            let Some(file) = r.read_tangents().map(|t| t.map(Vec4::from).collect::<Vec<_>>()) else { continue };
+            let mut m = MeshData {
+                positions: r.read_positions().unwrap().map(Vec3::from).collect(),
+                normals: r.read_normals().unwrap().map(Vec3::from).collect(),
+                uv0: r.read_tex_coords(0).unwrap().into_f32().map(Vec2::from).collect(),
+                indices: r.read_indices().unwrap().into_u32().collect(),
+                ..MeshData::default()
+            };
+            let original = m.indices.clone();
+            assert!(generate_tangents(&mut m, 0));
+            for (corner, &v) in original.iter().enumerate() {
+                let (g, f) = (m.tangents[m.indices[corner] as usize], file[v as usize]);
+                same += usize::from((g.w > 0.0) == (f.w > 0.0));
+                dot += g.truncate().dot(f.truncate()) as f64;
+                total += 1;
+            }
+        }
+        assert!(total > 1000);
+        assert!(same as f64 > 0.999 * total as f64, "{same} of {total} corners have the file's sign");
+        assert!(dot / total as f64 > 0.99, "mean tangent agreement {}", dot / total as f64);
     }
 }
