@@ -7,7 +7,7 @@ use std::sync::Arc;
 use gltf::texture::{MagFilter, WrappingMode};
 use raylit_systems::glam::{Vec3, Vec4};
 use raylit_systems::shade::metallic_roughness::phong_terms;
-use raylit_systems::{Filter, Material, MetallicRoughness, NormalTexture, OcclusionTexture, Texture, TextureBinding, Wrap};
+use raylit_systems::{AlphaMode, Filter, Material, MetallicRoughness, NormalTexture, OcclusionTexture, Texture, TextureBinding, Wrap};
 
 use super::accessors::buffer_bytes;
 use super::{ImportError, Importer};
@@ -104,7 +104,7 @@ impl Importer<'_> {
 
     fn import_material(&mut self, material: &gltf::Material<'_>) -> Result<Material, ImportError> {
         let pbr = material.pbr_metallic_roughness();
-        let [r, g, b, _alpha] = pbr.base_color_factor();
+        let [r, g, b, alpha] = pbr.base_color_factor();
         let strength = material.emissive_strength().unwrap_or(1.0);
         if material.emissive_strength().is_some() {
             self.feature("KHR_materials_emissive_strength");
@@ -123,6 +123,25 @@ impl Importer<'_> {
             if let Some(mr) = out.metallic_roughness.as_mut() {
                 mr.texture = Some(binding);
             }
+        }
+        out.alpha = if alpha.is_finite() { alpha.clamp(0.0, 1.0) } else { 1.0 };
+        out.alpha_mode = match material.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => {
+                let cutoff = material.alpha_cutoff().unwrap_or(0.5);
+                AlphaMode::Mask { cutoff: if cutoff.is_finite() { cutoff.max(0.0) } else { 0.5 } }
+            }
+            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+        };
+        if out.alpha_mode != AlphaMode::Opaque {
+            self.feature("alpha");
+        }
+        out.double_sided = material.double_sided();
+        if material.unlit() {
+            // KHR_materials_unlit: the base colour is shown as it is.
+            out.unlit = true;
+            out.diffuse = Vec3::new(r, g, b);
+            self.feature("KHR_materials_unlit");
         }
         if let Some(normal) = material.normal_texture() {
             let transform = uv_transform_json(normal.extension_value("KHR_texture_transform"));

@@ -12,6 +12,9 @@ pub struct RayBatch {
     pub pixel: Vec<u32>,
     /// Index in `rays` where each screen block starts (the packet tracer's packets); empty: no blocks.
     pub blocks: Vec<u32>,
+    /// Each ray's share of its sample, when not all 1 (rays that go on through blended surfaces);
+    /// empty: every ray has weight 1. A ray of weight 0 adds nothing and is not shaded.
+    pub weight: Vec<f32>,
 }
 
 /// The shadow-ray stream of a tile, SoA: one entry per (surface point, light) pair that shading found

@@ -13,6 +13,7 @@ use crate::render::view::View;
 pub fn generate_camera_rays(view: &View, tile: &Tile, sample: u32, spp: u32, block: (u32, u32), batch: &mut RayBatch) {
     batch.rays.clear();
     batch.pixel.clear();
+    batch.weight.clear();
     batch.blocks.clear();
     let offset = sample_offset(sample, spp);
     let (bw, bh) = (block.0.max(1), block.1.max(1));

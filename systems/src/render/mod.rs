@@ -2,6 +2,7 @@
 //! render its tiles and resolve its film, and the schedule that writes their order down once
 //! ([`schedule`]).
 
+pub mod alpha;
 pub mod film;
 pub mod generate_camera_rays;
 pub mod prepare_frame;

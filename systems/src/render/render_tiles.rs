@@ -22,6 +22,7 @@ use rayon::prelude::*;
 use crate::accel::bvh::SceneBvh;
 use crate::accel::ray::Hit;
 use crate::accel::streams::{RayBatch, ShadowRays};
+use crate::render::alpha::{camera_pass, CameraPass, MAX_CAMERA_LAYERS};
 use crate::render::film::TileResult;
 use crate::render::generate_camera_rays::generate_camera_rays;
 use crate::render::tiles::{tiles, Tile};
@@ -101,46 +102,100 @@ impl<'a> FramePlan<'a> {
         let mut first_hits = Vec::new();
         let mut shadow_mask = vec![0u8; n];
         let spp = settings.spp.max(1);
+        let see_through = self.features.see_through;
+        let mut next = RayBatch::default();
         for sample in 0..spp {
             let t0 = Instant::now();
             self.camera_rays(tile, sample, &mut batch);
-            let t1 = Instant::now();
-            let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
-            trace_rays(self.scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts, &mut stats.packets);
-            let t2 = Instant::now();
-            shadow.clear();
-            self.shade(opts, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
-            let t3 = Instant::now();
-            let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
-            stats.shadow_occluded += trace_shadow_rays(
-                self.scene,
-                &mut shadow,
-                settings.shadow_order,
-                settings.path,
-                &mut radiance,
-                counts,
-                &mut stats.shadow_counts,
-                &mut stats.shadow_packets,
-            );
-            let t4 = Instant::now();
-            stats.primary_rays += batch.rays.len() as u64;
-            stats.primary_hits += hits.iter().filter(|h| h.is_hit()).count() as u64;
-            stats.shadow_rays += shadow.len() as u64;
-            stats.times.ray_generation += t1 - t0;
-            stats.times.primary += t2 - t1;
-            stats.times.shading += t3 - t2;
-            stats.times.shadow += t4 - t3;
-            if sample == 0 {
-                // Rays come in pixel blocks (see `camera_block`): put each hit at its tile pixel.
-                first_hits = vec![Hit::MISS; n];
-                for (k, h) in hits.iter().enumerate() {
-                    first_hits[batch.pixel[k] as usize] = *h;
+            // Layer 0 is every camera ray; later layers are the rays that went on through a
+            // surface (`render::alpha`), only in scenes with such surfaces.
+            for layer in 0..MAX_CAMERA_LAYERS {
+                let t1 = Instant::now();
+                let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
+                trace_rays(self.scene, &batch, settings.path, &mut hits, counts, &mut stats.primary_counts, &mut stats.packets);
+                if see_through {
+                    split_layers(self.scene, &mut batch, &mut hits, layer + 1 == MAX_CAMERA_LAYERS, &mut next);
                 }
-                for (k, &visible) in shadow.visible.iter().enumerate() {
-                    shadow_mask[shadow.pixel[k] as usize] |= if visible { 1 } else { 2 };
+                let t2 = Instant::now();
+                shadow.clear();
+                self.shade(opts, &batch, &hits, 1.0, &mut radiance, &mut shadow, &mut stats.skipped);
+                let t3 = Instant::now();
+                let counts = settings.record_pixel_counts.then_some(&mut pixel_nodes[..]);
+                stats.shadow_occluded += trace_shadow_rays(
+                    self.scene,
+                    &mut shadow,
+                    settings.shadow_order,
+                    settings.path,
+                    &mut radiance,
+                    counts,
+                    &mut stats.shadow_counts,
+                    &mut stats.shadow_packets,
+                );
+                let t4 = Instant::now();
+                stats.primary_rays += batch.rays.len() as u64;
+                stats.primary_hits += hits.iter().filter(|h| h.is_hit()).count() as u64;
+                stats.shadow_rays += shadow.len() as u64;
+                if layer == 0 {
+                    stats.times.ray_generation += t1 - t0;
                 }
+                stats.times.primary += t2 - t1;
+                stats.times.shading += t3 - t2;
+                stats.times.shadow += t4 - t3;
+                if sample == 0 && layer == 0 {
+                    // Rays come in pixel blocks (see `camera_block`): put each hit at its tile pixel.
+                    first_hits = vec![Hit::MISS; n];
+                    for (k, h) in hits.iter().enumerate() {
+                        first_hits[batch.pixel[k] as usize] = *h;
+                    }
+                    for (k, &visible) in shadow.visible.iter().enumerate() {
+                        shadow_mask[shadow.pixel[k] as usize] |= if visible { 1 } else { 2 };
+                    }
+                }
+                if next.rays.is_empty() {
+                    break;
+                }
+                std::mem::swap(&mut batch, &mut next);
+                next.rays.clear();
             }
         }
         TileResult { tile: *tile, radiance, pixel_nodes, first_hits, shadow_mask, stats }
+    }
+}
+
+/// Judges each hit of `batch` by `camera_pass` and sets the rays' weights: a surface rays pass
+/// through gets weight 0 (not shaded), a blended one its coverage's share; the rays that go on are
+/// put in `next` (from the hit on, with the rest of their weight). On the `last` layer nothing goes
+/// on: a ray that would pass through sees nothing (the background), a blended surface takes the
+/// whole remaining weight.
+pub fn split_layers(scene: &SceneBvh, batch: &mut RayBatch, hits: &mut [Hit], last: bool, next: &mut RayBatch) {
+    next.rays.clear();
+    next.pixel.clear();
+    next.blocks.clear();
+    next.weight.clear();
+    batch.weight.resize(batch.rays.len(), 1.0);
+    for (i, hit) in hits.iter_mut().enumerate() {
+        if !hit.is_hit() {
+            continue;
+        }
+        let w = batch.weight[i];
+        let ray = batch.rays[i];
+        let (here, on) = match camera_pass(scene, &ray, hit) {
+            CameraPass::Solid => continue,
+            CameraPass::Through if last => {
+                *hit = Hit::MISS;
+                continue;
+            }
+            CameraPass::Through => (0.0, w),
+            CameraPass::Blend(_) if last => continue,
+            CameraPass::Blend(c) => (w * c, w * (1.0 - c)),
+        };
+        batch.weight[i] = here;
+        if on > 0.0 {
+            let mut r = ray;
+            r.t_min = hit.t;
+            next.rays.push(r);
+            next.pixel.push(batch.pixel[i]);
+            next.weight.push(on);
+        }
     }
 }

@@ -2,7 +2,9 @@
 //!
 //! Reads: the [`SceneBvh`], the tile's [`ShadowRays`]. Writes: `ShadowRays::visible` and, for each
 //! unblocked ray, its contribution added to the tile's radiance, always in stream order (so the order
-//! in which rays were traced never changes a pixel). Occlusion queries stop at the first blocker.
+//! in which rays were traced never changes a pixel). Occlusion queries stop at the first blocker;
+//! where the scene has surfaces that let light through, a blocked ray is then followed through
+//! them (`render::alpha::shadow_transmittance`) and carries what they pass.
 
 use glam::Vec3;
 
@@ -11,6 +13,7 @@ use crate::accel::streams::ShadowRays;
 use crate::settings::{ShadowOrder, TracePath};
 use crate::stats::{PacketStats, TraversalCounts, TraversalCounts64};
 use crate::accel::packet::{occluded_rays, Tuning};
+use crate::render::alpha::{scene_has_partial_shadows, shadow_transmittance};
 
 /// Traces the tile's shadow rays in `order` (one at a time, or in packets of K consecutive rays of
 /// that order on the packet path) and accumulates the light of the unblocked ones. Returns how many
@@ -60,6 +63,21 @@ pub fn trace_shadow_rays(
                 None => occluded_rays(isa, scene, rays, &sequence, &mut visible, None, packets, totals, Tuning::default()),
             }
             rays.visible = visible;
+        }
+    }
+    // Rays something blocked are looked at again where some surface lets light through
+    // (`render::alpha`): the blocker may be a hole or a tinted pane. Scenes of opaque surfaces skip
+    // this.
+    if scene_has_partial_shadows(scene) {
+        let mut counts = TraversalCounts::default();
+        for i in 0..n {
+            if !rays.visible[i] {
+                let t = shadow_transmittance(scene, &rays.ray(i), &mut counts);
+                if t > 0.0 {
+                    rays.visible[i] = true;
+                    rays.contribution[i] *= t;
+                }
+            }
         }
     }
     let mut occluded = 0;

@@ -295,6 +295,27 @@ pub struct Material {
     pub occlusion_texture: Option<OcclusionTexture>,
     /// KHR_materials_unlit: no lighting; the surface shows `diffuse · t` as emitted light.
     pub unlit: bool,
+    /// Base-colour alpha factor; the coverage at a point is this × the base-colour texture's alpha ×
+    /// the vertex colour's alpha (when vertex colours are used). Read only when `alpha_mode` is not
+    /// [`AlphaMode::Opaque`].
+    pub alpha: f32,
+    pub alpha_mode: AlphaMode,
+    /// `false`: camera rays pass through the back faces (glTF `doubleSided: false`); shadow rays are
+    /// blocked by both faces either way.
+    pub double_sided: bool,
+}
+
+/// How a surface's coverage (alpha) is used (glTF `alphaMode`).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum AlphaMode {
+    /// Alpha is ignored: the surface is solid.
+    #[default]
+    Opaque,
+    /// Solid where coverage ≥ `cutoff`, absent elsewhere, for camera, shadow and bake rays alike.
+    Mask { cutoff: f32 },
+    /// Camera rays composite the surface by its coverage over what lies behind; shadow rays are
+    /// attenuated by `1 − coverage` (see `render::alpha`).
+    Blend,
 }
 
 /// A glTF `pbrMetallicRoughness` material before its mapping to Phong.
@@ -351,6 +372,9 @@ impl Default for Material {
             normal_texture: None,
             occlusion_texture: None,
             unlit: false,
+            alpha: 1.0,
+            alpha_mode: AlphaMode::Opaque,
+            double_sided: true,
         }
     }
 }
@@ -376,6 +400,16 @@ impl Material {
     /// Whether any direct (diffuse or specular) light can reach the eye from this surface.
     pub fn reflects_direct_light(&self) -> bool {
         !self.unlit && (self.has_specular() || self.diffuse.max_element() > 0.0)
+    }
+
+    /// Whether camera rays can pass through the surface (alpha or back-face culling).
+    pub fn lets_camera_rays_through(&self) -> bool {
+        self.alpha_mode != AlphaMode::Opaque || !self.double_sided
+    }
+
+    /// Whether shadow rays can pass through the surface, wholly or in part.
+    pub fn lets_shadow_rays_through(&self) -> bool {
+        self.alpha_mode != AlphaMode::Opaque
     }
 
     /// Every texture the material samples.

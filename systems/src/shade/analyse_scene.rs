@@ -36,6 +36,9 @@ pub struct SceneFeatures {
     pub vertex_colors: bool,
     /// Some material has a specular term.
     pub specular: bool,
+    /// Some instance's material lets camera rays through (alpha MASK or BLEND, or single-sided):
+    /// tiles then judge each hit (`render::alpha`); otherwise that pass is skipped.
+    pub see_through: bool,
     /// Per instance (the frame's instance order).
     pub instance_needs: Vec<AttributeNeeds>,
     /// Per light of the frame's [`LightSet`]: whether it can reach any instance.
@@ -107,6 +110,7 @@ pub fn analyse_scene(scene: &SceneBvh, lights: &LightSet) -> SceneFeatures {
         f.uv_sets[1] |= needs.uv[1];
         f.vertex_colors |= needs.color;
         f.specular |= m.has_specular();
+        f.see_through |= m.lets_camera_rays_through();
         f.instance_needs.push(needs);
     }
     f.bounds = scene.tlas.first().map(|n| (n.lo, n.hi));

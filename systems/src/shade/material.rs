@@ -92,3 +92,17 @@ pub fn shading_normal(material: &Material, s: &SurfacePoint, filter: Option<Filt
         s.ns
     }
 }
+
+/// The coverage (alpha) of `material` at `s`: the alpha factor × the base-colour texture's alpha ×
+/// the vertex colour's alpha (when the material uses vertex colours).
+#[inline]
+pub fn coverage(material: &Material, s: &SurfacePoint, filter: Option<Filter>) -> f32 {
+    let mut a = material.alpha;
+    if let Some(tex) = &material.base_color_texture {
+        a *= tex.sample_filtered(s.uv, filter.unwrap_or(tex.filter)).w;
+    }
+    if material.use_vertex_colors {
+        a *= s.color.w;
+    }
+    a
+}

@@ -74,7 +74,8 @@ impl<'a> ShadeOptions<'a> {
     }
 }
 
-/// Shades every hit of the batch; `weight` is the sample's share of its pixel (1/spp).
+/// Shades every hit of the batch; `weight` is the sample's share of its pixel, multiplied by each
+/// ray's own weight (`RayBatch::weight`).
 ///
 /// Robustness (audited): every value written is finite or left out. A hit on a degenerate surface
 /// gets the normals `surface_point` documents; a light exactly at the shaded point delivers nothing
@@ -98,6 +99,11 @@ pub fn shade_hits(
     let background = opts.background;
     for (i, hit) in hits.iter().enumerate() {
         let pixel = batch.pixel[i];
+        let weight = match batch.weight.get(i).copied() {
+            Some(0.0) => continue,
+            Some(w) => weight * w,
+            None => weight,
+        };
         if !hit.is_hit() {
             radiance[pixel as usize] += background * weight;
             continue;

@@ -2,6 +2,7 @@
 //! [NAME]`): the BVH against brute force (`bvh`), one film whatever the thread count (`determinism`),
 //! the lighting model against closed forms (`lighting`), packets against single rays (`packets`).
 
+mod alpha;
 mod bvh;
 mod determinism;
 mod lighting;

@@ -55,14 +55,13 @@ fn close(a: Vec3, b: Vec3, what: &str) {
 #[test]
 fn a_metallic_roughness_checker_gives_two_predicted_values() {
     let base = Vec3::new(0.9, 0.5, 0.1);
-    let mut m = Material::default();
-    m.metallic_roughness = Some(MetallicRoughness {
+    let m = Material { metallic_roughness: Some(MetallicRoughness {
         base_color: base,
         metallic: 1.0,
         roughness: 1.0,
         texture: Some(texture(2, 1, vec![Vec4::new(0.0, 1.0, 0.0, 1.0), Vec4::new(0.0, 0.5, 1.0, 1.0)])),
         dielectric_f0: Vec3::splat(0.04),
-    });
+    }), ..Material::default() };
     let theta = 60f32.to_radians();
     let to_light = Vec3::new(0.0, theta.cos(), theta.sin());
     let (e, la) = (2.0, 0.25);
