@@ -329,9 +329,13 @@ fn box_textured_decodes_its_texture_to_linear() {
     assert!(texture.texels.iter().all(|t| t.is_finite() && t.min_element() >= 0.0 && t.max_element() <= 1.0));
     assert_eq!(binding.uv_set, 0);
     assert_eq!(binding.uv_transform, raylit_systems::TextureBinding::IDENTITY_UV_TRANSFORM);
-    // BoxTextured: metallicFactor 0, baseColorFactor 1: diffuse 1, specular 0.04.
-    assert_eq!(material.diffuse, Vec3::ONE);
-    assert_eq!(material.specular, Vec3::splat(0.04));
+    // BoxTextured: metallicFactor 0, baseColorFactor 1, roughnessFactor 1 (default): the mapping's
+    // white rough dielectric, diffuse 0.96 + 0.04 = 1, no specular lobe.
+    let mr = material.metallic_roughness.as_ref().expect("metallic-roughness inputs kept");
+    assert_eq!((mr.base_color, mr.metallic, mr.roughness), (Vec3::ONE, 0.0, 1.0));
+    assert!(mr.texture.is_none());
+    assert!((material.diffuse - Vec3::ONE).abs().max_element() < 1e-6);
+    assert_eq!(material.specular, Vec3::ZERO);
     let _ = Vec4::ZERO;
 }
 
@@ -359,7 +363,8 @@ fn suzanne_triangle_count_and_bounds() {
     let (lo, hi) = scene.report.bounds.expect("bounds");
     assert!(lo.cmplt(hi).all());
     assert!(hi.x - lo.x > 1.0 && hi.x - lo.x < 10.0, "{lo} {hi}");
-    assert_eq!(scene.report.textures, 1, "only the base colour texture is decoded");
+    // The base colour (sRGB) and the metallic-roughness texture (linear).
+    assert_eq!(scene.report.textures, 2);
 }
 
 #[test]

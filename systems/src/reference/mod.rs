@@ -40,6 +40,7 @@ use crate::render::schedule::RenderError;
 use crate::shade::metallic_roughness::phong_terms;
 use crate::shade::shade_hits::SHADOW_RAY_SHORTENING;
 use crate::shade::texture::wrap_index;
+use crate::render::alpha::{MAX_CAMERA_LAYERS, MAX_SHADOW_LAYERS};
 use crate::render::view::camera_axes;
 
 /// A linear-light f64 image (rows top to bottom).
@@ -138,6 +139,8 @@ enum RefLight {
 
 struct RefScene {
     instances: Vec<RefInstance>,
+    /// Some material lets shadow rays through.
+    partial_shadows: bool,
     lights: Vec<RefLight>,
     ambient: DVec3,
     triangle_count: u64,
@@ -245,7 +248,8 @@ fn gather(world: &World, origin: DVec3) -> RefScene {
             ambient += a.0.as_dvec3();
         }
     }
-    RefScene { instances, lights, ambient, triangle_count }
+    let partial_shadows = instances.iter().any(|i| i.material.lets_shadow_rays_through());
+    RefScene { instances, partial_shadows, lights, ambient, triangle_count }
 }
 
 /// The reference ray/triangle test (see the module doc). `a, b, c` are the vertices relative to the
@@ -320,6 +324,70 @@ impl RefScene {
             }
         }
         best
+    }
+
+    /// The coverage of the surface at `f` (`shade::material::coverage`, in f64).
+    fn coverage(&self, f: &Found, filter: Option<Filter>) -> f64 {
+        let inst = &self.instances[f.instance];
+        let (mesh, m) = (&*inst.mesh, &inst.material);
+        let [i0, i1, i2] = mesh.triangle(f.triangle as usize).map(|i| i as usize);
+        let [w0, w1, w2] = f.w;
+        let mut a = m.alpha as f64;
+        if let Some(b) = &m.base_color_texture {
+            let interp = |v: &Vec<Vec2>| if v.is_empty() { DVec2::ZERO } else { w0 * v[i0].as_dvec2() + w1 * v[i1].as_dvec2() + w2 * v[i2].as_dvec2() };
+            a *= sample_texture_f64(b, [interp(&mesh.uv0), interp(&mesh.uv1)], filter).w;
+        }
+        if m.use_vertex_colors && !mesh.colors.is_empty() {
+            a *= w0 * mesh.colors[i0].w as f64 + w1 * mesh.colors[i1].w as f64 + w2 * mesh.colors[i2].w as f64;
+        }
+        a
+    }
+
+    /// What the surface at `f` lets through (`render::alpha`): `None` when it blocks wholly, else
+    /// its coverage (0: a hole). `camera`: single-sided back faces pass too.
+    fn pass(&self, r: &RefRay, f: &Found, camera: bool, filter: Option<Filter>) -> Option<f64> {
+        let inst = &self.instances[f.instance];
+        let m = &inst.material;
+        if camera && !m.double_sided {
+            let [a, b, c] = inst.mesh.triangle(f.triangle as usize).map(|i| inst.positions[i as usize]);
+            // Render-space positions: the winding normal is the front face's for det > 0 and the
+            // back's for det < 0.
+            let det = inst.linear.determinant();
+            if (b - a).cross(c - a).dot(r.d) * det.signum() > 0.0 {
+                return Some(0.0);
+            }
+        }
+        match m.alpha_mode {
+            AlphaMode::Opaque => None,
+            AlphaMode::Mask { cutoff } => (self.coverage(f, filter) < cutoff as f64).then_some(0.0),
+            AlphaMode::Blend => {
+                let c = self.coverage(f, filter);
+                (c < 1.0).then(|| if c.is_finite() { c.max(0.0) } else { 1.0 })
+            }
+        }
+    }
+
+    /// The share of light that passes along shadow ray `r` (see `render::alpha::shadow_transmittance`).
+    fn transmittance(&self, r: &RefRay, skip: (usize, u32), filter: Option<Filter>, tests: &mut u64) -> f64 {
+        if !self.occluded(r, skip, tests) {
+            return 1.0;
+        }
+        if !self.partial_shadows {
+            return 0.0;
+        }
+        let (mut ray, mut t) = (*r, 1.0);
+        for _ in 0..MAX_SHADOW_LAYERS {
+            let Some(f) = self.closest(&ray, Some(skip), tests) else { return t };
+            match self.pass(&ray, &f, false, filter) {
+                None => return 0.0,
+                Some(c) => t *= 1.0 - c,
+            }
+            if !(t > 0.0) {
+                return 0.0;
+            }
+            ray.t_min = f.t;
+        }
+        0.0
     }
 
     fn occluded(&self, r: &RefRay, skip: (usize, u32), tests: &mut u64) -> bool {
@@ -548,14 +616,54 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         }
         let t_max = if dist.is_finite() { dist * (1.0 - SHADOW_RAY_SHORTENING as f64) } else { f64::INFINITY };
         let sr = RefRay { o: p, d: l, t_min, t_max };
-        if scene.occluded(&sr, (f.instance, f.triangle), tests) {
-            shadow |= 2;
-        } else {
+        let passed = scene.transmittance(&sr, (f.instance, f.triangle), filter, tests);
+        if passed > 0.0 {
             shadow |= 1;
-            radiance += c;
+            radiance += c * passed;
+        } else {
+            shadow |= 2;
         }
     }
     PixelResult { radiance, shadow }
+}
+
+/// The radiance along camera ray `r` whose closest hit is `found`, through the surfaces that let it
+/// through (`render::alpha`: the same layer rules), and the shadow mask of its first surface (0 when
+/// the ray passed through it).
+fn trace_layers(scene: &RefScene, r: RefRay, found: Option<Found>, settings: &RenderSettings, filter: Option<Filter>, tests: &mut u64) -> (DVec3, u8) {
+    let background = settings.background.as_dvec3();
+    let (mut ray, mut found, mut weight, mut radiance, mut mask) = (r, found, 1.0f64, DVec3::ZERO, 0u8);
+    for layer in 0..MAX_CAMERA_LAYERS {
+        let Some(f) = found else {
+            radiance += weight * background;
+            break;
+        };
+        let last = layer + 1 == MAX_CAMERA_LAYERS;
+        let share = match scene.pass(&ray, &f, true, filter) {
+            None => 1.0,
+            Some(c) if c <= 0.0 && last => {
+                radiance += weight * background;
+                break;
+            }
+            Some(c) if c <= 0.0 => 0.0,
+            Some(_) if last => 1.0,
+            Some(c) => c,
+        };
+        if share > 0.0 {
+            let pr = shade(scene, &ray, &f, settings, filter, tests);
+            radiance += weight * share * pr.radiance;
+            if layer == 0 {
+                mask = pr.shadow;
+            }
+        }
+        weight *= 1.0 - share;
+        if !(weight > 0.0) {
+            break;
+        }
+        ray.t_min = f.t;
+        found = scene.closest(&ray, None, tests);
+    }
+    (radiance, mask)
 }
 
 /// The primary ray of the view, in f64 (the same parametrisation as `View::ray`: unit direction,
@@ -616,13 +724,7 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
                     let r = camera_ray(&camera, render_from_camera, width, height, px, py, sample_offset(s, spp));
                     let valid = r.o.is_finite() && r.d.is_finite() && r.d != DVec3::ZERO && r.t_min <= r.t_max;
                     let found = if valid { scene.closest(&r, None, &mut tests) } else { None };
-                    let (radiance, shadow) = match &found {
-                        None => (settings.background.as_dvec3(), 0),
-                        Some(f) => {
-                            let pr = shade(&scene, &r, f, settings, filter, &mut tests);
-                            (pr.radiance, pr.shadow)
-                        }
-                    };
+                    let (radiance, shadow) = trace_layers(&scene, r, found, settings, filter, &mut tests);
                     sum += radiance;
                     if s == 0 {
                         hits.push(match found {

@@ -31,7 +31,8 @@ fn scene(camera_height: f32, to_light: Vec3, ambient: f32) -> World {
     world
 }
 
-/// Renders on the single-ray and the packet path, checks they agree bit for bit, returns the film.
+/// Renders on the single-ray and the packet path, checks they agree bit for bit and that the f64
+/// reference (its own implementation of the same rules) agrees to 1e-5, returns the film.
 fn render(world: &mut World) -> Vec<Vec3> {
     let mut films = Vec::new();
     for path in [TracePath::Single, TracePath::Packet] {
@@ -39,6 +40,11 @@ fn render(world: &mut World) -> Vec<Vec3> {
         films.push(render_frame(world, &mut BvhCache::default(), &settings).unwrap().film.pixels);
     }
     assert_eq!(films[0], films[1], "single rays and packets disagree");
+    let settings = RenderSettings { width: SIZE, height: SIZE, ..Default::default() };
+    let reference = render_reference(world, &settings, &ReferenceOptions::default()).unwrap();
+    for (i, (a, b)) in films[0].iter().zip(&reference.film.pixels).enumerate() {
+        assert!((a.as_dvec3() - *b).abs().max_element() < 1e-5, "pixel {i}: {a} vs the reference's {b}");
+    }
     films.pop().unwrap()
 }
 
