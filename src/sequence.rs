@@ -11,16 +11,21 @@
 //!   a frame on disk is always whole; with `skip_existing` such frames are left alone.
 //! - A frame that fails is reported and the others still render; `stop` is checked between frames,
 //!   so an interrupted run stops after the frame in flight.
+//! - Every frame is written through the same [`ViewSettings`], so exposure never changes from frame
+//!   to frame. [`Sequence::auto_exposure`] meters one EV for the whole sequence from a fixed set of
+//!   times spanning the clip, not from the frames being rendered, so machines rendering different
+//!   frame ranges pick the same EV.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use hecs::World;
-use raylit_systems::{BvhCache, RenderSettings};
+use raylit_systems::{BvhCache, RenderError, RenderSettings};
 
 use crate::animation::{render_animated_frame, AnimatedFrameStats, AnimationSet};
-use crate::output::write_film;
+use crate::output::exposure::LogAverage;
+use crate::output::{write_film_with, ViewSettings};
 
 /// A `--frames` or `--step` value that cannot be used.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
@@ -140,6 +145,8 @@ pub struct SequenceOptions {
     pub fps: f64,
     /// Leave frames that already exist on disk alone.
     pub skip_existing: bool,
+    /// Exposure and tone map of every frame.
+    pub view: ViewSettings,
 }
 
 /// A frame that was rendered and written.
@@ -202,6 +209,51 @@ pub struct Sequence<'a> {
     pub settings: &'a RenderSettings,
 }
 
+/// Times the automatic exposure of a sequence is metered at: this many, evenly spaced from 0 to
+/// the clip's duration (both included); one, t = 0, when nothing is animated.
+pub const METER_FRAMES: u32 = 9;
+/// The long side, in pixels, of the metering frames (the short side keeps the aspect ratio).
+pub const METER_LONG_SIDE: u32 = 128;
+
+impl Sequence<'_> {
+    /// One automatic exposure (stops) for the whole sequence: the rule of
+    /// [`crate::output::exposure`] applied to the hit pixels of [`METER_FRAMES`] frames at times
+    /// spread evenly over the clip, `t = i / (METER_FRAMES − 1) · duration`, rendered at
+    /// [`METER_LONG_SIDE`] pixels on the long side with one sample per pixel, pooled into one
+    /// log-average. It depends on the scene, the clip and the render settings, never on which frames
+    /// are rendered (nor on `fps`), so every machine of a farm picks the same EV. The metering frames
+    /// have a BVH cache of their own: the sequence's cache and its counters are left as they were.
+    pub fn auto_exposure(&mut self) -> Result<f32, RenderError> {
+        let duration = self.clip.and_then(|c| self.animations.clips.get(c)).map_or(0.0, |c| c.duration);
+        let times: Vec<f32> = if duration > 0.0 && duration.is_finite() {
+            (0..METER_FRAMES).map(|i| duration * i as f32 / (METER_FRAMES - 1) as f32).collect()
+        } else {
+            vec![0.0]
+        };
+        let settings = meter_settings(self.settings);
+        let mut cache = BvhCache::default();
+        let mut avg = LogAverage::default();
+        for t in times {
+            let (out, _) = render_animated_frame(self.world, self.animations, self.clip, t, &mut cache, &settings)?;
+            avg.add(&out.film, &out.first_hits);
+        }
+        Ok(avg.auto_ev())
+    }
+}
+
+/// `settings` at metering size: the long side [`METER_LONG_SIDE`] (or less when the image is
+/// smaller), one sample per pixel.
+fn meter_settings(settings: &RenderSettings) -> RenderSettings {
+    let long = settings.width.max(settings.height);
+    let (width, height) = if long <= METER_LONG_SIDE {
+        (settings.width, settings.height)
+    } else {
+        let side = |s: u32| ((u64::from(s) * u64::from(METER_LONG_SIDE) + u64::from(long) / 2) / u64::from(long)).max(1) as u32;
+        (side(settings.width), side(settings.height))
+    };
+    RenderSettings { width, height, spp: 1, record_pixel_counts: false, ..settings.clone() }
+}
+
 /// Renders `frames` to `pattern`, calling `on_frame` after each one (in order). Stops before the
 /// next frame once `stop` is set.
 pub fn render_sequence(
@@ -223,7 +275,7 @@ pub fn render_sequence(
             summary.skipped += 1;
             FrameOutcome::Skipped { frame, path }
         } else {
-            match render_one(seq, frame, path.clone(), options.fps) {
+            match render_one(seq, frame, path.clone(), options) {
                 Ok(report) => {
                     summary.written += 1;
                     FrameOutcome::Written(report)
@@ -244,9 +296,9 @@ pub fn frame_time(frame: u32, fps: f64) -> f64 {
     frame as f64 / fps
 }
 
-fn render_one(seq: &mut Sequence<'_>, frame: u32, path: PathBuf, fps: f64) -> Result<FrameReport, String> {
+fn render_one(seq: &mut Sequence<'_>, frame: u32, path: PathBuf, options: &SequenceOptions) -> Result<FrameReport, String> {
     let start = Instant::now();
-    let time = frame_time(frame, fps);
+    let time = frame_time(frame, options.fps);
     let (out, stats) = render_animated_frame(
         seq.world,
         seq.animations,
@@ -260,7 +312,7 @@ fn render_one(seq: &mut Sequence<'_>, frame: u32, path: PathBuf, fps: f64) -> Re
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: could not create the folder: {e}", dir.display()))?;
     }
-    write_film(&out.film, &path).map_err(|e| e.to_string())?;
+    write_film_with(&out.film, &path, &options.view).map_err(|e| e.to_string())?;
     let write = t_write.elapsed();
     Ok(FrameReport {
         frame,
@@ -293,6 +345,18 @@ mod tests {
         assert_eq!(parse_frames("1", 0), Err(FrameSpecError::ZeroStep));
         assert!(matches!(parse_frames(",", 1), Err(FrameSpecError::Empty { .. })));
         assert_eq!(parse_frames("2,1,1..2", 1).unwrap(), vec![1, 2]);
+    }
+
+    #[test]
+    fn metering_frames_keep_the_aspect_ratio_at_128_pixels() {
+        let at = |width, height| {
+            let s = meter_settings(&RenderSettings { width, height, spp: 16, ..Default::default() });
+            (s.width, s.height, s.spp)
+        };
+        assert_eq!(at(1280, 720), (128, 72, 1));
+        assert_eq!(at(720, 1280), (72, 128, 1));
+        assert_eq!(at(64, 48), (64, 48, 1), "small images are metered at their own size");
+        assert_eq!(at(100_000, 10), (128, 1, 1));
     }
 
     #[test]

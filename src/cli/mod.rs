@@ -47,6 +47,27 @@ pub enum FalloffArg {
     None,
 }
 
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ToneMapArg {
+    /// Clip each channel at 1 (what raylit has always written).
+    Clamp,
+    /// Khronos PBR Neutral: base colours kept, highlights compressed and desaturated.
+    KhrPbrNeutral,
+    /// AgX (Blender's default view), polynomial approximation: a filmic curve over 16.5 stops.
+    Agx,
+}
+
+impl From<ToneMapArg> for raylit::output::tonemap::ToneMap {
+    fn from(t: ToneMapArg) -> Self {
+        use raylit::output::tonemap::ToneMap;
+        match t {
+            ToneMapArg::Clamp => ToneMap::Clamp,
+            ToneMapArg::KhrPbrNeutral => ToneMap::KhrPbrNeutral,
+            ToneMapArg::Agx => ToneMap::Agx,
+        }
+    }
+}
+
 /// Options shared by every command that loads a scene.
 #[derive(Args, Debug, Clone)]
 pub struct SceneArgs {
@@ -104,6 +125,19 @@ pub struct RenderArgs {
     /// With --frames: leave frames that already exist alone (resume an interrupted run).
     #[arg(long, requires = "frames")]
     pub skip_existing: bool,
+    /// Exposure in stops: linear radiance × 2^EV before the tone map, in every format (EXR and HDR
+    /// too; at the default 0 they hold the film as rendered). With --auto-exposure: added to the
+    /// automatic EV.
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub exposure: f32,
+    /// Tone map for PNG output (EXR and HDR are never tone mapped: they stay linear).
+    #[arg(long, value_enum, value_name = "MAP", default_value_t = ToneMapArg::Clamp)]
+    pub tonemap: ToneMapArg,
+    /// Pick the exposure from the frame: 0.18 over the log-average luminance of the pixels that hit
+    /// geometry (docs/cli.md). With --frames: one EV for the whole sequence, metered on 9 small frames
+    /// spread over the clip, the same whichever frames are rendered.
+    #[arg(long)]
+    pub auto_exposure: bool,
 }
 
 #[derive(Args, Debug, Clone)]

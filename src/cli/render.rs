@@ -8,7 +8,9 @@ use raylit::animation::{render_animated_frame, AnimationSet};
 use raylit::import::{load_animations, LoadOptions};
 use raylit::sequence::{parse_frames, render_sequence, OutputPattern, Sequence, SequenceOptions};
 use signal_hook::consts::{SIGINT, SIGTERM};
-use raylit::output::write_film;
+use raylit::output::exposure::LogAverage;
+use raylit::output::tonemap::ToneMap;
+use raylit::output::{write_film_with, ImageFormat, ViewSettings};
 use raylit::scene::{choose_camera, load_scene};
 use raylit::glam::Vec3;
 use raylit::import::{LoadedScene, DEFAULT_LIGHT_NAME};
@@ -26,6 +28,13 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     }
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(CliError::usage("--fps must be a positive number"));
+    }
+    if !(args.exposure.is_finite() && args.exposure.abs() <= MAX_EXPOSURE) {
+        return Err(CliError::usage(format!("--exposure must be a number of stops from -{MAX_EXPOSURE} to {MAX_EXPOSURE}")));
+    }
+    let tone_map = ToneMap::from(args.tonemap);
+    if tone_map != ToneMap::Clamp && matches!(ImageFormat::from_path(&args.output), Some(ImageFormat::Exr | ImageFormat::Hdr)) {
+        eprintln!("raylit: warning: --tonemap {} has no effect on {}: EXR and HDR stay linear", tone_map.name(), args.output.display());
     }
     let frames = match &args.frames {
         Some(spec) => Some(parse_frames(spec, args.step).map_err(CliError::usage)?),
@@ -78,8 +87,9 @@ fn single(
     })?
     .map_err(CliError::failure)?;
     let render_time = t_render.elapsed();
+    let auto = args.auto_exposure.then(|| LogAverage::of(&frame).auto_ev());
     let t_out = Instant::now();
-    write_film(&frame.film, &args.output).map_err(CliError::failure)?;
+    write_film_with(&frame.film, &args.output, &view(args, auto)).map_err(CliError::failure)?;
     let out_time = t_out.elapsed();
     if args.stats {
         let s = &frame.stats;
@@ -93,6 +103,22 @@ fn single(
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
+}
+
+/// `--exposure` beyond this many stops is refused: larger factors push ordinary radiance toward f32
+/// overflow, and an infinity is nothing a linear file should hold.
+const MAX_EXPOSURE: f32 = 32.0;
+
+/// The view the flags ask for: `--exposure` plus the automatic EV when there is one (reported on
+/// stderr), and `--tonemap`.
+fn view(args: &RenderArgs, auto_ev: Option<f32>) -> ViewSettings {
+    let exposure_ev = args.exposure + auto_ev.unwrap_or(0.0);
+    match auto_ev {
+        Some(ev) if args.exposure != 0.0 => eprintln!("auto exposure: EV {ev:+.4}, with --exposure {}: EV {exposure_ev:+.4}", args.exposure),
+        Some(ev) => eprintln!("auto exposure: EV {ev:+.4}"),
+        None => {}
+    }
+    ViewSettings { exposure_ev, tone_map: args.tonemap.into() }
 }
 
 /// Numbered frames; exit status 1 when a frame failed or the run was interrupted.
@@ -114,10 +140,18 @@ fn sequence(
             .map_err(|e| CliError::failure(format!("could not install the signal handler: {e}")))?;
     }
     let pattern = OutputPattern::new(&args.output);
-    let options = SequenceOptions { fps: args.fps, skip_existing: args.skip_existing };
+    let mut cache = BvhCache::default();
+    let auto = if args.auto_exposure {
+        let metered = with_threads(args.threads, || {
+            Sequence { world: &mut scene.world, animations, clip, cache: &mut cache, settings }.auto_exposure()
+        })?;
+        Some(metered.map_err(CliError::failure)?)
+    } else {
+        None
+    };
+    let options = SequenceOptions { fps: args.fps, skip_existing: args.skip_existing, view: view(args, auto) };
     let mut progress = FrameProgress::new(frames.len(), args.stats);
     let summary = with_threads(args.threads, || {
-        let mut cache = BvhCache::default();
         let mut seq = Sequence { world: &mut scene.world, animations, clip, cache: &mut cache, settings };
         render_sequence(&mut seq, frames, &pattern, &options, &stop, |outcome| progress.frame(outcome))
     })?;
