@@ -71,8 +71,7 @@ impl ToneMap {
 
 /// The curves' domain: NaN and negative channels → 0, +∞ → f32::MAX, in f64.
 fn sanitise(rgb: Vec3) -> DVec3 {
-    // f32::max returns the other operand when one is NaN.
-    let c = |v: f32| f64::from(v.max(0.0).min(f32::MAX));
+    let c = |v: f32| if v.is_nan() { 0.0 } else { f64::from(v.clamp(0.0, f32::MAX)) };
     DVec3::new(c(rgb.x), c(rgb.y), c(rgb.z))
 }
 
