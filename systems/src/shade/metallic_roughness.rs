@@ -17,7 +17,12 @@
 //!   all of it is diffuse; below roughness 0.6 (`ns > 34`) more than 98 % stays specular.
 //! - `r_d = (1 − m)·(1 − F0_d)·base + (1 − w)·F0`: the dielectric's body colour (what the coat does
 //!   not reflect) plus the spread-out part of the specular.
-//! - `r_s = w·F0`.
+//! - `r_s = w·F0·(ns + 8)/8`: the lobe carries the energy of `w·F0`. A Blinn-Phong lobe
+//!   `(n·h)^ns` spreads its light over a solid angle that shrinks as `ns` grows, so its peak must grow
+//!   to reflect the same energy: `(ns + 8)/8` is the peak of the energy-normalised Blinn-Phong lobe
+//!   relative to a Lambertian one (Akenine-Möller, Haines, Hoffman, "Real-Time Rendering", 4th ed.,
+//!   2018, eq. 9.50 and §9.8.1). A smooth metal's highlight is then as bright, relative to its
+//!   diffuse neighbours, as a path tracer's.
 //! - `r_a = (1 − m)·(1 − F0_d)·base + F0`: uniform ambient light is reflected by both lobes whole, so
 //!   a metal under ambient light shows its colour instead of black.
 //!
@@ -57,7 +62,7 @@ pub fn phong_terms(base: Vec3, metallic: f32, roughness: f32, dielectric_f0: Vec
     let f0 = dielectric_f0.lerp(base, m);
     let w = 1.0 - (-ns / LOBE_KNEE).exp();
     let body = (1.0 - m) * (Vec3::ONE - dielectric_f0) * base;
-    PhongTerms { diffuse: body + (1.0 - w) * f0, specular: w * f0, shininess: ns, ambient: body + f0 }
+    PhongTerms { diffuse: body + (1.0 - w) * f0, specular: w * (ns + 8.0) / 8.0 * f0, shininess: ns, ambient: body + f0 }
 }
 
 #[cfg(test)]
@@ -79,9 +84,9 @@ mod tests {
     fn smooth_metal_reflects_its_base_colour_specularly_and_under_ambient() {
         let base = Vec3::new(0.9, 0.6, 0.3);
         let t = phong_terms(base, 1.0, 0.2, F0);
-        // α = 0.04: ns = 2/0.0016 − 2 = 1248, w = 1 − e^(−156) = 1.
+        // α = 0.04: ns = 2/0.0016 − 2 = 1248, w = 1 − e^(−156) = 1, peak (1248 + 8)/8 = 157.
         assert!((t.shininess - 1248.0).abs() < 0.1);
-        assert_eq!(t.specular, base);
+        assert!((t.specular - base * (t.shininess + 8.0) / 8.0).abs().max_element() < 1e-4);
         assert_eq!(t.diffuse, Vec3::ZERO);
         assert_eq!(t.ambient, base);
     }
@@ -99,10 +104,10 @@ mod tests {
         // r = 0.5: α = 0.25, ns = 30, w = 1 − e^(−3.75).
         let t = phong_terms(Vec3::splat(0.5), 0.0, 0.5, F0);
         let w = 1.0 - (-30.0f32 / 8.0).exp();
-        assert!((t.specular - w * F0).abs().max_element() < 1e-7);
+        assert!((t.specular - w * F0 * 38.0 / 8.0).abs().max_element() < 1e-6);
         assert!((t.diffuse - (0.96 * 0.5 + (1.0 - w) * 0.04) * Vec3::ONE).abs().max_element() < 1e-6);
-        // Energy: what the diffuse and specular terms share out is the ambient albedo.
-        assert!((t.diffuse + t.specular - t.ambient).abs().max_element() < 1e-6);
+        // Energy: the diffuse share and the lobe's energy add up to the ambient albedo.
+        assert!((t.diffuse + t.specular * 8.0 / 38.0 - t.ambient).abs().max_element() < 1e-6);
     }
 
     #[test]

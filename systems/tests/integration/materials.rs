@@ -51,7 +51,7 @@ fn close(a: Vec3, b: Vec3, what: &str) {
 /// (G 0.5, B 1) a metal of roughness 0.5. With the light 60° from the normal and the eye along it,
 /// `n·l = cos 60°` and `n·h = cos 30°`, and the mapping gives, for base colour `c`:
 /// dielectric `E·(n·l)·(0.96·c + 0.04) + L_a·(0.96·c + 0.04)`;
-/// metal `E·((n·l)·(1 − w)·c + w·c·(n·h)^30) + L_a·c` with `w = 1 − e^(−30/8)`.
+/// metal `E·((n·l)·(1 − w)·c + w·(38/8)·c·(n·h)^30) + L_a·c` with `w = 1 − e^(−30/8)` (ns = 30).
 #[test]
 fn a_metallic_roughness_checker_gives_two_predicted_values() {
     let base = Vec3::new(0.9, 0.5, 0.1);
@@ -69,7 +69,7 @@ fn a_metallic_roughness_checker_gives_two_predicted_values() {
     let (n_l, n_h) = (theta.cos(), (theta / 2.0).cos());
     let dielectric = 0.96 * base + Vec3::splat(0.04);
     let w = 1.0 - (-30.0f32 / LOBE_KNEE).exp();
-    let predicted = [e * n_l * dielectric + la * dielectric, e * (n_l * (1.0 - w) * base + w * base * n_h.powf(30.0)) + la * base];
+    let predicted = [e * n_l * dielectric + la * dielectric, e * (n_l * (1.0 - w) * base + w * 38.0 / 8.0 * base * n_h.powf(30.0)) + la * base];
     for y in [4, SIZE / 2, SIZE - 5] {
         close(film[(y * SIZE + SIZE / 4) as usize], predicted[0], "left (dielectric) texel");
         close(film[(y * SIZE + 3 * SIZE / 4) as usize], predicted[1], "right (metal) texel");
