@@ -2,4 +2,5 @@
 //! suite (`validator`). One test binary: `cargo test --test import [NAME]`.
 
 mod assets;
+mod glb;
 mod validator;

@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 
 use raylit::import::{load_gltf, LoadOptions};
 
+use crate::glb::glb;
+
 /// Validator error codes that would make raylit read outside a buffer, trust bad geometry or loop.
 const MUST_REJECT: &[&str] = &[
     "ACCESSOR_INDEX_OOB",
@@ -144,30 +146,6 @@ fn every_validator_file_loads_or_is_rejected_without_panicking() {
 // The suite's bad-data files mostly have no scene, so they are rejected before any mesh is read. The
 // tests below put the same faults inside a scene (a GLB built here) so that raylit's own checks are
 // what rejects them.
-
-/// A GLB with `json` and a BIN chunk holding `bin`.
-fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut json = json.as_bytes().to_vec();
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let mut bin = bin.to_vec();
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    out
-}
 
 /// Three vertices (36 bytes) then three u16 indices (6 bytes, padded to 8): 44 bytes.
 fn triangle_bin(positions: [[f32; 3]; 3], indices: [u16; 3]) -> Vec<u8> {
