@@ -55,7 +55,19 @@ pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
     let features: Vec<&str> = r.features.iter().map(String::as_str).collect();
     let _ = writeln!(out, "  features:    {}", if features.is_empty() { "-".to_string() } else { features.join(", ") });
     if !r.extensions_used.is_empty() {
-        let _ = writeln!(out, "  extensions:  {}", r.extensions_used.join(", "));
+        let not_implemented = if r.unimplemented_extensions.is_empty() {
+            String::new()
+        } else {
+            format!(" (not implemented: {})", r.unimplemented_extensions.join(", "))
+        };
+        let _ = writeln!(out, "  extensions used: {}{not_implemented}", r.extensions_used.join(", "));
+    }
+    if r.animation_pointer_channels > 0 {
+        let _ = writeln!(
+            out,
+            "               {} KHR_animation_pointer channel(s) not imported: `render` refuses the file",
+            r.animation_pointer_channels
+        );
     }
     let _ = writeln!(out, "  warnings:    {}", r.warnings.len());
     for w in &r.warnings {

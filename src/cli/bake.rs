@@ -18,6 +18,9 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
     };
     let scene_path = args.scene.scene.clone();
     let scene = load_scene(scene_path.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
+    for w in scene.report.extension_warnings() {
+        eprintln!("warning: {w}");
+    }
     let settings = BakeSettings {
         resolution,
         supersample: args.supersample,

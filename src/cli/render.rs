@@ -35,6 +35,9 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     let options = LoadOptions { scene: args.scene.scene_index };
     let path = args.scene.scene.as_deref();
     let mut scene = load_scene(path, &options).map_err(CliError::failure)?;
+    for w in scene.report.extension_warnings() {
+        eprintln!("raylit: warning: {w}");
+    }
     let animations = load_animations(&mut scene).map_err(CliError::failure)?;
     for w in &animations.warnings {
         eprintln!("raylit: warning: {w}");

@@ -79,6 +79,10 @@ pub enum AnimationError {
         primitive: usize,
         problem: String,
     },
+    /// The file animates properties through `KHR_animation_pointer`, which raylit cannot follow (see
+    /// [`super::ANIMATION_POINTER`]).
+    #[error("{file}: {channels} animation channel(s) use KHR_animation_pointer, which animates properties raylit cannot follow, so raylit does not render the scene")]
+    AnimationPointer { file: String, channels: usize },
     /// The gltf crate panicked on the file while its animations, skins or morph targets were read; the
     /// message is kept.
     #[error("{file}: the glTF reader crashed on malformed input: {message}")]
@@ -92,6 +96,11 @@ pub fn load_animations(scene: &mut LoadedScene) -> Result<AnimationSet, Animatio
     let Some(data) = scene.gltf.take() else {
         return Ok(AnimationSet::default());
     };
+    if data.pointer_channels > 0 {
+        let error = AnimationError::AnimationPointer { file: data.file.clone(), channels: data.pointer_channels };
+        scene.gltf = Some(data);
+        return Err(error);
+    }
     let result = match catch_quietly(|| read(&data, scene)) {
         Ok(result) => result,
         Err(message) => Err(AnimationError::Panicked {
@@ -114,7 +123,7 @@ struct Reader<'a> {
 }
 
 fn read(data: &GltfData, scene: &mut LoadedScene) -> Result<AnimationSet, AnimationError> {
-    let GltfData { file, document, buffers } = data;
+    let GltfData { file, document, buffers, .. } = data;
     let mut parents = vec![None; document.nodes().len()];
     for node in document.nodes() {
         for child in node.children() {

@@ -23,6 +23,11 @@ pub enum ImportError {
     #[error("{file}: unsupported glTF version {version} (asset.version or asset.minVersion); raylit reads glTF 2.0")]
     UnsupportedVersion { file: String, version: String },
 
+    /// The file requires (`extensionsRequired`) a glTF extension that raylit does not implement, so it
+    /// cannot be shown correctly.
+    #[error("{file}: the file requires the glTF extension {extension}, which raylit does not implement")]
+    UnsupportedExtension { file: String, extension: String },
+
     /// The node hierarchy has a cycle: a node is its own ancestor.
     #[error("{file}: node {node} is its own ancestor (node loop)")]
     NodeLoop { file: String, node: usize },
@@ -55,6 +60,7 @@ impl ImportError {
             | ImportError::Gltf { file, .. }
             | ImportError::Panicked { file, .. }
             | ImportError::UnsupportedVersion { file, .. }
+            | ImportError::UnsupportedExtension { file, .. }
             | ImportError::NodeLoop { file, .. }
             | ImportError::InvalidAccessor { file, .. }
             | ImportError::InvalidMesh { file, .. }

@@ -16,10 +16,16 @@
 //! Malformed files give an [`ImportError`] naming the file, never a panic: accessors are checked
 //! before they are read ([`accessors`]), indices are validated, node loops are detected, and the gltf
 //! crate (which panics on a few malformed files) runs under `catch_unwind`.
+//!
+//! glTF extensions: [`IMPLEMENTED_EXTENSIONS`] is the list of those raylit implements (`extensions.rs`);
+//! a file that requires another one is an error, one that only uses another one is reported
+//! ([`ImportReport::unimplemented_extensions`]).
 
 pub(crate) mod accessors;
 mod animation;
+mod document;
 mod error;
+mod extensions;
 mod lights;
 mod material;
 mod mesh;
@@ -38,6 +44,7 @@ use raylit_systems::{Material, Mesh, MeshData, Name, Parent, Texture, Transform}
 
 pub use animation::{load_animations, AnimationError};
 pub use error::ImportError;
+pub use extensions::{is_implemented, ANIMATION_POINTER, IMPLEMENTED_EXTENSIONS};
 pub(crate) use mesh::mesh_name as mesh_display_name;
 pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMINANCE, DEFAULT_LIGHT_NAME};
 pub use material::{phong_from_metallic_roughness, texture_transform_matrix, MAX_SHININESS};
@@ -75,6 +82,8 @@ pub(crate) struct GltfData {
     pub(crate) file: String,
     pub(crate) document: gltf::Document,
     pub(crate) buffers: Vec<gltf::buffer::Data>,
+    /// `KHR_animation_pointer` channels that were removed from the document.
+    pub(crate) pointer_channels: usize,
 }
 
 /// Component: the glTF (node, primitive) an entity was imported from. The importer attaches it to each
@@ -143,17 +152,20 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 /// Parses the document and loads its buffers, the first steps of an import. Run it inside
 /// [`catch_quietly`].
 fn read_document(bytes: &[u8], base_dir: Option<&Path>, file: &str) -> Result<GltfData, ImportError> {
-    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_error)?;
+    let document::Parsed { document, blob, pointer_channels } = document::parse(bytes, file)?;
     check_version(&document, file)?;
+    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
     check_node_loops(&document, file)?;
-    Ok(GltfData { file: file.to_string(), document, buffers })
+    Ok(GltfData { file: file.to_string(), document, buffers, pointer_channels })
 }
 
 /// Whether [`load_animations`] has anything to read: the file has animations, skins or morph targets.
 fn animates(report: &ImportReport) -> bool {
-    !report.animations.is_empty() || report.features.contains("skins") || report.features.contains("morph targets")
+    !report.animations.is_empty()
+        || report.animation_pointer_channels > 0
+        || report.features.contains("skins")
+        || report.features.contains("morph targets")
 }
 
 fn import(
@@ -173,6 +185,7 @@ fn import(
         requested: options.scene,
         available: document.scenes().len(),
     })?;
+    let extensions_used: Vec<String> = document.extensions_used().map(str::to_string).collect();
     let mut importer = Importer {
         file,
         buffers: &data.buffers,
@@ -182,8 +195,11 @@ fn import(
         material_cache: HashMap::new(),
         texture_cache: HashMap::new(),
     };
-    importer.report.extensions_used = document.extensions_used().map(str::to_string).collect();
+    importer.report.unimplemented_extensions = extensions::unimplemented(&extensions_used);
+    importer.report.extensions_used = extensions_used;
+    importer.report.animation_pointer_channels = data.pointer_channels;
     importer.file_features(document);
+    importer.material_extension_features(document);
     importer.list_animations(document);
     let mut loaded = importer.scene(document, &scene)?;
     if animates(&loaded.report) {

@@ -12,6 +12,21 @@ pub struct LightCounts {
     pub directional: usize,
 }
 
+impl ImportReport {
+    /// One warning per extension of the file that raylit does not implement, for commands that load
+    /// a scene to show it (`render`, `bake`).
+    pub fn extension_warnings(&self) -> impl Iterator<Item = String> + '_ {
+        self.unimplemented_extensions.iter().map(|name| {
+            let what = if name == super::ANIMATION_POINTER {
+                format!("its {} animation channel(s) were not imported", self.animation_pointer_channels)
+            } else {
+                "it is ignored".to_string()
+            };
+            format!("the file uses the glTF extension {name}, which raylit does not implement; {what}")
+        })
+    }
+}
+
 impl LightCounts {
     pub fn total(&self) -> usize {
         self.point + self.spot + self.directional
@@ -73,6 +88,12 @@ pub struct ImportReport {
     pub features: BTreeSet<String>,
     /// The file's `extensionsUsed`.
     pub extensions_used: Vec<String>,
+    /// The extensions of `extensions_used` that raylit does not implement (each once, in file order):
+    /// they are ignored. [`crate::import::IMPLEMENTED_EXTENSIONS`] lists the others.
+    pub unimplemented_extensions: Vec<String>,
+    /// Animation channels that animate a `KHR_animation_pointer` property; they were left out of the
+    /// import, and [`crate::import::load_animations`] fails when there are any.
+    pub animation_pointer_channels: usize,
     /// The file has no lights, so raylit added its default directional light.
     pub default_light_added: bool,
     pub warnings: Vec<String>,

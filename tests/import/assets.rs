@@ -348,7 +348,10 @@ fn compatibility_04_and_05_are_rejected() {
     assert!(matches!(e04, ImportError::UnsupportedVersion { ref version, .. } if version == "2.1"), "{e04}");
     assert!(e04.to_string().contains("Compatibility_04.gltf"));
     let e05 = err("Compatibility_05.gltf");
-    assert!(matches!(e05, ImportError::Gltf { .. }), "{e05}");
+    assert!(
+        matches!(e05, ImportError::UnsupportedExtension { ref extension, .. } if extension == "FAKE_materials_quantumRendering"),
+        "{e05}"
+    );
     assert!(e05.to_string().contains("Compatibility_05.gltf"));
 }
 

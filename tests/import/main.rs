@@ -1,6 +1,8 @@
-//! The glTF importer: the sample assets in `assets/` (`assets`) and the Khronos glTF-Validator test
-//! suite (`validator`). One test binary: `cargo test --test import [NAME]`.
+//! The glTF importer: the sample assets in `assets/` (`assets`), the Khronos glTF-Validator test
+//! suite (`validator`), and the glTF extensions on files built in the tests (`extensions`). One test
+//! binary: `cargo test --test import [NAME]`.
 
 mod assets;
+mod extensions;
 mod glb;
 mod validator;

@@ -218,3 +218,56 @@ fn profile_dumps_the_frames_rays_for_another_tracer() {
     }
     assert_eq!(raylit::profile::ray_file::read_rays(&d.join("frame.primary.rays")).unwrap().ray_count(), 24 * 16);
 }
+
+/// Writes a one-triangle `.gltf` (with its `.bin`) into `dir`; `root_extra` adds root properties.
+fn write_triangle_gltf(dir: &Path, name: &str, root_extra: &str) -> String {
+    let bin: Vec<u8> = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]].iter().flatten().flat_map(|c| c.to_le_bytes()).collect();
+    std::fs::write(dir.join(format!("{name}.bin")), &bin).unwrap();
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},{root_extra}"scene":0,"scenes":[{{"nodes":[0,1]}}],
+        "nodes":[{{"mesh":0}},{{"camera":0,"translation":[0.3,0.3,2]}}],
+        "cameras":[{{"type":"perspective","perspective":{{"yfov":0.8,"znear":0.1}}}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}],
+        "buffers":[{{"uri":"{name}.bin","byteLength":36}}],"bufferViews":[{{"buffer":0,"byteLength":36}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}}]}}"#
+    );
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, json).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn render_and_bake_warn_once_about_an_extension_raylit_does_not_implement() {
+    let d = temp_dir("extensions");
+    let scene = write_triangle_gltf(&d, "clearcoat", r#""extensionsUsed":["KHR_materials_clearcoat"],"#);
+    let png = d.join("clearcoat.png");
+    let o = raylit(&["render", &scene, "-o", png.to_str().unwrap(), "--width", "8", "--height", "8"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o).matches("KHR_materials_clearcoat").count(), 1, "{}", stderr(&o));
+    let baked = d.join("baked");
+    let o = raylit(&["bake", &scene, "-o", baked.to_str().unwrap(), "--vertex"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o).matches("KHR_materials_clearcoat").count(), 1, "{}", stderr(&o));
+    let o = raylit(&["info", &scene]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("extensions used: KHR_materials_clearcoat (not implemented: KHR_materials_clearcoat)"), "{s}");
+}
+
+#[test]
+fn a_file_with_animation_pointer_channels_is_described_but_not_rendered() {
+    let d = temp_dir("pointer");
+    let scene = write_triangle_gltf(
+        &d,
+        "pointer",
+        r#""extensionsUsed":["KHR_animation_pointer"],"animations":[{"samplers":[{"input":0,"output":0}],
+           "channels":[{"sampler":0,"target":{"path":"pointer","extensions":{"KHR_animation_pointer":{"pointer":"/cameras/0/perspective/yfov"}}}}]}],"#,
+    );
+    let o = raylit(&["info", &scene]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("1 KHR_animation_pointer channel(s)"));
+    let png = d.join("pointer.png");
+    let o = raylit(&["render", &scene, "-o", png.to_str().unwrap(), "--width", "8", "--height", "8"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("pointer.gltf") && stderr(&o).contains("KHR_animation_pointer"), "{}", stderr(&o));
+    assert!(!png.exists(), "nothing written");
+}

@@ -1,0 +1,68 @@
+//! Parsing a glTF file into the gltf crate's document: the GLB container, the JSON, and validation,
+//! with raylit's list of extensions ([`super::extensions`]) deciding which required extensions are
+//! acceptable instead of the gltf crate's shorter one.
+
+use std::borrow::Cow;
+
+use gltf::json::validation::{Error as ValidationError, Validate};
+
+use super::extensions::{remove_pointer_channels, Outline};
+use super::ImportError;
+
+/// A parsed, validated document with the GLB binary chunk (if any) and the number of
+/// `KHR_animation_pointer` channels that were taken out of it.
+pub(crate) struct Parsed {
+    pub(crate) document: gltf::Document,
+    pub(crate) blob: Option<Vec<u8>>,
+    pub(crate) pointer_channels: usize,
+}
+
+/// Parses and validates a `.gltf` or `.glb` file held in `bytes`.
+///
+/// Before the gltf crate reads the JSON, its extension lists are checked: a required extension that
+/// raylit does not implement fails with [`ImportError::UnsupportedExtension`]. `KHR_animation_pointer`
+/// channels are removed (the gltf crate cannot read them). The gltf crate rejects every required
+/// extension it does not know itself (`KHR_materials_specular` among them, whichever of its features
+/// are on), so those reports are dropped from its validation: raylit's own check has run.
+pub(crate) fn parse(bytes: &[u8], file: &str) -> Result<Parsed, ImportError> {
+    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
+    let (json, blob): (Cow<[u8]>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::Glb::from_slice(bytes).map_err(gltf_error)?;
+        (glb.json, glb.bin.map(Cow::into_owned))
+    } else {
+        (Cow::Borrowed(bytes), None)
+    };
+    let outline = Outline::read(&json).unwrap_or_default();
+    outline.check_required(file)?;
+    let pointer_channels = outline.pointer_channels();
+    let root: Result<gltf::json::Root, gltf::json::Error> = if pointer_channels == 0 {
+        gltf::json::deserialize::from_slice(&json)
+    } else {
+        gltf::json::deserialize::from_slice::<serde_json::Value>(&json).and_then(|mut value| {
+            remove_pointer_channels(&mut value);
+            gltf::json::deserialize::from_value(value)
+        })
+    };
+    let document =
+        gltf::Document::from_json_without_validation(root.map_err(|e| gltf_error(gltf::Error::Deserialize(e)))?);
+    validate(&document).map_err(gltf_error)?;
+    Ok(Parsed { document, blob, pointer_channels })
+}
+
+/// The gltf crate's validation, less its reports on `extensionsRequired` (see [`parse`]).
+fn validate(document: &gltf::Document) -> Result<(), gltf::Error> {
+    let root = document.as_json();
+    let mut errors = Vec::new();
+    root.validate(root, gltf::json::Path::new, &mut |path, error| {
+        let path = path();
+        let required_extension = error == ValidationError::Unsupported && path.as_str().starts_with("extensionsRequired");
+        if !required_extension {
+            errors.push((path, error));
+        }
+    });
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(gltf::Error::Validation(errors))
+    }
+}
