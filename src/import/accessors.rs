@@ -5,8 +5,10 @@
 //! is out of its buffer. Every accessor raylit reads goes through [`check`] first so that a bad file
 //! gets an error that says what is wrong instead.
 
-use gltf::accessor::{Accessor, DataType, Dimensions};
+use gltf::accessor::{Accessor, DataType, Dimensions, Item, Iter};
 use gltf::buffer::{Data, View};
+
+use crate::animation::sample::{decode_i16, decode_i8, decode_u16, decode_u8};
 
 /// The bytes of `buffer`, for the gltf crate's readers.
 pub(crate) fn buffer_bytes<'s>(buffers: &'s [Data], buffer: gltf::Buffer<'_>) -> Option<&'s [u8]> {
@@ -79,6 +81,47 @@ pub(crate) fn check(
             .map_err(|p| format!("accessor {index} sparse values: {p}"))?;
     }
     Ok(())
+}
+
+/// Reads an accessor of `N` components (checked by [`check`] first) as floats, whatever its component
+/// type: integers are decoded with the glTF spec's rules for normalized values when `normalized`
+/// (`max(c / 127, -1)` for signed bytes, `c / 255` for unsigned bytes, likewise for shorts), and
+/// converted as they are otherwise. `None`: the buffer data is missing, or the type is `U32`.
+pub(crate) fn read_floats<const N: usize>(
+    accessor: &Accessor<'_>,
+    normalized: bool,
+    buffers: &[Data],
+) -> Option<Vec<[f32; N]>>
+where
+    [f32; N]: Item,
+    [i8; N]: Item,
+    [u8; N]: Item,
+    [i16; N]: Item,
+    [u16; N]: Item,
+{
+    fn read<T: Item + Copy, const N: usize>(
+        accessor: &Accessor<'_>,
+        buffers: &[Data],
+        f: impl Fn(T) -> f32,
+    ) -> Option<Vec<[f32; N]>>
+    where
+        [T; N]: Item,
+    {
+        let iter = Iter::<[T; N]>::new(accessor.clone(), |b| buffer_bytes(buffers, b))?;
+        Some(iter.map(|element| element.map(&f)).collect())
+    }
+    match (accessor.data_type(), normalized) {
+        (DataType::F32, _) => read::<f32, N>(accessor, buffers, |x| x),
+        (DataType::I8, true) => read::<i8, N>(accessor, buffers, decode_i8),
+        (DataType::U8, true) => read::<u8, N>(accessor, buffers, decode_u8),
+        (DataType::I16, true) => read::<i16, N>(accessor, buffers, decode_i16),
+        (DataType::U16, true) => read::<u16, N>(accessor, buffers, decode_u16),
+        (DataType::I8, false) => read::<i8, N>(accessor, buffers, f32::from),
+        (DataType::U8, false) => read::<u8, N>(accessor, buffers, f32::from),
+        (DataType::I16, false) => read::<i16, N>(accessor, buffers, f32::from),
+        (DataType::U16, false) => read::<u16, N>(accessor, buffers, f32::from),
+        (DataType::U32, _) => None,
+    }
 }
 
 /// Checks that `view` lies inside its buffer (declared length and loaded data); returns its length.

@@ -19,6 +19,7 @@ pub const IMPLEMENTED_EXTENSIONS: &[(&str, &str)] = &[
     ("KHR_lights_punctual", "point, spot and directional lights"),
     ("KHR_materials_emissive_strength", "scales the emissive colour"),
     ("KHR_texture_transform", "offset, rotation, scale and UV set of colour textures"),
+    ("KHR_mesh_quantization", "integer positions, normals and texture coordinates, decoded to f32"),
     // materials: read by `is_unlit` below; the Phong mapping decides how it shades.
     ("KHR_materials_unlit", "unlit materials"),
     // materials: read by `specular` below; the Phong mapping decides how it shades.

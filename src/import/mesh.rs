@@ -12,12 +12,9 @@ use raylit_systems::glam::{Vec2, Vec3, Vec4};
 use raylit_systems::MeshData;
 
 use super::accessors::{buffer_bytes, check};
+use super::quantization::read_attribute;
 use super::{ImportError, Importer};
 
-const POSITION: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Vec3)];
-const NORMAL: &[(DataType, Dimensions)] = &[(DataType::F32, Dimensions::Vec3)];
-const TEXCOORD: &[(DataType, Dimensions)] =
-    &[(DataType::F32, Dimensions::Vec2), (DataType::U8, Dimensions::Vec2), (DataType::U16, Dimensions::Vec2)];
 const COLOR: &[(DataType, Dimensions)] = &[
     (DataType::F32, Dimensions::Vec3),
     (DataType::U8, Dimensions::Vec3),
@@ -80,12 +77,14 @@ impl Importer<'_> {
             self.warn(format!("mesh '{name}' primitive {p}: no POSITION attribute; skipped"));
             return Ok(None);
         };
-        check(&position_accessor, POSITION, buffers).map_err(|e| invalid("POSITION", e))?;
+        let formats = self.formats;
+        let positions: Vec<Vec3> = read_attribute(&position_accessor, &formats.position, buffers)
+            .map_err(|e| invalid("POSITION", e))?
+            .into_iter()
+            .map(Vec3::from)
+            .collect();
         let reader = primitive.reader(|b| buffer_bytes(buffers, b));
         let missing = |attribute: &str| invalid(attribute, "buffer data missing".to_string());
-
-        let positions: Vec<Vec3> =
-            reader.read_positions().ok_or_else(|| missing("POSITION"))?.map(Vec3::from).collect();
         let vertex_count = u32::try_from(positions.len())
             .map_err(|_| invalid("POSITION", format!("{} vertices is more than 2^32", positions.len())))?;
 
@@ -104,8 +103,11 @@ impl Importer<'_> {
 
         let mut normals = Vec::new();
         if let Some(accessor) = primitive.get(&Semantic::Normals) {
-            check(&accessor, NORMAL, buffers).map_err(|e| invalid("NORMAL", e))?;
-            let raw: Vec<Vec3> = reader.read_normals().ok_or_else(|| missing("NORMAL"))?.map(Vec3::from).collect();
+            let raw: Vec<Vec3> = read_attribute(&accessor, &formats.normal, buffers)
+                .map_err(|e| invalid("NORMAL", e))?
+                .into_iter()
+                .map(Vec3::from)
+                .collect();
             let unit: Option<Vec<Vec3>> = raw.iter().map(|n| n.try_normalize()).collect();
             match unit {
                 Some(unit) => normals = unit,
@@ -119,9 +121,8 @@ impl Importer<'_> {
         for (set, uvs) in uv.iter_mut().enumerate() {
             if let Some(accessor) = primitive.get(&Semantic::TexCoords(set as u32)) {
                 let attribute = format!("TEXCOORD_{set}");
-                check(&accessor, TEXCOORD, buffers).map_err(|e| invalid(&attribute, e))?;
-                let read = reader.read_tex_coords(set as u32).ok_or_else(|| missing(&attribute))?;
-                *uvs = read.into_f32().map(Vec2::from).collect();
+                let read = read_attribute(&accessor, &formats.tex_coord, buffers).map_err(|e| invalid(&attribute, e))?;
+                *uvs = read.into_iter().map(Vec2::from).collect();
             }
         }
         let [uv0, uv1] = uv;

@@ -1,9 +1,13 @@
-//! glTF extensions on small files built here: what happens to extensions raylit does not
-//! implement, `KHR_animation_pointer` among them, and to the material extensions it reads.
+//! glTF extensions on small files built here: `KHR_mesh_quantization` against closed-form decoding
+//! and float twins, and what happens to extensions raylit does not implement,
+//! `KHR_animation_pointer` among them.
 
+use std::sync::Arc;
 
 use raylit::import::{load_animations, load_gltf_slice, AnimationError, ImportError, LoadOptions, LoadedScene};
 use raylit::info::describe;
+use raylit_systems::glam::{Vec2, Vec3};
+use raylit_systems::{Mesh, MeshData};
 
 use crate::glb::glb;
 
@@ -61,8 +65,8 @@ fn a_required_extension_raylit_does_not_implement_is_an_error_naming_it() {
     // Required extensions that raylit implements load, although the gltf crate refuses those it does
     // not know itself.
     let bytes = triangle_glb(
-        r#""extensionsUsed":["KHR_materials_specular"],
-           "extensionsRequired":["KHR_materials_specular"],"#,
+        r#""extensionsUsed":["KHR_mesh_quantization","KHR_materials_specular"],
+           "extensionsRequired":["KHR_mesh_quantization","KHR_materials_specular"],"#,
     );
     assert!(loads(&bytes, "implemented.glb").report.unimplemented_extensions.is_empty());
 }
@@ -102,4 +106,233 @@ fn material_extensions_are_reported_as_features() {
         assert!(scene.report.features.contains(feature), "{feature}: {:?}", scene.report.features);
     }
     assert!(scene.report.unimplemented_extensions.is_empty());
+}
+
+// ---------------------------------------------------------------------------------------------------
+// A one-primitive GLB from attribute values, with any component type.
+
+#[derive(Clone, Copy, Debug)]
+enum Component {
+    F32,
+    I8,
+    U8,
+    I16,
+    U16,
+}
+
+impl Component {
+    fn code(self) -> u32 {
+        match self {
+            Component::I8 => 5120,
+            Component::U8 => 5121,
+            Component::I16 => 5122,
+            Component::U16 => 5123,
+            Component::F32 => 5126,
+        }
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Component::I8 | Component::U8 => 1,
+            Component::I16 | Component::U16 => 2,
+            Component::F32 => 4,
+        }
+    }
+
+    /// Writes `v` (an exact value of the type) little-endian.
+    fn write(self, v: f64, out: &mut Vec<u8>) {
+        match self {
+            Component::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
+            Component::I8 => out.extend_from_slice(&(v as i8).to_le_bytes()),
+            Component::U8 => out.push(v as u8),
+            Component::I16 => out.extend_from_slice(&(v as i16).to_le_bytes()),
+            Component::U16 => out.extend_from_slice(&(v as u16).to_le_bytes()),
+        }
+    }
+
+    /// The glTF spec's decoding of a normalized integer `c`.
+    fn normalized(self, c: f64) -> f32 {
+        let c = c as f32;
+        match self {
+            Component::F32 => c,
+            Component::I8 => (c / 127.0).max(-1.0),
+            Component::U8 => c / 255.0,
+            Component::I16 => (c / 32767.0).max(-1.0),
+            Component::U16 => c / 65535.0,
+        }
+    }
+}
+
+struct Attribute {
+    name: &'static str,
+    component: Component,
+    normalized: bool,
+    values: Vec<Vec<f64>>,
+}
+
+impl Attribute {
+    fn new(name: &'static str, component: Component, normalized: bool, values: &[&[f64]]) -> Attribute {
+        Attribute { name, component, normalized, values: values.iter().map(|v| v.to_vec()).collect() }
+    }
+
+    /// The float twin: the same attribute stored as F32, decoded by the spec's rule.
+    fn float_twin(&self) -> Attribute {
+        let decode = |c: f64| if self.normalized { self.component.normalized(c) as f64 } else { c };
+        Attribute {
+            name: self.name,
+            component: Component::F32,
+            normalized: false,
+            values: self.values.iter().map(|v| v.iter().map(|&c| decode(c)).collect()).collect(),
+        }
+    }
+}
+
+/// A GLB with one node (`node_extra` adds properties to it) holding one non-indexed triangle-list
+/// primitive with `attributes`; `root_extra` adds root properties (extension lists). Each attribute
+/// has a view of its own, its elements padded to 4 bytes.
+fn mesh_glb(attributes: &[Attribute], root_extra: &str, node_extra: &str) -> Vec<u8> {
+    let mut bin = Vec::new();
+    let (mut views, mut accessors, mut names) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, a) in attributes.iter().enumerate() {
+        let width = a.values[0].len();
+        let element = a.component.size() * width;
+        let stride = element.next_multiple_of(4);
+        let offset = bin.len();
+        for v in &a.values {
+            for &c in v {
+                a.component.write(c, &mut bin);
+            }
+            bin.resize(bin.len() + stride - element, 0);
+        }
+        let stride_json = if stride != element { format!(r#","byteStride":{stride}"#) } else { String::new() };
+        views.push(format!(r#"{{"buffer":0,"byteOffset":{offset},"byteLength":{}{stride_json}}}"#, bin.len() - offset));
+        let min_max = if a.name == "POSITION" {
+            let column = |k: usize| a.values.iter().map(move |v| v[k]);
+            let min: Vec<String> = (0..width).map(|k| column(k).fold(f64::INFINITY, f64::min).to_string()).collect();
+            let max: Vec<String> = (0..width).map(|k| column(k).fold(f64::NEG_INFINITY, f64::max).to_string()).collect();
+            format!(r#","min":[{}],"max":[{}]"#, min.join(","), max.join(","))
+        } else {
+            String::new()
+        };
+        accessors.push(format!(
+            r#"{{"bufferView":{i},"componentType":{},"normalized":{},"count":{},"type":"VEC{width}"{min_max}}}"#,
+            a.component.code(),
+            a.normalized,
+            a.values.len()
+        ));
+        names.push(format!(r#""{}":{i}"#, a.name));
+    }
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},{root_extra}"scene":0,"scenes":[{{"nodes":[0]}}],
+        "nodes":[{{"mesh":0{node_extra}}}],"meshes":[{{"name":"m","primitives":[{{"attributes":{{{}}}}}]}}],
+        "buffers":[{{"byteLength":{}}}],"bufferViews":[{}],"accessors":[{}]}}"#,
+        names.join(","),
+        bin.len(),
+        views.join(","),
+        accessors.join(",")
+    );
+    glb(&json, &bin)
+}
+
+// ---------------------------------------------------------------------------------------------------
+// KHR_mesh_quantization
+
+/// The mesh of the only primitive of `scene`.
+fn only_mesh(scene: &LoadedScene) -> Arc<MeshData> {
+    let mut query = scene.world.query::<&Mesh>();
+    let meshes: Vec<Arc<MeshData>> = query.iter().map(|m| m.0.clone()).collect();
+    assert_eq!(meshes.len(), 1, "one primitive");
+    meshes[0].clone()
+}
+
+const QUANTIZATION: &str = r#""extensionsUsed":["KHR_mesh_quantization"],"extensionsRequired":["KHR_mesh_quantization"],"#;
+
+#[test]
+fn quantized_positions_import_to_the_positions_of_their_float_twin() {
+    let cases: [(Component, bool, [[f64; 3]; 3]); 7] = [
+        (Component::I8, true, [[-128.0, 0.0, 0.0], [127.0, 0.0, 0.0], [0.0, 64.0, -64.0]]),
+        (Component::U8, true, [[0.0, 0.0, 0.0], [255.0, 0.0, 0.0], [0.0, 128.0, 17.0]]),
+        (Component::I16, true, [[-32768.0, 0.0, 0.0], [32767.0, 0.0, 0.0], [0.0, 1000.0, -1000.0]]),
+        (Component::U16, true, [[0.0, 0.0, 0.0], [65535.0, 0.0, 0.0], [0.0, 300.0, 1.0]]),
+        (Component::I8, false, [[-128.0, 0.0, 0.0], [127.0, 0.0, 0.0], [0.0, 5.0, -3.0]]),
+        (Component::U8, false, [[0.0, 0.0, 0.0], [255.0, 0.0, 0.0], [0.0, 9.0, 1.0]]),
+        (Component::U16, false, [[0.0, 0.0, 0.0], [65535.0, 0.0, 0.0], [0.0, 300.0, 1.0]]),
+    ];
+    for (component, normalized, codes) in cases {
+        let name = format!("{component:?}-normalized-{normalized}.glb");
+        let rows: Vec<&[f64]> = codes.iter().map(|c| &c[..]).collect();
+        let quantized = Attribute::new("POSITION", component, normalized, &rows);
+        let twin = quantized.float_twin();
+        let got = only_mesh(&loads(&mesh_glb(&[quantized], QUANTIZATION, ""), &name));
+        let want = only_mesh(&loads(&mesh_glb(&[twin], "", ""), "twin.glb"));
+        assert_eq!(got.positions, want.positions, "{name}");
+    }
+    // The closed forms at the ends of the ranges: the most negative code clamps to −1.
+    let rows: &[&[f64]] = &[&[-128.0, 0.0, 0.0], &[127.0, 0.0, 0.0], &[0.0, -127.0, 64.0]];
+    let scene = loads(&mesh_glb(&[Attribute::new("POSITION", Component::I8, true, rows)], QUANTIZATION, ""), "i8.glb");
+    let positions = &only_mesh(&scene).positions;
+    assert_eq!(positions[0], Vec3::new(-1.0, 0.0, 0.0));
+    assert_eq!(positions[1], Vec3::new(1.0, 0.0, 0.0));
+    assert_eq!(positions[2], Vec3::new(0.0, -1.0, 64.0 / 127.0));
+}
+
+#[test]
+fn integer_positions_with_a_dequantizing_node_scale_land_where_the_float_twin_does() {
+    // What exporters write: unnormalized u16 codes, the node's scale and translation undoing the
+    // quantization grid (1 mm steps from (−1, 0, 2)).
+    let rows: &[&[f64]] = &[&[0.0, 0.0, 0.0], &[2000.0, 0.0, 0.0], &[0.0, 1500.0, 250.0]];
+    let quantized = Attribute::new("POSITION", Component::U16, false, rows);
+    let node = r#","scale":[0.001,0.001,0.001],"translation":[-1,0,2]"#;
+    let got = loads(&mesh_glb(&[quantized], QUANTIZATION, node), "grid.glb").report.bounds.expect("bounds");
+    let metres: &[&[f64]] = &[&[-1.0, 0.0, 2.0], &[1.0, 0.0, 2.0], &[-1.0, 1.5, 2.25]];
+    let want = loads(&mesh_glb(&[Attribute::new("POSITION", Component::F32, false, metres)], "", ""), "twin.glb")
+        .report
+        .bounds
+        .expect("bounds");
+    assert!((got.0 - want.0).abs().max_element() < 1e-6 && (got.1 - want.1).abs().max_element() < 1e-6, "{got:?} {want:?}");
+}
+
+#[test]
+fn quantized_normals_and_texture_coordinates_match_their_float_twins() {
+    let position = || Attribute::new("POSITION", Component::F32, false, &[&[0.0, 0.0, 0.0], &[1.0, 0.0, 0.0], &[0.0, 1.0, 0.0]]);
+    let normals = [
+        Attribute::new("NORMAL", Component::I8, true, &[&[0.0, 0.0, 127.0], &[0.0, -128.0, 0.0], &[90.0, 0.0, 90.0]]),
+        Attribute::new("NORMAL", Component::I16, true, &[&[0.0, 0.0, 32767.0], &[0.0, -32768.0, 0.0], &[900.0, 0.0, 900.0]]),
+    ];
+    let tex_coords = [
+        Attribute::new("TEXCOORD_0", Component::U16, false, &[&[0.0, 0.0], &[2.0, 0.0], &[0.0, 3.0]]),
+        Attribute::new("TEXCOORD_0", Component::I8, true, &[&[-128.0, 0.0], &[127.0, 0.0], &[0.0, 64.0]]),
+        Attribute::new("TEXCOORD_0", Component::U8, false, &[&[0.0, 0.0], &[255.0, 0.0], &[0.0, 7.0]]),
+        Attribute::new("TEXCOORD_0", Component::I16, true, &[&[-32768.0, 0.0], &[32767.0, 0.0], &[0.0, 3.0]]),
+    ];
+    for normal in normals {
+        let twin = normal.float_twin();
+        let got = only_mesh(&loads(&mesh_glb(&[position(), normal], QUANTIZATION, ""), "normals.glb"));
+        let want = only_mesh(&loads(&mesh_glb(&[position(), twin], "", ""), "twin.glb"));
+        assert_eq!(got.normals, want.normals);
+        assert_eq!(got.normals[1], Vec3::new(0.0, -1.0, 0.0), "the most negative code decodes to −1");
+    }
+    for uv in tex_coords {
+        let twin = uv.float_twin();
+        let got = only_mesh(&loads(&mesh_glb(&[position(), uv], QUANTIZATION, ""), "uv.glb"));
+        let want = only_mesh(&loads(&mesh_glb(&[position(), twin], "", ""), "twin.glb"));
+        assert_eq!(got.uv0, want.uv0);
+    }
+    let uv = Attribute::new("TEXCOORD_0", Component::U16, false, &[&[0.0, 0.0], &[2.0, 0.0], &[0.0, 3.0]]);
+    let got = only_mesh(&loads(&mesh_glb(&[position(), uv], QUANTIZATION, ""), "uv.glb"));
+    assert_eq!(got.uv0, [Vec2::ZERO, Vec2::new(2.0, 0.0), Vec2::new(0.0, 3.0)], "unnormalized codes are kept as they are");
+}
+
+#[test]
+fn quantized_storage_is_an_error_without_the_extension_and_normals_must_be_normalized() {
+    let rows: &[&[f64]] = &[&[0.0, 0.0, 0.0], &[127.0, 0.0, 0.0], &[0.0, 127.0, 0.0]];
+    let bytes = mesh_glb(&[Attribute::new("POSITION", Component::I8, true, rows)], "", "");
+    let e = load(&bytes, "core.glb").err().expect("an integer position needs KHR_mesh_quantization");
+    assert!(matches!(e, ImportError::InvalidAccessor { .. }), "{e}");
+    assert!(e.to_string().contains("core.glb") && e.to_string().contains("POSITION"), "{e}");
+
+    let position = Attribute::new("POSITION", Component::F32, false, rows);
+    let normal = Attribute::new("NORMAL", Component::I8, false, &[&[0.0, 0.0, 1.0], &[0.0, 0.0, 1.0], &[0.0, 0.0, 1.0]]);
+    let e = load(&mesh_glb(&[position, normal], QUANTIZATION, ""), "normal.glb").err().expect("unnormalized normals");
+    assert!(e.to_string().contains("normal.glb") && e.to_string().contains("not normalized"), "{e}");
 }
