@@ -28,6 +28,10 @@ pub enum ImportError {
     #[error("{file}: the file requires the glTF extension {extension}, which raylit does not implement")]
     UnsupportedExtension { file: String, extension: String },
 
+    /// A texture names no image, or an image that does not exist.
+    #[error("{file}: texture {texture}: {problem}")]
+    InvalidTexture { file: String, texture: usize, problem: String },
+
     /// The node hierarchy has a cycle: a node is its own ancestor.
     #[error("{file}: node {node} is its own ancestor (node loop)")]
     NodeLoop { file: String, node: usize },
@@ -61,6 +65,7 @@ impl ImportError {
             | ImportError::Panicked { file, .. }
             | ImportError::UnsupportedVersion { file, .. }
             | ImportError::UnsupportedExtension { file, .. }
+            | ImportError::InvalidTexture { file, .. }
             | ImportError::NodeLoop { file, .. }
             | ImportError::InvalidAccessor { file, .. }
             | ImportError::InvalidMesh { file, .. }

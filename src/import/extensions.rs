@@ -20,6 +20,7 @@ pub const IMPLEMENTED_EXTENSIONS: &[(&str, &str)] = &[
     ("KHR_materials_emissive_strength", "scales the emissive colour"),
     ("KHR_texture_transform", "offset, rotation, scale and UV set of colour textures"),
     ("KHR_mesh_quantization", "integer positions, normals and texture coordinates, decoded to f32"),
+    ("EXT_texture_webp", "WebP texture images, preferred over the fallback image"),
     // materials: read by `is_unlit` below; the Phong mapping decides how it shades.
     ("KHR_materials_unlit", "unlit materials"),
     // materials: read by `specular` below; the Phong mapping decides how it shades.
@@ -139,7 +140,7 @@ pub(crate) fn ior(material: &gltf::Material<'_>) -> Option<f32> {
     material.ior()
 }
 
-impl Importer<'_> {
+impl<'a> Importer<'a> {
     /// Features for the material extensions of the file's materials, read with the functions above.
     pub(crate) fn material_extension_features(&mut self, document: &gltf::Document) {
         for material in document.materials() {
@@ -153,6 +154,32 @@ impl Importer<'_> {
                 self.feature("KHR_materials_ior");
             }
         }
+    }
+
+    /// The image a texture samples: its `EXT_texture_webp` source where it has one (raylit decodes
+    /// WebP), else its core `source`.
+    pub(crate) fn texture_image(&mut self, texture: &gltf::Texture<'_>) -> Result<gltf::Image<'a>, ImportError> {
+        let (document, file) = (self.document, self.file);
+        let invalid = |problem: String| ImportError::InvalidTexture {
+            file: file.to_string(),
+            texture: texture.index(),
+            problem,
+        };
+        let index = match texture.extension_value("EXT_texture_webp") {
+            Some(webp) => {
+                let source = webp.get("source").and_then(serde_json::Value::as_u64);
+                let source = source.ok_or_else(|| invalid("EXT_texture_webp has no image index in `source`".into()))?;
+                usize::try_from(source).unwrap_or(usize::MAX)
+            }
+            None => texture.source().ok_or_else(|| invalid("no `source` image".into()))?.index(),
+        };
+        let image = document.images().nth(index).ok_or_else(|| {
+            invalid(format!("source image {index} does not exist (the file has {} images)", document.images().len()))
+        })?;
+        if texture.extension_value("EXT_texture_webp").is_some() {
+            self.feature("EXT_texture_webp");
+        }
+        Ok(image)
     }
 }
 

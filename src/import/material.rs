@@ -102,7 +102,7 @@ impl Importer<'_> {
     /// sampler modes, UV set and `KHR_texture_transform`.
     fn texture_binding(&mut self, info: &gltf::texture::Info<'_>) -> Result<TextureBinding, ImportError> {
         let texture = info.texture();
-        let image = texture.source();
+        let image = self.texture_image(&texture)?;
         let mut binding = TextureBinding::new(self.srgb_texture(&image)?);
         binding.uv_set = info.tex_coord();
         let sampler = texture.sampler();

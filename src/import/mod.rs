@@ -19,7 +19,8 @@
 //!
 //! glTF extensions: [`IMPLEMENTED_EXTENSIONS`] is the list of those raylit implements (`extensions.rs`);
 //! a file that requires another one is an error, one that only uses another one is reported
-//! ([`ImportReport::unimplemented_extensions`]). `KHR_mesh_quantization` is read in `quantization.rs`.
+//! ([`ImportReport::unimplemented_extensions`]). `KHR_mesh_quantization` is read in `quantization.rs`,
+//! `EXT_texture_webp` chosen in `extensions.rs`.
 
 pub(crate) mod accessors;
 mod animation;
@@ -189,6 +190,7 @@ fn import(
     let extensions_used: Vec<String> = document.extensions_used().map(str::to_string).collect();
     let mut importer = Importer {
         file,
+        document,
         formats: quantization::formats(&extensions_used),
         buffers: &data.buffers,
         base_dir,
@@ -277,6 +279,7 @@ fn check_node_loops(document: &gltf::Document, file: &str) -> Result<(), ImportE
 /// The state of one import: the loaded buffers, the caches that make instancing work, and the report.
 pub(crate) struct Importer<'a> {
     pub(crate) file: &'a str,
+    pub(crate) document: &'a gltf::Document,
     /// How POSITION, NORMAL and TEXCOORD_n may be stored (`KHR_mesh_quantization` or not).
     pub(crate) formats: &'static quantization::AttributeFormats,
     pub(crate) buffers: &'a [gltf::buffer::Data],

@@ -1,13 +1,13 @@
 //! glTF extensions on small files built here: `KHR_mesh_quantization` against closed-form decoding
-//! and float twins, and what happens to extensions raylit does not implement,
-//! `KHR_animation_pointer` among them.
+//! and float twins, `EXT_texture_webp` with a WebP encoded here, and what happens to extensions
+//! raylit does not implement, `KHR_animation_pointer` among them.
 
 use std::sync::Arc;
 
 use raylit::import::{load_animations, load_gltf_slice, AnimationError, ImportError, LoadOptions, LoadedScene};
 use raylit::info::describe;
-use raylit_systems::glam::{Vec2, Vec3};
-use raylit_systems::{Mesh, MeshData};
+use raylit_systems::glam::{Vec2, Vec3, Vec4};
+use raylit_systems::{Material, Mesh, MeshData};
 
 use crate::glb::glb;
 
@@ -335,4 +335,96 @@ fn quantized_storage_is_an_error_without_the_extension_and_normals_must_be_norma
     let normal = Attribute::new("NORMAL", Component::I8, false, &[&[0.0, 0.0, 1.0], &[0.0, 0.0, 1.0], &[0.0, 0.0, 1.0]]);
     let e = load(&mesh_glb(&[position, normal], QUANTIZATION, ""), "normal.glb").err().expect("unnormalized normals");
     assert!(e.to_string().contains("normal.glb") && e.to_string().contains("not normalized"), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------------------
+// EXT_texture_webp
+
+fn only_material(scene: &LoadedScene) -> Material {
+    let mut query = scene.world.query::<(&Mesh, &Material)>();
+    let materials: Vec<Material> = query.iter().map(|(_, m)| m.clone()).collect();
+    assert_eq!(materials.len(), 1, "one primitive");
+    materials[0].clone()
+}
+
+fn encoded(rgba: [u8; 4], webp: bool) -> Vec<u8> {
+    let pixels: Vec<u8> = rgba.repeat(4);
+    let mut out = Vec::new();
+    if webp {
+        image::codecs::webp::WebPEncoder::new_lossless(&mut out)
+            .encode(&pixels, 2, 2, image::ExtendedColorType::Rgba8)
+            .expect("webp");
+    } else {
+        use image::ImageEncoder;
+        image::codecs::png::PngEncoder::new(&mut out)
+            .write_image(&pixels, 2, 2, image::ExtendedColorType::Rgba8)
+            .expect("png");
+    }
+    out
+}
+
+/// A textured triangle whose images are `images` (bytes, MIME type) and whose texture is `texture`.
+fn textured_glb(images: &[(Vec<u8>, &str)], texture: &str, root_extra: &str) -> Vec<u8> {
+    let mut bin = Vec::new();
+    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]].iter().flatten() {
+        bin.extend_from_slice(&p.to_le_bytes());
+    }
+    for uv in [[0.0f32, 0.0], [1.0, 0.0], [0.0, 1.0]].iter().flatten() {
+        bin.extend_from_slice(&uv.to_le_bytes());
+    }
+    let mut views = vec![r#"{"buffer":0,"byteOffset":0,"byteLength":36}"#.to_string(), r#"{"buffer":0,"byteOffset":36,"byteLength":24}"#.to_string()];
+    let mut image_json = Vec::new();
+    for (bytes, mime) in images {
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+        image_json.push(format!(r#"{{"bufferView":{},"mimeType":"{mime}"}}"#, views.len()));
+        views.push(format!(r#"{{"buffer":0,"byteOffset":{},"byteLength":{}}}"#, bin.len(), bytes.len()));
+        bin.extend_from_slice(bytes);
+    }
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},{root_extra}"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0}},"metallicFactor":0}}}}],
+        "textures":[{texture}],"images":[{}],
+        "buffers":[{{"byteLength":{}}}],"bufferViews":[{}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}}]}}"#,
+        image_json.join(","),
+        bin.len().next_multiple_of(4),
+        views.join(",")
+    );
+    glb(&json, &bin)
+}
+
+fn first_texel(scene: &LoadedScene) -> Vec4 {
+    let material = only_material(scene);
+    let binding = material.base_color_texture.as_ref().expect("a base colour texture");
+    assert_eq!((binding.texture.width, binding.texture.height), (2, 2));
+    binding.texture.texels[0]
+}
+
+#[test]
+fn webp_textures_are_decoded_and_preferred_over_the_fallback() {
+    let red_webp = encoded([255, 0, 0, 255], true);
+    let green_png = encoded([0, 255, 0, 255], false);
+    let used = r#""extensionsUsed":["EXT_texture_webp"],"#;
+    let with_fallback = textured_glb(
+        &[(green_png, "image/png"), (red_webp.clone(), "image/webp")],
+        r#"{"source":0,"extensions":{"EXT_texture_webp":{"source":1}}}"#,
+        used,
+    );
+    let scene = loads(&with_fallback, "fallback.glb");
+    assert_eq!(first_texel(&scene), Vec4::new(1.0, 0.0, 0.0, 1.0), "the WebP image, not the PNG");
+    assert!(scene.report.features.contains("EXT_texture_webp"));
+    assert!(scene.report.unimplemented_extensions.is_empty());
+
+    let required = r#""extensionsUsed":["EXT_texture_webp"],"extensionsRequired":["EXT_texture_webp"],"#;
+    let webp_only = textured_glb(&[(red_webp.clone(), "image/webp")], r#"{"extensions":{"EXT_texture_webp":{"source":0}}}"#, required);
+    assert_eq!(first_texel(&loads(&webp_only, "webp-only.glb")), Vec4::new(1.0, 0.0, 0.0, 1.0));
+
+    let missing = textured_glb(&[(red_webp, "image/webp")], r#"{"extensions":{"EXT_texture_webp":{"source":3}}}"#, required);
+    let e = load(&missing, "missing.glb").err().expect("image 3 does not exist");
+    assert!(matches!(e, ImportError::InvalidTexture { texture: 0, .. }), "{e}");
+    assert!(e.to_string().contains("missing.glb") && e.to_string().contains("image 3"), "{e}");
 }
