@@ -28,6 +28,10 @@ pub enum ImportError {
     #[error("{file}: the file requires the glTF extension {extension}, which raylit does not implement")]
     UnsupportedExtension { file: String, extension: String },
 
+    /// An `EXT_meshopt_compression` buffer view breaks the extension's rules or does not decode.
+    #[error("{file}: bufferView {view}: EXT_meshopt_compression: {problem}")]
+    Meshopt { file: String, view: usize, problem: String },
+
     /// A texture names no image, or an image that does not exist.
     #[error("{file}: texture {texture}: {problem}")]
     InvalidTexture { file: String, texture: usize, problem: String },
@@ -65,6 +69,7 @@ impl ImportError {
             | ImportError::Panicked { file, .. }
             | ImportError::UnsupportedVersion { file, .. }
             | ImportError::UnsupportedExtension { file, .. }
+            | ImportError::Meshopt { file, .. }
             | ImportError::InvalidTexture { file, .. }
             | ImportError::NodeLoop { file, .. }
             | ImportError::InvalidAccessor { file, .. }

@@ -20,6 +20,7 @@ pub const IMPLEMENTED_EXTENSIONS: &[(&str, &str)] = &[
     ("KHR_materials_emissive_strength", "scales the emissive colour"),
     ("KHR_texture_transform", "offset, rotation, scale and UV set of colour textures"),
     ("KHR_mesh_quantization", "integer positions, normals and texture coordinates, decoded to f32"),
+    ("EXT_meshopt_compression", "compressed buffer views, decoded when the file is loaded"),
     ("EXT_texture_webp", "WebP texture images, preferred over the fallback image"),
     // materials: read by `is_unlit` below; the Phong mapping decides how it shades.
     ("KHR_materials_unlit", "unlit materials"),

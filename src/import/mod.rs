@@ -20,10 +20,11 @@
 //! glTF extensions: [`IMPLEMENTED_EXTENSIONS`] is the list of those raylit implements (`extensions.rs`);
 //! a file that requires another one is an error, one that only uses another one is reported
 //! ([`ImportReport::unimplemented_extensions`]). `KHR_mesh_quantization` is read in `quantization.rs`,
-//! `EXT_texture_webp` chosen in `extensions.rs`.
+//! `EXT_meshopt_compression` decoded in `buffers.rs`, `EXT_texture_webp` chosen in `extensions.rs`.
 
 pub(crate) mod accessors;
 mod animation;
+mod buffers;
 mod document;
 mod error;
 mod extensions;
@@ -151,13 +152,12 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     })
 }
 
-/// Parses the document and loads its buffers, the first steps of an import. Run it inside
-/// [`catch_quietly`].
+/// Parses the document and loads its buffers (decoding compressed views), the first steps of an
+/// import. Run it inside [`catch_quietly`].
 fn read_document(bytes: &[u8], base_dir: Option<&Path>, file: &str) -> Result<GltfData, ImportError> {
     let document::Parsed { document, blob, pointer_channels } = document::parse(bytes, file)?;
     check_version(&document, file)?;
-    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
-    let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
+    let (document, buffers) = buffers::load(document, base_dir, blob, file)?;
     check_node_loops(&document, file)?;
     Ok(GltfData { file: file.to_string(), document, buffers, pointer_channels })
 }

@@ -1,5 +1,6 @@
 //! glTF extensions on small files built here: `KHR_mesh_quantization` against closed-form decoding
-//! and float twins, `EXT_texture_webp` with a WebP encoded here, and what happens to extensions
+//! and float twins, `EXT_meshopt_compression` against the same mesh stored plainly (encoded here with
+//! meshopt's encoder), `EXT_texture_webp` with a WebP encoded here, and what happens to extensions
 //! raylit does not implement, `KHR_animation_pointer` among them.
 
 use std::sync::Arc;
@@ -65,8 +66,8 @@ fn a_required_extension_raylit_does_not_implement_is_an_error_naming_it() {
     // Required extensions that raylit implements load, although the gltf crate refuses those it does
     // not know itself.
     let bytes = triangle_glb(
-        r#""extensionsUsed":["KHR_mesh_quantization","KHR_materials_specular"],
-           "extensionsRequired":["KHR_mesh_quantization","KHR_materials_specular"],"#,
+        r#""extensionsUsed":["KHR_mesh_quantization","EXT_meshopt_compression","KHR_materials_specular"],
+           "extensionsRequired":["KHR_mesh_quantization","EXT_meshopt_compression","KHR_materials_specular"],"#,
     );
     assert!(loads(&bytes, "implemented.glb").report.unimplemented_extensions.is_empty());
 }
@@ -427,4 +428,175 @@ fn webp_textures_are_decoded_and_preferred_over_the_fallback() {
     let e = load(&missing, "missing.glb").err().expect("image 3 does not exist");
     assert!(matches!(e, ImportError::InvalidTexture { texture: 0, .. }), "{e}");
     assert!(e.to_string().contains("missing.glb") && e.to_string().contains("image 3"), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------------------
+// EXT_meshopt_compression
+
+/// One buffer view's data: as stored plainly, and as meshopt encoded it.
+struct Stream {
+    plain: Vec<u8>,
+    encoded: Vec<u8>,
+    stride: usize,
+    count: usize,
+    mode: &'static str,
+    filter: &'static str,
+    /// The accessor of the view (without `bufferView`).
+    accessor: String,
+}
+
+fn le_bytes<T: Copy, const N: usize>(items: &[T], to_bytes: impl Fn(T) -> [u8; N]) -> Vec<u8> {
+    items.iter().flat_map(|&x| to_bytes(x)).collect()
+}
+
+/// A 3 × 3 grid of vertices (8 triangles) with unit normals stored as octahedral i8 (meshopt's
+/// OCTAHEDRAL filter), as three streams: positions, normals, u16 indices.
+fn grid_streams() -> Vec<Stream> {
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    for y in 0..3 {
+        for x in 0..3 {
+            positions.push([x as f32 * 0.5, y as f32 * 0.25, (x * y) as f32 * 0.125]);
+            let n = Vec3::new(x as f32 - 1.0, y as f32 - 1.0, 2.0).normalize();
+            normals.push([n.x, n.y, n.z, 0.0]);
+        }
+    }
+    let mut indices = Vec::new();
+    for y in 0..2u32 {
+        for x in 0..2u32 {
+            let a = 3 * y + x;
+            indices.extend_from_slice(&[a, a + 1, a + 4, a, a + 4, a + 3]);
+        }
+    }
+    let filtered: Vec<[i8; 4]> = meshopt::encode_filter_oct::<i8>(&normals, 8);
+    let mut unfiltered = filtered.clone();
+    meshopt::decode_filter_oct(&mut unfiltered);
+    let indices16: Vec<u16> = indices.iter().map(|&i| i as u16).collect();
+    vec![
+        Stream {
+            plain: le_bytes(&positions.concat(), f32::to_le_bytes),
+            // Version 0 of the attribute codec: the one EXT_meshopt_compression allows.
+            encoded: meshopt::encode_vertex_buffer_level(&positions, 2, Some(0)).expect("encode positions"),
+            stride: 12,
+            count: 9,
+            mode: "ATTRIBUTES",
+            filter: "NONE",
+            accessor: r#""componentType":5126,"count":9,"type":"VEC3","min":[0,0,0],"max":[1,0.5,0.5]"#.to_string(),
+        },
+        Stream {
+            plain: le_bytes(&unfiltered.concat(), i8::to_le_bytes),
+            encoded: meshopt::encode_vertex_buffer_level(&filtered, 2, Some(0)).expect("encode normals"),
+            stride: 4,
+            count: 9,
+            mode: "ATTRIBUTES",
+            filter: "OCTAHEDRAL",
+            accessor: r#""componentType":5120,"normalized":true,"count":9,"type":"VEC3""#.to_string(),
+        },
+        Stream {
+            plain: le_bytes(&indices16, u16::to_le_bytes),
+            encoded: meshopt::encode_index_buffer(&indices, 9).expect("encode indices"),
+            stride: 2,
+            count: 24,
+            mode: "TRIANGLES",
+            filter: "NONE",
+            accessor: r#""componentType":5123,"count":24,"type":"SCALAR""#.to_string(),
+        },
+    ]
+}
+
+/// The grid as a GLB, plainly (`compressed` false) or with every view compressed; `fallback` tags
+/// the placeholder buffer.
+fn grid_glb(streams: &[Stream], compressed: bool, fallback: bool) -> Vec<u8> {
+    let (mut plain, mut encoded) = (Vec::new(), Vec::new());
+    let mut views = Vec::new();
+    for s in streams {
+        while !plain.len().is_multiple_of(4) {
+            plain.push(0);
+        }
+        while !encoded.len().is_multiple_of(4) {
+            encoded.push(0);
+        }
+        let stride = if s.mode == "ATTRIBUTES" { format!(r#","byteStride":{}"#, s.stride) } else { String::new() };
+        let extension = format!(
+            r#","extensions":{{"EXT_meshopt_compression":{{"buffer":0,"byteOffset":{},"byteLength":{},"byteStride":{},"count":{},"mode":"{}","filter":"{}"}}}}"#,
+            encoded.len(),
+            s.encoded.len(),
+            s.stride,
+            s.count,
+            s.mode,
+            s.filter
+        );
+        let (buffer, extension) = if compressed { (1, extension.as_str()) } else { (0, "") };
+        views.push(format!(
+            r#"{{"buffer":{buffer},"byteOffset":{},"byteLength":{}{stride}{extension}}}"#,
+            plain.len(),
+            s.plain.len()
+        ));
+        plain.extend_from_slice(&s.plain);
+        encoded.extend_from_slice(&s.encoded);
+    }
+    let accessors: Vec<String> =
+        streams.iter().enumerate().map(|(i, s)| format!(r#"{{"bufferView":{i},{}}}"#, s.accessor)).collect();
+    let tag = if fallback { r#","extensions":{"EXT_meshopt_compression":{"fallback":true}}"# } else { "" };
+    let (extensions, buffers, bin) = if compressed {
+        (
+            r#""extensionsUsed":["EXT_meshopt_compression","KHR_mesh_quantization"],"extensionsRequired":["EXT_meshopt_compression","KHR_mesh_quantization"],"#,
+            format!(r#"[{{"byteLength":{}}},{{"byteLength":{}{tag}}}]"#, encoded.len(), plain.len()),
+            encoded,
+        )
+    } else {
+        (QUANTIZATION, format!(r#"[{{"byteLength":{}}}]"#, plain.len()), plain)
+    };
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},{extensions}"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1}},"indices":2}}]}}],
+        "buffers":{buffers},"bufferViews":[{}],"accessors":[{}]}}"#,
+        views.join(","),
+        accessors.join(",")
+    );
+    glb(&json, &bin)
+}
+
+/// Each triangle of a list rotated so that its smallest index comes first (its winding kept).
+fn rotated_to_smallest(indices: &[u32]) -> Vec<[u32; 3]> {
+    indices
+        .chunks_exact(3)
+        .map(|t| {
+            let first = (0..3).min_by_key(|&k| t[k]).unwrap_or(0);
+            [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
+        })
+        .collect()
+}
+
+#[test]
+fn meshopt_compressed_views_import_like_the_plain_file() {
+    let streams = grid_streams();
+    // The bitstream versions EXT_meshopt_compression allows: attributes 0 (0xa0), triangles 1 (0xe1).
+    let headers: Vec<u8> = streams.iter().map(|s| s.encoded[0]).collect();
+    assert_eq!(headers, [0xa0, 0xa0, 0xe1]);
+    let want = only_mesh(&loads(&grid_glb(&streams, false, false), "plain.glb"));
+    assert_eq!(want.triangle_count(), 8);
+    for fallback in [true, false] {
+        let got = only_mesh(&loads(&grid_glb(&streams, true, fallback), "meshopt.glb"));
+        assert_eq!(got.positions, want.positions, "fallback tag {fallback}");
+        assert_eq!(got.normals, want.normals, "fallback tag {fallback}");
+        // meshopt's index encoder may rotate a triangle's vertices (winding kept) for a better code.
+        assert_eq!(rotated_to_smallest(&got.indices), rotated_to_smallest(&want.indices), "fallback tag {fallback}");
+    }
+    // The attribute codec is lossless: the positions are the grid's.
+    assert_eq!(want.positions[8], Vec3::new(1.0, 0.5, 0.5));
+}
+
+#[test]
+fn corrupt_meshopt_data_is_an_error_naming_the_file_and_view() {
+    let mut streams = grid_streams();
+    streams[0].encoded[0] = 0; // not a meshopt attribute header
+    let e = load(&grid_glb(&streams, true, true), "corrupt.glb").err().expect("corrupt data");
+    assert!(matches!(e, ImportError::Meshopt { view: 0, .. }), "{e}");
+    assert!(e.to_string().contains("corrupt.glb") && e.to_string().contains("malformed"), "{e}");
+
+    let mut streams = grid_streams();
+    streams[2].count = 23; // 46 bytes, but the view holds 48
+    let e = load(&grid_glb(&streams, true, true), "count.glb").err().expect("bad count");
+    assert!(e.to_string().contains("count.glb") && e.to_string().contains("bufferView 2"), "{e}");
 }
