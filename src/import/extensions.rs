@@ -14,7 +14,7 @@ use serde::Deserialize;
 use super::{ImportError, Importer};
 
 /// The glTF extensions raylit implements, each with what raylit does with it. Every other extension a
-/// file uses is reported as not implemented.
+/// file uses is reported as not implemented; `docs/gltf-support.md` describes the same list.
 pub const IMPLEMENTED_EXTENSIONS: &[(&str, &str)] = &[
     ("KHR_lights_punctual", "point, spot and directional lights"),
     ("KHR_materials_emissive_strength", "scales the emissive colour"),

@@ -600,3 +600,11 @@ fn corrupt_meshopt_data_is_an_error_naming_the_file_and_view() {
     let e = load(&grid_glb(&streams, true, true), "count.glb").err().expect("bad count");
     assert!(e.to_string().contains("count.glb") && e.to_string().contains("bufferView 2"), "{e}");
 }
+
+#[test]
+fn the_support_page_lists_every_implemented_extension() {
+    let page = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/gltf-support.md")).expect("docs page");
+    for (name, _) in raylit::import::IMPLEMENTED_EXTENSIONS {
+        assert!(page.contains(&format!("| `{name}` |")), "docs/gltf-support.md does not list {name}");
+    }
+}
