@@ -23,6 +23,19 @@ pub enum ImportError {
     #[error("{file}: unsupported glTF version {version} (asset.version or asset.minVersion); raylit reads glTF 2.0")]
     UnsupportedVersion { file: String, version: String },
 
+    /// The file requires (`extensionsRequired`) a glTF extension that raylit does not implement, so it
+    /// cannot be shown correctly.
+    #[error("{file}: the file requires the glTF extension {extension}, which raylit does not implement")]
+    UnsupportedExtension { file: String, extension: String },
+
+    /// An `EXT_meshopt_compression` buffer view breaks the extension's rules or does not decode.
+    #[error("{file}: bufferView {view}: EXT_meshopt_compression: {problem}")]
+    Meshopt { file: String, view: usize, problem: String },
+
+    /// A texture names no image, or an image that does not exist.
+    #[error("{file}: texture {texture}: {problem}")]
+    InvalidTexture { file: String, texture: usize, problem: String },
+
     /// The node hierarchy has a cycle: a node is its own ancestor.
     #[error("{file}: node {node} is its own ancestor (node loop)")]
     NodeLoop { file: String, node: usize },
@@ -55,6 +68,9 @@ impl ImportError {
             | ImportError::Gltf { file, .. }
             | ImportError::Panicked { file, .. }
             | ImportError::UnsupportedVersion { file, .. }
+            | ImportError::UnsupportedExtension { file, .. }
+            | ImportError::Meshopt { file, .. }
+            | ImportError::InvalidTexture { file, .. }
             | ImportError::NodeLoop { file, .. }
             | ImportError::InvalidAccessor { file, .. }
             | ImportError::InvalidMesh { file, .. }

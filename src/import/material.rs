@@ -37,6 +37,20 @@ pub fn phong_from_metallic_roughness(base: Vec3, metallic: f32, roughness: f32, 
     }
 }
 
+/// The dielectric reflectance at normal incidence from KHR_materials_ior and KHR_materials_specular:
+/// `F0 = min(((ior − 1)/(ior + 1))² · specularColorFactor, 1) · specularFactor` (the specular
+/// extension's definition), 0.04 with neither. An ior below 1 or not finite reads as 1.5. Their
+/// textures (`specularTexture`, `specularColorTexture`) are not read.
+pub fn dielectric_f0(ior: Option<f32>, specular: Option<(f32, [f32; 3])>) -> Vec3 {
+    let ior = ior.filter(|i| i.is_finite() && *i >= 1.0).unwrap_or(1.5);
+    let base = ((ior - 1.0) / (ior + 1.0)).powi(2);
+    let (strength, color) = specular.unwrap_or((1.0, [1.0; 3]));
+    let strength = if strength.is_finite() { strength.clamp(0.0, 1.0) } else { 1.0 };
+    let color = Vec3::from(color);
+    let color = if color.is_finite() { color.max(Vec3::ZERO) } else { Vec3::ONE };
+    (base * color).min(Vec3::ONE) * strength
+}
+
 /// How a texture's stored values are read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) enum ColorSpace {
@@ -124,6 +138,14 @@ impl Importer<'_> {
                 mr.texture = Some(binding);
             }
         }
+        let f0 = dielectric_f0(super::extensions::ior(material), super::extensions::specular(material));
+        if f0 != Vec3::splat(MetallicRoughness::DIELECTRIC_F0) {
+            if let Some(mr) = out.metallic_roughness.as_mut() {
+                mr.dielectric_f0 = f0;
+                let p = phong_terms(mr.base_color, mr.metallic, mr.roughness, f0);
+                (out.diffuse, out.specular, out.shininess, out.ambient) = (p.diffuse, p.specular, p.shininess, p.ambient);
+            }
+        }
         out.alpha = if alpha.is_finite() { alpha.clamp(0.0, 1.0) } else { 1.0 };
         out.alpha_mode = match material.alpha_mode() {
             gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
@@ -137,7 +159,7 @@ impl Importer<'_> {
             self.feature("alpha");
         }
         out.double_sided = material.double_sided();
-        if material.unlit() {
+        if super::extensions::is_unlit(material) {
             // KHR_materials_unlit: the base colour is shown as it is.
             out.unlit = true;
             out.diffuse = Vec3::new(r, g, b);
@@ -180,7 +202,7 @@ impl Importer<'_> {
         transform: Option<UvTransform>,
         space: ColorSpace,
     ) -> Result<TextureBinding, ImportError> {
-        let image = texture.source();
+        let image = self.texture_image(texture)?;
         let mut binding = TextureBinding::new(self.decoded_texture(&image, space)?);
         binding.uv_set = tex_coord;
         let sampler = texture.sampler();
@@ -306,6 +328,18 @@ mod tests {
         let m = texture_transform_matrix([1.0, 2.0], std::f32::consts::FRAC_PI_2, [2.0, 1.0]);
         let (u, v) = (m[0][0] + m[0][2], m[1][0] + m[1][2]);
         assert!((u - 1.0).abs() < 1e-6 && (v - 0.0).abs() < 1e-6, "got ({u}, {v})");
+    }
+
+    #[test]
+    fn ior_and_specular_set_the_dielectric_reflectance() {
+        assert!((dielectric_f0(None, None) - Vec3::splat(0.04)).abs().max_element() < 1e-7);
+        // ior 2: ((2 − 1)/(2 + 1))² = 1/9.
+        assert!((dielectric_f0(Some(2.0), None) - Vec3::splat(1.0 / 9.0)).abs().max_element() < 1e-7);
+        // Strength 0.5 and a red tint halve it and tint it; a tint that would exceed 1 is capped.
+        let f = dielectric_f0(Some(1.5), Some((0.5, [1.0, 0.5, 0.0])));
+        assert!((f - Vec3::new(0.02, 0.01, 0.0)).abs().max_element() < 1e-7);
+        assert_eq!(dielectric_f0(Some(1.5), Some((1.0, [100.0, 1.0, 1.0]))).x, 1.0);
+        assert!((dielectric_f0(Some(0.5), None) - Vec3::splat(0.04)).abs().max_element() < 1e-7);
     }
 
     #[test]

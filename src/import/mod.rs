@@ -16,13 +16,22 @@
 //! Malformed files give an [`ImportError`] naming the file, never a panic: accessors are checked
 //! before they are read ([`accessors`]), indices are validated, node loops are detected, and the gltf
 //! crate (which panics on a few malformed files) runs under `catch_unwind`.
+//!
+//! glTF extensions: [`IMPLEMENTED_EXTENSIONS`] is the list of those raylit implements (`extensions.rs`);
+//! a file that requires another one is an error, one that only uses another one is reported
+//! ([`ImportReport::unimplemented_extensions`]). `KHR_mesh_quantization` is read in `quantization.rs`,
+//! `EXT_meshopt_compression` decoded in `buffers.rs`, `EXT_texture_webp` chosen in `extensions.rs`.
 
 pub(crate) mod accessors;
 mod animation;
+mod buffers;
+mod document;
 mod error;
+mod extensions;
 mod lights;
 mod material;
 mod mesh;
+mod quantization;
 mod report;
 mod tangents;
 pub(crate) mod transform;
@@ -39,6 +48,7 @@ use raylit_systems::{Material, Mesh, MeshData, Name, Parent, Texture, Transform}
 
 pub use animation::{load_animations, AnimationError};
 pub use error::ImportError;
+pub use extensions::{is_implemented, ANIMATION_POINTER, IMPLEMENTED_EXTENSIONS};
 pub(crate) use mesh::mesh_name as mesh_display_name;
 pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMINANCE, DEFAULT_LIGHT_NAME};
 pub use material::{phong_from_metallic_roughness, texture_transform_matrix, MAX_SHININESS};
@@ -76,6 +86,8 @@ pub(crate) struct GltfData {
     pub(crate) file: String,
     pub(crate) document: gltf::Document,
     pub(crate) buffers: Vec<gltf::buffer::Data>,
+    /// `KHR_animation_pointer` channels that were removed from the document.
+    pub(crate) pointer_channels: usize,
 }
 
 /// Component: the glTF (node, primitive) an entity was imported from. The importer attaches it to each
@@ -141,20 +153,22 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     })
 }
 
-/// Parses the document and loads its buffers, the first steps of an import. Run it inside
-/// [`catch_quietly`].
+/// Parses the document and loads its buffers (decoding compressed views), the first steps of an
+/// import. Run it inside [`catch_quietly`].
 fn read_document(bytes: &[u8], base_dir: Option<&Path>, file: &str) -> Result<GltfData, ImportError> {
-    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(gltf_error)?;
+    let document::Parsed { document, blob, pointer_channels } = document::parse(bytes, file)?;
     check_version(&document, file)?;
-    let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
+    let (document, buffers) = buffers::load(document, base_dir, blob, file)?;
     check_node_loops(&document, file)?;
-    Ok(GltfData { file: file.to_string(), document, buffers })
+    Ok(GltfData { file: file.to_string(), document, buffers, pointer_channels })
 }
 
 /// Whether [`load_animations`] has anything to read: the file has animations, skins or morph targets.
 fn animates(report: &ImportReport) -> bool {
-    !report.animations.is_empty() || report.features.contains("skins") || report.features.contains("morph targets")
+    !report.animations.is_empty()
+        || report.animation_pointer_channels > 0
+        || report.features.contains("skins")
+        || report.features.contains("morph targets")
 }
 
 fn import(
@@ -174,8 +188,11 @@ fn import(
         requested: options.scene,
         available: document.scenes().len(),
     })?;
+    let extensions_used: Vec<String> = document.extensions_used().map(str::to_string).collect();
     let mut importer = Importer {
         file,
+        document,
+        formats: quantization::formats(&extensions_used),
         buffers: &data.buffers,
         base_dir,
         report: ImportReport::default(),
@@ -183,8 +200,11 @@ fn import(
         material_cache: HashMap::new(),
         texture_cache: HashMap::new(),
     };
-    importer.report.extensions_used = document.extensions_used().map(str::to_string).collect();
+    importer.report.unimplemented_extensions = extensions::unimplemented(&extensions_used);
+    importer.report.extensions_used = extensions_used;
+    importer.report.animation_pointer_channels = data.pointer_channels;
     importer.file_features(document);
+    importer.material_extension_features(document);
     importer.list_animations(document);
     let mut loaded = importer.scene(document, &scene)?;
     if animates(&loaded.report) {
@@ -260,6 +280,9 @@ fn check_node_loops(document: &gltf::Document, file: &str) -> Result<(), ImportE
 /// The state of one import: the loaded buffers, the caches that make instancing work, and the report.
 pub(crate) struct Importer<'a> {
     pub(crate) file: &'a str,
+    pub(crate) document: &'a gltf::Document,
+    /// How POSITION, NORMAL and TEXCOORD_n may be stored (`KHR_mesh_quantization` or not).
+    pub(crate) formats: &'static quantization::AttributeFormats,
     pub(crate) buffers: &'a [gltf::buffer::Data],
     pub(crate) base_dir: Option<&'a Path>,
     pub(crate) report: ImportReport,
