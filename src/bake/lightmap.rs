@@ -38,7 +38,7 @@ pub(crate) fn front_normal(inst: &Instance, triangle: u32) -> Vec3 {
 
 /// Render-space area of triangle `t` (m²).
 fn world_area(inst: &Instance, t: usize) -> f64 {
-    let [a, b, c] = inst.mesh.triangle(t).map(|i| inst.render_from_local.transform_point3(inst.mesh.positions[i as usize]).as_dvec3());
+    let [a, b, c] = inst.mesh.triangle(t).map(|i| inst.render_from_local.transform_point3(inst.local_position(i)).as_dvec3());
     (b - a).cross(c - a).length() * 0.5
 }
 

@@ -6,6 +6,7 @@
 mod common;
 
 mod degenerate;
+mod far_vertices;
 mod invariance;
 mod reference;
 mod shadow_acne;

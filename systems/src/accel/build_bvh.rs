@@ -91,21 +91,20 @@ fn raylit_leaves(params: BvhBuildParams) -> BvhBuildParams {
 /// A mesh with no other triangle gives an empty `Blas` (its instance is then left out of the frame).
 /// The mesh must pass [`MeshData::validate`] (`build_bvh` checks).
 pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
-    let mut ids = Vec::with_capacity(mesh.triangle_count());
-    let tris: Vec<Triangle> = (0..mesh.triangle_count())
-        .filter_map(|t| {
-            let p = mesh.triangle(t).map(|i| mesh.positions[i as usize]);
-            if is_degenerate_triangle(p) {
-                return None;
-            }
-            ids.push(t as u32);
-            let [a, b, c] = p.map(Vec3A::from);
-            Some(Triangle { v0: a, v1: b, v2: c })
-        })
+    let ids: Vec<u32> = (0..mesh.triangle_count() as u32)
+        .filter(|&t| !is_degenerate_triangle(mesh.triangle(t as usize).map(|i| mesh.positions[i as usize])))
         .collect();
-    if tris.is_empty() {
+    if ids.is_empty() {
         return Blas::default();
     }
+    let origin = blas_origin(mesh, &ids);
+    let tris: Vec<Triangle> = ids
+        .iter()
+        .map(|&t| {
+            let [a, b, c] = mesh.triangle(t as usize).map(|i| Vec3A::from(mesh.positions[i as usize] - origin));
+            Triangle { v0: a, v1: b, v2: c }
+        })
+        .collect();
     let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, preset.params(), &mut Duration::default());
     let (nodes, order, _) = flatten_bvh2(&bvh);
     let triangles: Vec<[Vec3; 3]> = order.iter().map(|&i| {
@@ -113,7 +112,53 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
         [t.v0.into(), t.v1.into(), t.v2.into()]
     }).collect();
     let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
-    Blas::new(nodes, &triangles, triangle_ids)
+    Blas { origin, ..Blas::new(nodes, &triangles, triangle_ids) }
+}
+
+/// The mesh-space point a mesh's tree is built around ([`Blas::origin`]): per axis, the centre of the
+/// bounds of the `triangles` (mesh triangle indices) when every vertex coordinate `x` on that axis lies
+/// in `[c/2, 2c]` (or `[2c, c/2]` for a negative centre), else 0.
+///
+/// Why: a mesh whose vertices are stored far from the origin (1e5 m, say, with an identity node
+/// transform) would otherwise be traced with local coordinates of that size, although render space
+/// is camera-relative: the rays' local origins, the hit points and their error bounds
+/// ([`crate::shade::surface::surface_point`]) would all carry an absolute error of ~1e-7·1e5 m, which
+/// moved shadow edges by pixels. Recentring makes local coordinates as small as the mesh itself on
+/// every path that reads an [`Instance`] (single rays, packets, shadow streams, the baker), and the
+/// large offset goes into `render_from_local`, composed in f64 with the camera's position.
+///
+/// The bounds condition is Sterbenz's lemma: for f32 `x` and `c` with `c/2 ≤ x ≤ 2c`, `x − c` is exact,
+/// so the recentred mesh is the stored mesh exactly and the shapes traced do not change. Where it fails
+/// the mesh spans at least a third of its distance from the origin on that axis, so its coordinates
+/// are at most three times larger than recentring would make them and nothing is gained.
+///
+/// The origin lives in the tree, not in [`MeshData`]: meshes are made in many places (the importer,
+/// the deformers, test geometry), the tree is built in one, and every consumer of local coordinates
+/// already reads the instance's tree. A tree refitted to a deformed mesh gets a new origin
+/// ([`refit_blas`]), so skinned meshes that move far from their rest pose stay recentred too.
+pub fn blas_origin(mesh: &MeshData, triangles: &[u32]) -> Vec3 {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for &t in triangles {
+        for i in mesh.triangle(t as usize) {
+            let p = mesh.positions[i as usize];
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+    }
+    let mut origin = Vec3::ZERO;
+    for axis in 0..3 {
+        let (l, h) = (lo[axis], hi[axis]);
+        if !(l.is_finite() && h.is_finite()) {
+            continue;
+        }
+        let c = ((l as f64 + h as f64) * 0.5) as f32;
+        let exact = if c > 0.0 { l >= 0.5 * c && h <= 2.0 * c } else { c < 0.0 && h <= 0.5 * c && l >= 2.0 * c };
+        if exact {
+            origin[axis] = c;
+        }
+    }
+    origin
 }
 
 /// Counters a caller can check to see that unchanged work was skipped.
@@ -201,11 +246,13 @@ pub fn sah_cost(blas: &Blas) -> f32 {
 }
 
 /// The BLAS of `mesh` with `old`'s tree: `mesh` must have the triangles (same indices) `old` was built
-/// from, only its positions may differ. Triangles are re-read in BVH order and every node box is
-/// recomputed from its children, leaves first (reverse pre-order visits children before parents).
+/// from, only its positions may differ. Triangles are re-read in BVH order (recentred on a new
+/// [`blas_origin`]) and every node box is recomputed from its children, leaves first (reverse pre-order
+/// visits children before parents).
 pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
+    let origin = blas_origin(mesh, &old.triangle_ids);
     let triangles: Vec<[Vec3; 3]> =
-        old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize])).collect();
+        old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize] - origin)).collect();
     let mut nodes = old.nodes.clone();
     for i in preorder(&nodes).into_iter().rev() {
         let n = nodes[i];
@@ -221,7 +268,7 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
         nodes[i].lo = lo;
         nodes[i].hi = hi;
     }
-    Blas::new(nodes, &triangles, old.triangle_ids.clone())
+    Blas { origin, ..Blas::new(nodes, &triangles, old.triangle_ids.clone()) }
 }
 
 /// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same
@@ -259,9 +306,10 @@ enum Update {
 }
 
 /// `render_from_local` and its inverse and normal matrix, or `None` when singular / not finite.
-fn instance_matrices(world_from_local: &DAffine3, world_origin: DVec3) -> Option<(Affine3A, Affine3A, Mat3A)> {
-    let mut render_from_local = *world_from_local;
-    render_from_local.translation -= world_origin;
+/// `world_from_mesh` is the entity's transform; local space is mesh space less `blas_origin`.
+fn instance_matrices(world_from_mesh: &DAffine3, world_origin: DVec3, blas_origin: Vec3) -> Option<(Affine3A, Affine3A, Mat3A)> {
+    let mut render_from_local = *world_from_mesh;
+    render_from_local.translation = world_from_mesh.transform_point3(blas_origin.as_dvec3()) - world_origin;
     let det = render_from_local.matrix3.determinant();
     if !det.is_finite() || det == 0.0 || !render_from_local.translation.is_finite() {
         return None;
@@ -296,20 +344,16 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
             invalid += 1;
             continue;
         }
-        let Some((render_from_local, local_from_render, normal)) = instance_matrices(&world_from_local.0, world_origin)
-        else {
+        if instance_matrices(&world_from_local.0, world_origin, Vec3::ZERO).is_none() {
             skipped += 1;
             continue;
-        };
-        let ptr = Arc::as_ptr(&mesh.0) as usize;
+        }
         if deforms.is_some() {
             deforming.push((entity, mesh.0.clone()));
         }
-        key.push((entity, ptr, render_from_local.to_cols_array()));
-        instances.push((entity, mesh.0.clone(), render_from_local, local_from_render, normal, materials.len() as u32));
+        instances.push((entity, mesh.0.clone(), world_from_local.0, materials.len() as u32));
         materials.push(material.unwrap_or(&default_material).clone());
     }
-    cache.counters.skipped_instances = skipped;
 
     // Bottom level: build what is missing (in parallel), forget meshes nobody holds any more.
     cache.blas.retain(|_, (weak, _)| weak.strong_count() > 0);
@@ -358,15 +402,28 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
         cache.deforming.insert(entity, d);
     }
 
-    // Instances whose mesh has nothing that can be hit are left out (their material slot stays).
-    let has_geometry = |entity: &hecs::Entity, ptr: usize| match cache.deforming.get(entity) {
-        Some(d) => !d.blas.nodes.is_empty(),
-        None => !cache.blas[&ptr].1.nodes.is_empty(),
+    // Instances whose mesh has nothing that can be hit are left out (their material slot stays); the
+    // others get their matrices, now that their tree's origin is known.
+    let blas_of = |entity: &hecs::Entity, mesh: &Arc<MeshData>| match cache.deforming.get(entity) {
+        Some(d) => d.blas.clone(),
+        None => cache.blas[&(Arc::as_ptr(mesh) as usize)].1.clone(),
     };
-    let before = instances.len();
-    instances.retain(|(entity, mesh, ..)| has_geometry(entity, Arc::as_ptr(mesh) as usize));
-    invalid += (before - instances.len()) as u64;
-    key.retain(|(entity, ptr, _)| has_geometry(entity, *ptr));
+    let mut placed = Vec::with_capacity(instances.len());
+    for (entity, mesh, world_from_mesh, material) in instances {
+        let blas = blas_of(&entity, &mesh);
+        if blas.nodes.is_empty() {
+            invalid += 1;
+            continue;
+        }
+        let Some((render_from_local, local_from_render, normal)) = instance_matrices(&world_from_mesh, world_origin, blas.origin)
+        else {
+            skipped += 1;
+            continue;
+        };
+        key.push((entity, Arc::as_ptr(&mesh) as usize, render_from_local.to_cols_array()));
+        placed.push(Instance { entity, mesh, blas, render_from_local, local_from_render, render_from_local_normal: normal, material });
+    }
+    cache.counters.skipped_instances = skipped;
     cache.counters.invalid_meshes = invalid;
     cache.scene.materials = materials;
     if key == cache.key && !cache.scene.tlas.is_empty() {
@@ -374,24 +431,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
         return;
     }
     // Top level: rebuilt from the instances' render-space boxes.
-    let instances: Vec<Instance> = instances
-        .into_iter()
-        .map(|(entity, mesh, render_from_local, local_from_render, normal, material)| {
-            let blas = match cache.deforming.get(&entity) {
-                Some(d) => d.blas.clone(),
-                None => cache.blas[&(Arc::as_ptr(&mesh) as usize)].1.clone(),
-            };
-            Instance {
-                entity,
-                mesh,
-                blas,
-                render_from_local,
-                local_from_render,
-                render_from_local_normal: normal,
-                material,
-            }
-        })
-        .collect();
+    let instances = placed;
     let boxes: Vec<Aabb> = instances.iter().map(instance_bounds).collect();
     let (tlas, order, depth) = if boxes.is_empty() {
         (Vec::new(), Vec::new(), 0)

@@ -103,11 +103,15 @@ pub fn cull_distance(t: f32) -> f32 {
     t + t.abs() * CULL_PAD
 }
 
-/// Bottom-level BVH of one mesh, in the mesh's local space: the binary tree obvhs built (kept for
-/// refitting and for [`crate::accel::build_bvh::sah_cost`]) and the 4-wide tree collapsed from it, which is
-/// the one every tracer walks ([`crate::accel::wide_bvh`]).
+/// Bottom-level BVH of one mesh, in the mesh's local space less [`Blas::origin`]: the binary tree
+/// obvhs built (kept for refitting and for [`crate::accel::build_bvh::sah_cost`]) and the 4-wide tree
+/// collapsed from it, which is the one every tracer walks ([`crate::accel::wide_bvh`]).
 #[derive(Debug, Default)]
 pub struct Blas {
+    /// The mesh-space point that is the tree's origin: the tree holds `position − origin` for every
+    /// vertex, and [`Instance::render_from_local`] maps those recentred coordinates (see
+    /// [`crate::accel::build_bvh::blas_origin`] for how it is chosen and why).
+    pub origin: Vec3,
     pub nodes: Vec<BvhNode>,
     /// Original triangle index of each primitive slot of the binary tree's leaves (a triangle the
     /// builder pre-split is listed once per leaf that holds a piece of it). The vertices themselves
@@ -125,7 +129,7 @@ impl Blas {
         let wide = WideBvh::from_binary(&nodes, triangles, &triangle_ids);
         let mut seen = vec![false; triangle_ids.iter().max().map_or(0, |&m| m as usize + 1)];
         let distinct_triangles = triangle_ids.iter().filter(|&&id| !std::mem::replace(&mut seen[id as usize], true)).count();
-        Blas { nodes, triangle_ids, wide, distinct_triangles }
+        Blas { origin: Vec3::ZERO, nodes, triangle_ids, wide, distinct_triangles }
     }
 
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
@@ -164,18 +168,32 @@ impl HasCounts for (&mut Hit, &mut TraversalCounts) {
 }
 
 /// One mesh placed in the scene for this frame.
+///
+/// "Local" space is the mesh's own space recentred on its tree's [`Blas::origin`]: a vertex's local
+/// position is [`Instance::local_position`], not `mesh.positions[i]`, so that local coordinates stay
+/// small even when the mesh stores its vertices far from the origin.
 #[derive(Clone, Debug)]
 pub struct Instance {
     pub entity: hecs::Entity,
     pub mesh: Arc<MeshData>,
     pub blas: Arc<Blas>,
-    /// Camera-relative: render space is world space translated so the camera sits at the origin.
+    /// Camera-relative: render space is world space translated so the camera sits at the origin. It
+    /// includes the translation by [`Blas::origin`] (composed in f64, before the conversion to f32).
     pub render_from_local: Affine3A,
     pub local_from_render: Affine3A,
     /// Inverse transpose of `render_from_local`'s linear part: maps local normals to render space.
     pub render_from_local_normal: Mat3A,
     /// Index into [`SceneBvh::materials`].
     pub material: u32,
+}
+
+impl Instance {
+    /// Vertex `i` of the mesh in local space: `mesh.positions[i] − blas.origin`, the same f32
+    /// subtraction the tree was built from (exact: see [`crate::accel::build_bvh::blas_origin`]).
+    #[inline]
+    pub fn local_position(&self, i: u32) -> Vec3 {
+        self.mesh.positions[i as usize] - self.blas.origin
+    }
 }
 
 /// The frame's acceleration structure: instances, their materials and the top-level BVH over them.

@@ -52,7 +52,7 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     let mesh = &*inst.mesh;
     let [i0, i1, i2] = mesh.triangle(triangle as usize).map(|i| i as usize);
     let w = 1.0 - u - v;
-    let (p0, p1, p2) = (mesh.positions[i0], mesh.positions[i1], mesh.positions[i2]);
+    let [p0, p1, p2] = [i0, i1, i2].map(|i| inst.local_position(i as u32));
     let local = w * p0 + u * p1 + v * p2;
     // pbrt-v4 §6.8.6: error of the barycentric combination, then of the affine transform.
     let local_error = gamma(7) * ((w * p0).abs() + (u * p1).abs() + (v * p2).abs());
