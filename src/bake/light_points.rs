@@ -37,6 +37,7 @@ pub(crate) struct Context<'a> {
     pub kind: BakeKind,
     pub ao: Option<AmbientOcclusion>,
     pub leak_rays: u32,
+    pub shadow_terminator: bool,
 }
 
 impl<'a> Context<'a> {
@@ -50,6 +51,7 @@ impl<'a> Context<'a> {
             kind: s.kind,
             ao: s.ambient_occlusion,
             leak_rays: s.leak_rays,
+            shadow_terminator: s.shadow_terminator,
         }
     }
 }
@@ -69,7 +71,7 @@ impl Context<'_> {
         let mut shadow = ShadowRays::default();
         let mut skipped = SkipCounters::default();
         let ao_light = self.lights.lights.len() as u32;
-        let opts = ShadeOptions::new(self.falloff, Vec3::ZERO);
+        let opts = ShadeOptions { shadow_terminator: self.shadow_terminator, ..ShadeOptions::new(self.falloff, Vec3::ZERO) };
         for (i, p) in points.iter().enumerate() {
             let (r, direct) = match self.kind {
                 BakeKind::Irradiance => (UNIT, true),

@@ -154,6 +154,9 @@ pub struct BakeSettings {
     pub path: TracePath,
     /// Order the shadow-ray streams are traced in (the result does not depend on it).
     pub shadow_order: ShadowOrder,
+    /// The shadow-terminator fix for the lights' shadow rays, as `RenderSettings::shadow_terminator`
+    /// (default on): smooth-shaded meshes do not shadow themselves where their normals face the light.
+    pub shadow_terminator: bool,
 }
 
 impl Default for BakeSettings {
@@ -173,6 +176,7 @@ impl Default for BakeSettings {
             build_preset: BuildPreset::default(),
             path: TracePath::Packet,
             shadow_order: ShadowOrder::default(),
+            shadow_terminator: true,
         }
     }
 }

@@ -29,6 +29,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         ambient_occlusion: args.ao.map(|samples| AmbientOcclusion { samples, max_distance: args.ao_distance }),
         mode: if args.vertex { BakeMode::Vertex } else { BakeMode::LightmapOrVertex },
         falloff: args.falloff.into(),
+        shadow_terminator: !args.no_terminator_fix,
         ..Default::default()
     };
     let options = WriteOptions { png_previews: args.previews, preview_exposure: 1.0, source_gltf: scene_path };

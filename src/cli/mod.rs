@@ -79,6 +79,10 @@ pub struct RenderArgs {
     pub threads: Option<usize>,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
+    /// Start shadow rays at the flat triangle's hit point instead of the point lifted onto the smooth
+    /// surface the vertex normals describe (the shadow-terminator fix, Hanika 2021; on by default).
+    #[arg(long = "no-terminator-fix")]
+    pub no_terminator_fix: bool,
     /// Add a point light: `X,Y,Z,INTENSITY[,R,G,B]` (metres, candela, linear colour). Repeatable. When
     /// given, the default light raylit adds to scenes without lights is left out.
     #[arg(long = "light", value_name = "X,Y,Z,I[,R,G,B]", allow_hyphen_values = true)]
@@ -120,6 +124,10 @@ pub struct ProfileArgs {
     pub tracer: TracerArgs,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
+    /// Start shadow rays at the flat triangle's hit point instead of the point lifted onto the smooth
+    /// surface the vertex normals describe (the shadow-terminator fix, Hanika 2021; on by default).
+    #[arg(long = "no-terminator-fix")]
+    pub no_terminator_fix: bool,
     /// Write the report as JSON here, with heat maps of nodes visited per pixel beside it.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -245,6 +253,10 @@ pub struct BakeArgs {
     pub previews: bool,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
+    /// Start shadow rays at the flat triangle's hit point instead of the point lifted onto the smooth
+    /// surface the vertex normals describe (the shadow-terminator fix, Hanika 2021; on by default).
+    #[arg(long = "no-terminator-fix")]
+    pub no_terminator_fix: bool,
 }
 
 #[derive(Args, Debug, Clone)]

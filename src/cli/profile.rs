@@ -15,8 +15,15 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     let (isa, tuning, build_preset) = args.tracer.parse()?;
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
-    let settings =
-        RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), build_preset, ..Default::default() };
+    let settings = RenderSettings {
+        width: args.width,
+        height: args.height,
+        camera,
+        falloff: args.falloff.into(),
+        build_preset,
+        shadow_terminator: !args.no_terminator_fix,
+        ..Default::default()
+    };
     let options = ProfileOptions { threads: args.tracer.threads, repeat: args.tracer.repeat, tuning, isa };
     let (report, frame) = profile_frame(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     println!("{report}");

@@ -55,6 +55,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
             FalloffArg::InverseSquare => Falloff::InverseSquare,
             FalloffArg::None => Falloff::None,
         },
+        shadow_terminator: !args.no_terminator_fix,
         ..Default::default()
     };
     match frames {

@@ -77,6 +77,14 @@ pub struct RenderSettings {
     pub light_cull_threshold: f32,
     /// Work that `analyse_scene` found unnecessary is skipped (exact: never changes a pixel).
     pub skips: FeatureSkips,
+    /// The shadow-terminator fix (default on), **changes the image** of smooth-shaded meshes: shadow
+    /// rays toward lights start from the hit point lifted onto the smooth surface the vertex normals
+    /// describe, not from the flat triangle, so a coarse sphere whose shading normals face the light
+    /// is not shadowed by its own facets (the saw-tooth terminator). Hanika, "Hacking the Shadow
+    /// Terminator", Ray Tracing Gems II (2021), ch. 4; see `shade::surface::terminator_offset`. No
+    /// effect on meshes without vertex normals or where they equal the face normals. Off: shadow rays
+    /// start at the flat hit point, as in renderers without the fix (POV-Ray).
+    pub shadow_terminator: bool,
 }
 
 /// Which of `analyse_scene`'s exact skips are enabled. Each leaves the image bit-identical; they
@@ -117,6 +125,7 @@ impl Default for RenderSettings {
             texture_filter: None,
             light_cull_threshold: 0.0,
             skips: FeatureSkips::ALL,
+            shadow_terminator: true,
         }
     }
 }

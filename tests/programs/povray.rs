@@ -47,6 +47,10 @@ impl PovScene {
         let mut s = SuiteScene::new_empty(name);
         s.settings.width = 160;
         s.settings.height = 120;
+        // POV-Ray starts shadow rays at the flat triangle's hit point. The meshes here are flat-shaded
+        // (no vertex normals), where the shadow-terminator fix lifts nothing anyway; it is off so that
+        // the comparison stays exact whatever the meshes carry.
+        s.settings.shadow_terminator = false;
         Self { s, finishes: Vec::new() }
     }
     fn add(&mut self, t: Transform, mesh: MeshData, c: Vec3, d: f32, spec: f32, ns: f32) {

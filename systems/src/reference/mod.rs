@@ -17,7 +17,10 @@
 //! - Shadow rays: start exactly at the hit point, ignore the triangle they leave and anything nearer
 //!   than `1e-9·max(1, |p|)` (relative to the camera, f64 rounding of `t` is ~1e-16·|p|), and stop
 //!   [`SHADOW_RAY_SHORTENING`] short of the light, as the fast path does (an occluder that close to the
-//!   light is part of the model, not an error).
+//!   light is part of the model, not an error). With [`RenderSettings::shadow_terminator`] they start
+//!   at the hit point lifted by the fast path's formula evaluated in f64 (Hanika 2021, see
+//!   [`crate::shade::surface::terminator_offset`]), aim at a point or spot light from there, and, once
+//!   lifted off their triangle, no longer ignore it.
 //!
 //! Instances, triangles, lights and cameras are skipped by the same rules as the fast path (singular or
 //! non-finite transforms, meshes that fail [`MeshData::validate`], non-finite or zero-area triangles,
@@ -118,6 +121,8 @@ struct RefInstance {
     material: Material,
     /// Camera-relative vertices of the whole mesh.
     positions: Vec<DVec3>,
+    /// The linear part of `render_from_local` (local vectors to render space).
+    linear: DMat3,
     /// Inverse transpose of the linear part (local normals to render space).
     normal_matrix: DMat3,
     /// Triangles that can be hit (finite, non-zero area), by original index.
@@ -195,6 +200,7 @@ fn gather(world: &World, origin: DVec3) -> RefScene {
             mesh: m.clone(),
             material: material.unwrap_or(&default_material).clone(),
             positions,
+            linear: render_from_local.matrix3,
             normal_matrix: render_from_local.matrix3.inverse().transpose(),
             triangles,
             lo: lo - pad,
@@ -318,13 +324,13 @@ impl RefScene {
         best
     }
 
-    fn occluded(&self, r: &RefRay, skip: (usize, u32), tests: &mut u64) -> bool {
+    fn occluded(&self, r: &RefRay, skip: Option<(usize, u32)>, tests: &mut u64) -> bool {
         for (ii, inst) in self.instances.iter().enumerate() {
             if !slab(inst.lo, inst.hi, r, r.t_max) {
                 continue;
             }
             for &t in &inst.triangles {
-                if skip == (ii, t) {
+                if skip == Some((ii, t)) {
                     continue;
                 }
                 *tests += 1;
@@ -390,6 +396,14 @@ pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], filter: Option<Fi
 }
 
 impl RefLight {
+    /// Where a point or spot light is; `None` for a directional light.
+    fn position(&self) -> Option<DVec3> {
+        match *self {
+            RefLight::Point { position, .. } | RefLight::Spot { position, .. } => Some(position),
+            RefLight::Directional { .. } => None,
+        }
+    }
+
     /// Unit direction to the light, distance, and `l` at `p` (see `crate::scene::lights`).
     fn incident(&self, p: DVec3, falloff: Falloff) -> Option<(DVec3, f64, DVec3)> {
         let window = |d: f64, range: Option<f64>| -> f64 {
@@ -430,6 +444,27 @@ impl RefLight {
     }
 }
 
+/// The shadow-terminator lift of the point with barycentrics `b` on a mesh triangle with vertices
+/// `idx`, in f64 in the mesh's local space (Hanika, "Hacking the Shadow Terminator", Ray Tracing Gems
+/// II (2021), ch. 4): `−Σ bᵢ·min(0, (p − vᵢ)·nᵢ)·nᵢ` with the unit vertex normals `nᵢ` turned to the
+/// side of the render-space geometric normal `ng`, the formula `shade::surface::terminator_offset`
+/// evaluates in f32 (which also drops terms below its rounding).
+fn terminator_lift_f64(mesh: &MeshData, idx: [usize; 3], b: [f64; 3], normal_matrix: DMat3, ng: DVec3) -> DVec3 {
+    let v = idx.map(|i| mesh.positions[i].as_dvec3());
+    let p = b[0] * v[0] + b[1] * v[1] + b[2] * v[2];
+    let mut front = (v[1] - v[0]).cross(v[2] - v[0]);
+    if (normal_matrix * front).dot(ng) < 0.0 {
+        front = -front;
+    }
+    let mut lift = DVec3::ZERO;
+    for i in 0..3 {
+        let n = mesh.normals[idx[i]].as_dvec3().normalize_or_zero();
+        let n = if n.dot(front) < 0.0 { -n } else { n };
+        lift -= b[i].max(0.0) * (p - v[i]).dot(n).min(0.0) * n;
+    }
+    lift
+}
+
 struct PixelResult {
     radiance: DVec3,
     shadow: u8,
@@ -447,11 +482,16 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         ng = -ng;
     }
     let mut ns = ng;
+    // Where shadow rays start: `p`, or with the shadow-terminator fix `p` lifted in local space.
+    let mut p_shadow = p;
     if !mesh.normals.is_empty() {
         let n = w0 * mesh.normals[i0].as_dvec3() + w1 * mesh.normals[i1].as_dvec3() + w2 * mesh.normals[i2].as_dvec3();
         let n = (inst.normal_matrix * n).normalize_or_zero();
         if n != DVec3::ZERO {
             ns = if n.dot(ng) < 0.0 { -n } else { n };
+        }
+        if settings.shadow_terminator {
+            p_shadow = p + inst.linear * terminator_lift_f64(mesh, [i0, i1, i2], f.w, inst.normal_matrix, ng);
         }
     }
     let interp2 = |a: &Vec<Vec2>| {
@@ -485,6 +525,8 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         return PixelResult { radiance, shadow };
     }
     let t_min = 1e-9 * p.abs().max_element().max(1.0);
+    // A lifted origin is off its triangle, which may then block the ray like any other.
+    let skip = (p_shadow == p).then_some((f.instance, f.triangle));
     for light in &scene.lights {
         let Some((l, dist, li)) = light.incident(p, settings.falloff) else { continue };
         let n_dot_l = ns.dot(l);
@@ -500,9 +542,14 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         if !(c.max_element() > 0.0) || !c.is_finite() {
             continue;
         }
+        // From a lifted point the ray aims at the light from there, as the fast path's does.
+        let (d, dist) = match light.position() {
+            Some(at) if p_shadow != p => ((at - p_shadow).normalize(), (at - p_shadow).length()),
+            _ => (l, dist),
+        };
         let t_max = if dist.is_finite() { dist * (1.0 - SHADOW_RAY_SHORTENING as f64) } else { f64::INFINITY };
-        let sr = RefRay { o: p, d: l, t_min, t_max };
-        if scene.occluded(&sr, (f.instance, f.triangle), tests) {
+        let sr = RefRay { o: p_shadow, d, t_min, t_max };
+        if scene.occluded(&sr, skip, tests) {
             shadow |= 2;
         } else {
             shadow |= 1;

@@ -55,6 +55,15 @@ fn distance_factor(d: f32, range: Option<f32>, falloff: Falloff) -> f32 {
 }
 
 impl Light {
+    /// Where a point or spot light is; `None` for a directional light.
+    #[inline]
+    pub fn position(&self) -> Option<Vec3> {
+        match *self {
+            Light::Point { position, .. } | Light::Spot { position, .. } => Some(position),
+            Light::Directional { .. } => None,
+        }
+    }
+
     /// What this light delivers at `p`, or `None` when it delivers nothing there (out of range, outside
     /// the cone, or `p` exactly at the light).
     #[inline]

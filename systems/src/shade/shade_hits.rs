@@ -18,9 +18,9 @@ use crate::scene::components::{Falloff, Filter, Material};
 use crate::accel::streams::{RayBatch, ShadowRays};
 use crate::settings::RenderSettings;
 use crate::stats::SkipCounters;
-use crate::scene::lights::{Incident, LightSet};
+use crate::scene::lights::{Incident, Light, LightSet};
 use crate::accel::ray::Hit;
-use crate::shade::surface::{offset_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
+use crate::shade::surface::{shadow_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
@@ -94,13 +94,15 @@ pub struct ShadeOptions<'a> {
     pub light_cull_threshold: f32,
     /// Per instance, the attributes to interpolate; empty: all of them.
     pub needs: &'a [AttributeNeeds],
+    /// See `RenderSettings::shadow_terminator`.
+    pub shadow_terminator: bool,
 }
 
 impl<'a> ShadeOptions<'a> {
     /// Options with every choice at its default: no filter override, no light culling, every
-    /// attribute interpolated.
+    /// attribute interpolated, the shadow-terminator fix on.
     pub fn new(falloff: Falloff, background: Vec3) -> Self {
-        Self { falloff, background, texture_filter: None, light_cull_threshold: 0.0, needs: &[] }
+        Self { falloff, background, texture_filter: None, light_cull_threshold: 0.0, needs: &[], shadow_terminator: true }
     }
 
     /// The options a frame rendered with `settings` shades with; `needs` per instance (empty: all).
@@ -111,6 +113,7 @@ impl<'a> ShadeOptions<'a> {
             texture_filter: settings.texture_filter,
             light_cull_threshold: settings.light_cull_threshold,
             needs,
+            shadow_terminator: settings.shadow_terminator,
         }
     }
 }
@@ -148,7 +151,8 @@ pub fn shade_hits(
         let material = &scene.materials[inst.material as usize];
         let to_eye = -ray.direction.normalize_or_zero();
         let needs = opts.needs.get(hit.instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
-        let s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs);
+        let lift = opts.shadow_terminator && material.reflects_direct_light() && !lights.lights.is_empty();
+        let s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs, lift);
         let r = reflectances_filtered(material, &s, opts.texture_filter);
         radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
         if !material.reflects_direct_light() {
@@ -160,14 +164,28 @@ pub fn shade_hits(
     }
 }
 
-/// The shadow-ray segment from surface point `s` toward a light that delivers `inc` there: the origin
-/// offset past `p`'s error bound ([`offset_ray_origin`]) and the `t_max` that stops
-/// [`SHADOW_RAY_SHORTENING`] short of a point or spot light (infinite for directional lights).
+/// The shadow ray from surface point `s` toward `light`, which delivers `inc` there: origin, unit
+/// direction and `t_max`. The ray starts at `p`, or with the shadow-terminator fix (`terminator`) at
+/// `p_shadow`, offset past its error bound ([`shadow_ray_origin`]); it runs toward the light and stops
+/// [`SHADOW_RAY_SHORTENING`] short of a point or spot light (`t_max` infinite for directional lights).
+/// Where the fix lifted the point, the direction and distance to a point or spot light are taken from
+/// the lifted point, so the ray still ends at the light (the lift can be a few per cent of a facet);
+/// the error-bound offset is too small to re-aim for (below the rounding of the direction).
 #[inline]
-pub fn shadow_ray_segment(s: &SurfacePoint, inc: &Incident) -> (Vec3, f32) {
-    let origin = offset_ray_origin(s, inc.to_light);
-    let t_max = if inc.distance.is_finite() { inc.distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
-    (origin, t_max)
+pub fn shadow_ray_segment(s: &SurfacePoint, light: &Light, inc: &Incident, terminator: bool) -> (Vec3, Vec3, f32) {
+    let (mut to_light, mut distance) = (inc.to_light, inc.distance);
+    if terminator && s.p_shadow != s.p {
+        if let Some(at) = light.position() {
+            let v = at - s.p_shadow;
+            let d = v.length();
+            if d > 0.0 && d.is_finite() {
+                (to_light, distance) = (v / d, d);
+            }
+        }
+    }
+    let origin = shadow_ray_origin(s, to_light, terminator);
+    let t_max = if distance.is_finite() { distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
+    (origin, to_light, t_max)
 }
 
 /// The per-light half of shading one surface point, shared by [`shade_hits`] and the lightmap baker
@@ -214,7 +232,7 @@ pub fn light_point(
             skipped.zero_contribution += 1;
             continue;
         }
-        let (origin, t_max) = shadow_ray_segment(s, &inc);
-        shadow.push(origin, inc.to_light, t_max, pixel, contribution, j as u32);
+        let (origin, direction, t_max) = shadow_ray_segment(s, light, &inc, opts.shadow_terminator);
+        shadow.push(origin, direction, t_max, pixel, contribution, j as u32);
     }
 }

@@ -13,6 +13,13 @@ pub struct SurfacePoint {
     pub p: Vec3,
     /// Per-axis bound on the rounding error of `p`.
     pub p_error: Vec3,
+    /// Where shadow rays toward lights start when the shadow-terminator fix is on (before their
+    /// error-bound offset): `p` lifted off the flat triangle toward the smooth surface its vertex
+    /// normals describe ([`terminator_offset`]). Equal to `p` on meshes without vertex normals and
+    /// wherever the vertex normals do not lift it (flat or concave).
+    pub p_shadow: Vec3,
+    /// Per-axis bound on the rounding error of `p_shadow` (it covers the lift's own rounding).
+    pub p_shadow_error: Vec3,
     /// Unit geometric normal, on the side facing `toward` (the viewer).
     pub ng: Vec3,
     /// Unit shading normal (interpolated, or `ng` without vertex normals), on the same side as `ng`.
@@ -43,12 +50,18 @@ impl AttributeNeeds {
 /// the watertight test never reports, or a transform that collapses it) becomes `toward` (or +Z when
 /// `toward` is zero too); a zero-length or non-finite interpolated vertex normal falls back to `ng`.
 pub fn surface_point(inst: &Instance, triangle: u32, u: f32, v: f32, toward: Vec3) -> SurfacePoint {
-    surface_point_needs(inst, triangle, u, v, toward, AttributeNeeds::ALL)
+    surface_point_needs(inst, triangle, u, v, toward, AttributeNeeds::ALL, true)
 }
 
-/// [`surface_point`], interpolating only the attributes in `needs`.
+/// [`surface_point`], interpolating only the attributes in `needs`, and lifting `p_shadow` off the
+/// triangle ([`terminator_offset`]) only when `lift` is set (else `p_shadow` is `p`): only points that
+/// send shadow rays with the shadow-terminator fix on need it.
+///
+/// Cost of the lift, measured with callgrind on the default scene (320×180, one thread, test profile):
+/// `shade_hits` +14 % instructions, the frame +6 %. Computing it in a second pass over the triangle
+/// (reloading vertices, scalar `Vec3` arithmetic) had cost +34 % and +13 %.
 #[inline]
-pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, toward: Vec3, needs: AttributeNeeds) -> SurfacePoint {
+pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, toward: Vec3, needs: AttributeNeeds, lift: bool) -> SurfacePoint {
     let mesh = &*inst.mesh;
     let [i0, i1, i2] = mesh.triangle(triangle as usize).map(|i| i as usize);
     let w = 1.0 - u - v;
@@ -67,15 +80,31 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     if ng == Vec3::ZERO {
         ng = toward.normalize_or(Vec3::Z);
     }
-    if ng.dot(toward) < 0.0 {
+    let flipped = ng.dot(toward) < 0.0;
+    if flipped {
         ng = -ng;
     }
     let mut ns = ng;
+    let (mut p_shadow, mut p_shadow_error) = (p, p_error);
     if !mesh.normals.is_empty() {
-        let n = w * mesh.normals[i0] + u * mesh.normals[i1] + v * mesh.normals[i2];
+        let normals = [mesh.normals[i0], mesh.normals[i1], mesh.normals[i2]];
+        let n = w * normals[0] + u * normals[1] + v * normals[2];
         let n = (inst.render_from_local_normal * n).normalize_or_zero();
         if n != Vec3::ZERO {
             ns = if n.dot(ng) < 0.0 { -n } else { n };
+        }
+        if lift {
+            let front = if flipped { -n_local } else { n_local };
+            let (offset, offset_error) = terminator_offset(local, local_error, [w, u, v], [p0, p1, p2], normals, front);
+            if offset != Vec3::ZERO {
+                // pbrt-v4 §6.8.6's rules: `p`'s bound, the linear map of a vector that carries an
+                // error, one sum.
+                let offset = glam::Vec3A::from(offset);
+                p_shadow = p + Vec3::from(m.matrix3 * offset);
+                p_shadow_error = p_error
+                    + Vec3::from((gamma(3) + 1.0) * (abs_m * glam::Vec3A::from(offset_error)) + gamma(3) * (abs_m * offset.abs()))
+                    + gamma(1) * p_shadow.abs();
+            }
         }
     }
     let interp2 = |a: &Vec<Vec2>, need: bool| if a.is_empty() || !need { Vec2::ZERO } else { w * a[i0] + u * a[i1] + v * a[i2] };
@@ -84,19 +113,84 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     } else {
         w * mesh.colors[i0] + u * mesh.colors[i1] + v * mesh.colors[i2]
     };
-    SurfacePoint { p, p_error, ng, ns, uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])], color }
+    SurfacePoint {
+        p,
+        p_error,
+        p_shadow,
+        p_shadow_error,
+        ng,
+        ns,
+        uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])],
+        color,
+    }
+}
+
+/// The shadow-terminator lift of a point on a smooth-shaded triangle, and a per-axis bound on its
+/// rounding error: Hanika, "Hacking the Shadow Terminator", Ray Tracing Gems II (2021), ch. 4. The
+/// point `p = Σ bᵢ·vᵢ` is projected onto the tangent plane of each vertex normal `nᵢ` (unit), only
+/// where that moves it outwards, and the projections are averaged with the same barycentrics:
+/// `p' = p − Σ bᵢ·min(0, (p − vᵢ)·nᵢ)·nᵢ`; the lift is `p' − p`. Shadow rays from `p'` leave a
+/// coarse sphere as they would leave the smooth sphere its normals describe, so a point whose shading
+/// normal faces the light is not shadowed by its own flat triangle (the saw-tooth terminator).
+///
+/// Each `nᵢ` is first turned to the side of `front` (the local geometric normal on the side the
+/// shading normal is on: every shadow ray `light_point` casts leaves from that side of the shading
+/// surface, even one that leaves the flat triangle from behind). The lift is then a sum of
+/// non-negative multiples of normals on `front`'s side: it never moves the point inwards. Terms whose
+/// `(p − vᵢ)·nᵢ` is not negative beyond its own rounding are left out, so the lift is exactly zero on a
+/// flat mesh (all `nᵢ` equal to the face normal) and wherever the mesh is concave. All in local space,
+/// with `p_error` the bound on `p`'s rounding; negative barycentrics (rounding of `1 − u − v`) count as 0.
+#[inline(always)]
+pub fn terminator_offset(p: Vec3, p_error: Vec3, b: [f32; 3], v: [Vec3; 3], n: [Vec3; 3], front: Vec3) -> (Vec3, Vec3) {
+    use glam::Vec3A;
+    let (p, p_error, front) = (Vec3A::from(p), Vec3A::from(p_error), Vec3A::from(front));
+    let mut lift = Vec3A::ZERO;
+    let mut error = Vec3A::ZERO;
+    for i in 0..3 {
+        let ni = Vec3A::from(n[i]);
+        let ni = if ni.dot(front) < 0.0 { -ni } else { ni };
+        let to_p = p - Vec3A::from(v[i]);
+        let d = to_p.dot(ni);
+        // Rounding of `d`: `p`'s own error, the subtraction (γ(1)) and the dot product (γ(3)).
+        let d_error = (p_error + gamma(4) * to_p.abs()).dot(ni.abs());
+        if d < -d_error {
+            let bi = b[i].max(0.0);
+            let s = -bi * d;
+            lift += s * ni;
+            // Rounding of `s·nᵢ` and the sum (γ(4)), and `d`'s error carried through.
+            error += (gamma(4) * s + bi * d_error) * ni.abs();
+        }
+    }
+    (lift.into(), error.into())
 }
 
 /// A shadow-ray origin that cannot re-hit the surface it leaves: `p` pushed along `ng` past its error
 /// bound, toward the side `w` points to, then rounded away from the surface (pbrt-v4 §6.8.6).
-#[inline]
+#[inline(always)]
 pub fn offset_ray_origin(s: &SurfacePoint, w: Vec3) -> Vec3 {
-    let d = s.ng.abs().dot(s.p_error);
-    let mut offset = d * s.ng;
-    if w.dot(s.ng) < 0.0 {
+    offset_point(s.p, s.p_error, s.ng, w)
+}
+
+/// The shadow-ray origin toward a light in direction `w`: [`offset_ray_origin`] of `p_shadow` with the
+/// shadow-terminator fix (`terminator`), of `p` without.
+#[inline(always)]
+pub fn shadow_ray_origin(s: &SurfacePoint, w: Vec3, terminator: bool) -> Vec3 {
+    if terminator {
+        offset_point(s.p_shadow, s.p_shadow_error, s.ng, w)
+    } else {
+        offset_point(s.p, s.p_error, s.ng, w)
+    }
+}
+
+/// [`offset_ray_origin`] for any point `p` with error bound `p_error` on a surface of unit normal `ng`.
+#[inline(always)]
+pub fn offset_point(p: Vec3, p_error: Vec3, ng: Vec3, w: Vec3) -> Vec3 {
+    let d = ng.abs().dot(p_error);
+    let mut offset = d * ng;
+    if w.dot(ng) < 0.0 {
         offset = -offset;
     }
-    let mut po = s.p + offset;
+    let mut po = p + offset;
     for i in 0..3 {
         if offset[i] > 0.0 {
             po[i] = po[i].next_up();
@@ -105,4 +199,118 @@ pub fn offset_ray_origin(s: &SurfacePoint, w: Vec3) -> Vec3 {
         }
     }
     po
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use glam::{DAffine3, DVec3, Quat};
+    use hecs::World;
+
+    use super::*;
+    use crate::accel::build_bvh::{build_bvh, BvhCache};
+    use crate::scene::components::{Mesh, MeshData, WorldTransform};
+    use crate::testing::rng::Rng;
+
+    /// `n` unconnected random triangles (vertices around `centre`), each vertex with a normal from
+    /// `normal(rng, face normal)`.
+    fn soup(n: usize, centre: Vec3, rng: &mut Rng, normal: impl Fn(&mut Rng, Vec3) -> Vec3) -> MeshData {
+        let mut m = MeshData::default();
+        for t in 0..n as u32 {
+            let c = centre + rng.vec(-1.0, 1.0);
+            let p = [c + rng.vec(-0.3, 0.3), c + rng.vec(-0.3, 0.3), c + rng.vec(-0.3, 0.3)];
+            let face = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
+            m.positions.extend(p);
+            m.normals.extend([normal(rng, face), normal(rng, face), normal(rng, face)]);
+            m.indices.extend([3 * t, 3 * t + 1, 3 * t + 2]);
+        }
+        m
+    }
+
+    /// The BVH of `mesh` placed by a rotation, a non-uniform scale and a translation.
+    fn placed(mesh: MeshData, rng: &mut Rng) -> BvhCache {
+        let mut world = World::new();
+        let rotation = Quat::from_axis_angle(rng.unit(), rng.range(0.0, 3.0)).as_dquat();
+        let scale = DVec3::new(rng.range(0.5, 2.0) as f64, rng.range(0.5, 2.0) as f64, rng.range(0.5, 2.0) as f64);
+        let world_from_local = DAffine3::from_scale_rotation_translation(scale, rotation, rng.vec(-5.0, 5.0).as_dvec3());
+        world.spawn((Mesh(Arc::new(mesh)), WorldTransform(world_from_local)));
+        let mut cache = BvhCache::default();
+        build_bvh(&world, DVec3::new(0.5, -0.25, 2.0), &mut cache);
+        cache
+    }
+
+    /// Random barycentrics (some on edges and at vertices), and a random side to look from.
+    fn samples(rng: &mut Rng) -> impl Iterator<Item = (f32, f32, Vec3)> + '_ {
+        (0..24).map(|k| {
+            let (mut u, mut v) = (rng.f32(), rng.f32());
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            let (u, v) = match k {
+                0 => (0.0, 0.0),
+                1 => (1.0, 0.0),
+                2 => (0.5, 0.0),
+                _ => (u, v),
+            };
+            (u, v, rng.unit())
+        })
+    }
+
+    #[test]
+    fn the_terminator_lift_never_moves_the_shadow_origin_inwards() {
+        let mut rng = Rng(17);
+        let mut lifted = 0;
+        for centre in [Vec3::ZERO, Vec3::new(3e4, -2e4, 1e4)] {
+            // Vertex normals anywhere in the hemisphere of either face, so some lean far over.
+            let mesh = soup(300, centre, &mut rng, |rng, face| (face + rng.unit() * 0.9).normalize() * if rng.f32() < 0.3 { -1.0 } else { 1.0 });
+            let cache = placed(mesh, &mut rng);
+            let inst = &cache.scene.instances[0];
+            for t in 0..300 {
+                let [a, b, c] = inst.mesh.triangle(t).map(|i| {
+                    let m = inst.render_from_local;
+                    let p = inst.local_position(i).as_dvec3();
+                    m.matrix3.x_axis.as_dvec3() * p.x + m.matrix3.y_axis.as_dvec3() * p.y + m.matrix3.z_axis.as_dvec3() * p.z + m.translation.as_dvec3()
+                });
+                let samples: Vec<_> = samples(&mut rng).collect();
+                for (u, v, toward) in samples {
+                    let s = surface_point(inst, t as u32, u, v, toward);
+                    let ng = s.ng.as_dvec3();
+                    // Along ng, p_shadow is not below p by more than their rounding bounds.
+                    let along = (s.p_shadow - s.p).as_dvec3().dot(ng);
+                    let slack = (s.p_error + s.p_shadow_error).as_dvec3().dot(ng.abs());
+                    assert!(along >= -slack, "triangle {t} ({u}, {v}): moved {along:e} along ng (slack {slack:e})");
+                    lifted += (along > slack) as usize;
+                    // And the shadow origin lies strictly on ng's side of the exact triangle plane,
+                    // with the fix as without it.
+                    let mut n = (b - a).cross(c - a).normalize();
+                    if n.dot(ng) < 0.0 {
+                        n = -n;
+                    }
+                    for terminator in [false, true] {
+                        let o = shadow_ray_origin(&s, s.ng, terminator).as_dvec3();
+                        assert!((o - a).dot(n) > 0.0, "triangle {t} ({u}, {v}), fix {terminator}: origin below its triangle");
+                    }
+                }
+            }
+        }
+        assert!(lifted > 1000, "only {lifted} points were lifted");
+    }
+
+    #[test]
+    fn the_terminator_lift_is_the_identity_on_a_flat_mesh() {
+        let mut rng = Rng(5);
+        for centre in [Vec3::ZERO, Vec3::new(-7e3, 1e3, 4e4)] {
+            let mesh = soup(300, centre, &mut rng, |_, face| face);
+            let cache = placed(mesh, &mut rng);
+            let inst = &cache.scene.instances[0];
+            for t in 0..300u32 {
+                let samples: Vec<_> = samples(&mut rng).collect();
+                for (u, v, toward) in samples {
+                    let s = surface_point(inst, t, u, v, toward);
+                    assert_eq!((s.p_shadow, s.p_shadow_error), (s.p, s.p_error), "triangle {t} ({u}, {v})");
+                }
+            }
+        }
+    }
 }

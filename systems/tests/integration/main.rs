@@ -1,8 +1,10 @@
 //! Integration tests of the systems, one test binary (`cargo test -p raylit-systems --test integration
 //! [NAME]`): the BVH against brute force (`bvh`), one film whatever the thread count (`determinism`),
-//! the lighting model against closed forms (`lighting`), packets against single rays (`packets`).
+//! the lighting model against closed forms (`lighting`), packets against single rays (`packets`), the
+//! shadow-terminator fix on a coarse smooth sphere (`shadow_terminator`).
 
 mod bvh;
 mod determinism;
 mod lighting;
 mod packets;
+mod shadow_terminator;
