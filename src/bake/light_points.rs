@@ -38,6 +38,7 @@ pub(crate) struct Context<'a> {
     pub kind: BakeKind,
     pub ao: Option<AmbientOcclusion>,
     pub leak_rays: u32,
+    pub shadow_terminator: bool,
 }
 
 impl<'a> Context<'a> {
@@ -51,6 +52,7 @@ impl<'a> Context<'a> {
             kind: s.kind,
             ao: s.ambient_occlusion,
             leak_rays: s.leak_rays,
+            shadow_terminator: s.shadow_terminator,
         }
     }
 }
@@ -70,7 +72,7 @@ impl Context<'_> {
         let mut shadow = ShadowRays::default();
         let mut skipped = SkipCounters::default();
         let ao_light = self.lights.lights.len() as u32;
-        let opts = ShadeOptions::new(self.falloff, Vec3::ZERO);
+        let opts = ShadeOptions { shadow_terminator: self.shadow_terminator, ..ShadeOptions::new(self.falloff, Vec3::ZERO) };
         for (i, p) in points.iter().enumerate() {
             // A radiance bake shows the normal map; an irradiance bake stores the light arriving at
             // the interpolated normal (an engine applies its normal map when it reads the map).

@@ -67,6 +67,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
             FalloffArg::InverseSquare => Falloff::InverseSquare,
             FalloffArg::None => Falloff::None,
         },
+        shadow_terminator: !args.no_terminator_fix,
         ..Default::default()
     };
     match frames {
