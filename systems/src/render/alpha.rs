@@ -66,8 +66,7 @@ pub fn camera_pass(scene: &SceneBvh, ray: &Ray, hit: &Hit) -> CameraPass {
 /// normal over for a negative one).
 pub fn is_back_face(scene: &SceneBvh, ray: &Ray, hit: &Hit) -> bool {
     let inst = &scene.instances[hit.instance as usize];
-    let mesh = &*inst.mesh;
-    let [p0, p1, p2] = mesh.triangle(hit.triangle as usize).map(|i| mesh.positions[i as usize]);
+    let [p0, p1, p2] = inst.mesh.triangle(hit.triangle as usize).map(|i| inst.local_position(i));
     let front = inst.render_from_local_normal * (p1 - p0).cross(p2 - p0);
     front.dot(ray.direction) > 0.0
 }
