@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use gltf::texture::{MagFilter, WrappingMode};
+use gltf::texture::{MagFilter, MinFilter, WrappingMode};
 use raylit_systems::glam::{Vec3, Vec4};
 use raylit_systems::shade::metallic_roughness::phong_terms;
 use raylit_systems::{AlphaMode, Filter, Material, MetallicRoughness, NormalTexture, OcclusionTexture, Texture, TextureBinding, Wrap};
@@ -208,9 +208,19 @@ impl Importer<'_> {
         let sampler = texture.sampler();
         binding.wrap_s = wrap(sampler.wrap_s());
         binding.wrap_t = wrap(sampler.wrap_t());
-        binding.filter = match sampler.mag_filter() {
+        binding.mag_filter = match sampler.mag_filter() {
             Some(MagFilter::Nearest) => Filter::Nearest,
             _ => Filter::Bilinear,
+        };
+        // A sampler that names no minification filter gets trilinear filtering (what glTF viewers
+        // use); NEAREST and LINEAR read level 0 only, as glTF (after OpenGL) defines them.
+        (binding.min_filter, binding.mip_filter) = match sampler.min_filter() {
+            None | Some(MinFilter::LinearMipmapLinear) => (Filter::Bilinear, Some(Filter::Bilinear)),
+            Some(MinFilter::Nearest) => (Filter::Nearest, None),
+            Some(MinFilter::Linear) => (Filter::Bilinear, None),
+            Some(MinFilter::NearestMipmapNearest) => (Filter::Nearest, Some(Filter::Nearest)),
+            Some(MinFilter::LinearMipmapNearest) => (Filter::Bilinear, Some(Filter::Nearest)),
+            Some(MinFilter::NearestMipmapLinear) => (Filter::Nearest, Some(Filter::Bilinear)),
         };
         if let Some(transform) = transform {
             self.feature("KHR_texture_transform");
@@ -296,14 +306,14 @@ fn decode_srgb(decoded: &image::DynamicImage) -> Texture {
             })
             .collect()
     };
-    Texture { width, height, texels }
+    Texture::new(width, height, texels)
 }
 
 /// A data image → RGBA texels as stored (8-bit values / 255, 16-bit / 65535, floats as they are).
 fn decode_linear(decoded: &image::DynamicImage) -> Texture {
     let rgba = decoded.to_rgba32f();
     let texels = rgba.pixels().map(|p| Vec4::from(p.0)).collect();
-    Texture { width: decoded.width(), height: decoded.height(), texels }
+    Texture::new(decoded.width(), decoded.height(), texels)
 }
 
 #[cfg(test)]

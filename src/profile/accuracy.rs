@@ -387,7 +387,7 @@ mod tests {
         let floor = MeshData { positions, uv0, indices, ..Default::default() };
         let texels = (0..64).map(|i| if (i % 8 + i / 8) % 2 == 0 { Vec4::ONE } else { Vec4::new(0.2, 0.3, 0.9, 1.0) }).collect();
         let mut m = Material::phong(Vec3::splat(0.8), Vec3::splat(0.3), 16.0);
-        m.base_color_texture = Some(TextureBinding::new(Arc::new(Texture { width: 8, height: 8, texels })));
+        m.base_color_texture = Some(TextureBinding::new(Arc::new(Texture::new(8, 8, texels))));
         world.spawn((Transform::IDENTITY, Mesh(Arc::new(floor)), m));
         world.spawn((Transform::from_translation(Vec3::new(0.5, 2.0, 0.5)), PointLight { color: Vec3::ONE, intensity: 3.0, range: None }));
         world.spawn((Transform::from_translation(Vec3::new(-1.5, 0.5, -1.0)), PointLight { color: Vec3::ONE, intensity: 0.05, range: None }));

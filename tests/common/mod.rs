@@ -101,7 +101,7 @@ pub fn checker(n: u32) -> Arc<Texture> {
     let texels = (0..n * n)
         .map(|i| if (i % n + i / n).is_multiple_of(2) { Vec4::new(0.9, 0.85, 0.2, 1.0) } else { Vec4::new(0.1, 0.3, 0.8, 1.0) })
         .collect();
-    Arc::new(Texture { width: n, height: n, texels })
+    Arc::new(Texture::new(n, n, texels))
 }
 
 /// A scene of the suite: a World whose every entity hangs under `root`, and the settings to render it.

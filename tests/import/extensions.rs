@@ -1,6 +1,6 @@
 //! glTF extensions on small files built here: `KHR_mesh_quantization` against closed-form decoding
 //! and float twins, `EXT_meshopt_compression` against the same mesh stored plainly (encoded here with
-//! meshopt's encoder), `EXT_texture_webp` with a WebP encoded here, and what happens to extensions
+//! meshopt's encoder), `EXT_texture_webp` with a WebP encoded here, sampler filters, and what happens to extensions
 //! raylit does not implement, `KHR_animation_pointer` among them.
 
 use std::sync::Arc;
@@ -8,7 +8,7 @@ use std::sync::Arc;
 use raylit::import::{load_animations, load_gltf_slice, AnimationError, ImportError, LoadOptions, LoadedScene};
 use raylit::info::describe;
 use raylit_systems::glam::{Vec2, Vec3, Vec4};
-use raylit_systems::{Material, Mesh, MeshData};
+use raylit_systems::{Filter, Material, Mesh, MeshData};
 
 use crate::glb::glb;
 
@@ -428,6 +428,32 @@ fn webp_textures_are_decoded_and_preferred_over_the_fallback() {
     let e = load(&missing, "missing.glb").err().expect("image 3 does not exist");
     assert!(matches!(e, ImportError::InvalidTexture { texture: 0, .. }), "{e}");
     assert!(e.to_string().contains("missing.glb") && e.to_string().contains("image 3"), "{e}");
+}
+
+#[test]
+fn sampler_filters_import_as_the_bindings_filters() {
+    use Filter::{Bilinear, Nearest};
+    let png = encoded([255, 255, 255, 255], false);
+    // (magFilter, minFilter) → (mag, min, mip level filter); no filters named: trilinear.
+    let cases: [(Option<u32>, Option<u32>, (Filter, Filter, Option<Filter>)); 8] = [
+        (None, None, (Bilinear, Bilinear, Some(Bilinear))),
+        (Some(9728), Some(9728), (Nearest, Nearest, None)),
+        (Some(9729), Some(9729), (Bilinear, Bilinear, None)),
+        (None, Some(9984), (Bilinear, Nearest, Some(Nearest))),
+        (None, Some(9985), (Bilinear, Bilinear, Some(Nearest))),
+        (None, Some(9986), (Bilinear, Nearest, Some(Bilinear))),
+        (Some(9728), Some(9987), (Nearest, Bilinear, Some(Bilinear))),
+        (Some(9728), None, (Nearest, Bilinear, Some(Bilinear))),
+    ];
+    for (mag, min, expected) in cases {
+        let field = |name: &str, v: Option<u32>| v.map(|v| format!(r#""{name}":{v}"#));
+        let fields: Vec<String> = [field("magFilter", mag), field("minFilter", min)].into_iter().flatten().collect();
+        let samplers = format!(r#""samplers":[{{{}}}],"#, fields.join(","));
+        let file = textured_glb(&[(png.clone(), "image/png")], r#"{"source":0,"sampler":0}"#, &samplers);
+        let material = only_material(&loads(&file, "sampler.glb"));
+        let b = material.base_color_texture.expect("a base colour texture");
+        assert_eq!((b.mag_filter, b.min_filter, b.mip_filter), expected, "magFilter {mag:?}, minFilter {min:?}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------------

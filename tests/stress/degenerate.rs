@@ -158,7 +158,7 @@ fn degenerate_scenes_render_finite_images() {
     broken.indices.extend([0, 1]);
     s.add(Transform::IDENTITY, Arc::new(broken), matte(Vec3::ONE));
     let mut m = matte(Vec3::ONE);
-    m.base_color_texture = Some(TextureBinding::new(Arc::new(Texture { width: 4, height: 4, texels: vec![Vec4::ONE; 3] })));
+    m.base_color_texture = Some(TextureBinding::new(Arc::new(Texture::new(4, 4, vec![Vec4::ONE; 3]))));
     s.add(Transform::from_translation(Vec3::new(0.0, 0.2, 0.0)), Arc::new(plane(0.5, 1, false)), m);
     let (out, cache) = s.render_keep();
     report("invalid mesh + short texture", &out);

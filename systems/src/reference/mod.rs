@@ -42,7 +42,8 @@ use crate::render::prepare_frame::{frame_camera, update_transforms};
 use crate::render::schedule::RenderError;
 use crate::shade::metallic_roughness::phong_terms;
 use crate::shade::shade_hits::SHADOW_RAY_SHORTENING;
-use crate::shade::texture::wrap_index;
+use crate::shade::footprint::RayCone;
+use crate::shade::texture::{select_levels, wrap_index};
 use crate::render::alpha::{MAX_CAMERA_LAYERS, MAX_SHADOW_LAYERS};
 use crate::render::view::camera_axes;
 
@@ -338,7 +339,7 @@ impl RefScene {
         let mut a = m.alpha as f64;
         if let Some(b) = &m.base_color_texture {
             let interp = |v: &Vec<Vec2>| if v.is_empty() { DVec2::ZERO } else { w0 * v[i0].as_dvec2() + w1 * v[i1].as_dvec2() + w2 * v[i2].as_dvec2() };
-            a *= sample_texture_f64(b, [interp(&mesh.uv0), interp(&mesh.uv1)], filter).w;
+            a *= sample_texture_f64(b, [interp(&mesh.uv0), interp(&mesh.uv1)], [0.0; 2], filter).w;
         }
         if m.use_vertex_colors && !mesh.colors.is_empty() {
             a *= w0 * mesh.colors[i0].w as f64 + w1 * mesh.colors[i1].w as f64 + w2 * mesh.colors[i2].w as f64;
@@ -433,34 +434,55 @@ impl ReferenceGeometry {
     }
 }
 
-/// glTF texture lookup in f64 (the reference's own; `filter` overrides the binding's when given).
-pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], filter: Option<Filter>) -> DVec4 {
+/// glTF texture lookup in f64 (the reference's own): the binding's sampler over the mip levels of a
+/// lookup `uv_footprint` wide (in UV units per set, 0: full resolution), by the fast path's rules
+/// ([`crate::shade::texture`]: the same level choice, the same pyramid, which is texture data);
+/// `filter`, when given, reads level 0 with that filter instead.
+pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], uv_footprint: [f64; 2], filter: Option<Filter>) -> DVec4 {
     let tex = &*b.texture;
-    if tex.width == 0 || tex.height == 0 || tex.texels.len() < (tex.width as usize * tex.height as usize) {
+    if tex.level_count() == 0 {
         return DVec4::ONE;
     }
-    let uv = uvs[(b.uv_set as usize).min(1)];
+    let set = (b.uv_set as usize).min(1);
     let [r0, r1] = b.uv_transform.map(|r| r.map(|x| x as f64));
+    let uv = uvs[set];
     let uv = DVec2::new(r0[0] * uv.x + r0[1] * uv.y + r0[2], r1[0] * uv.x + r1[1] * uv.y + r1[2]);
     if !uv.is_finite() {
         return DVec4::ONE;
     }
-    let texel = |x: i64, y: i64| {
-        let (x, y) = (wrap_index(x, tex.width, b.wrap_s) as usize, wrap_index(y, tex.height, b.wrap_t) as usize);
-        tex.texels[y * tex.width as usize + x].as_dvec4()
-    };
-    let (x, y) = (uv.x * tex.width as f64, uv.y * tex.height as f64);
-    match filter.unwrap_or(b.filter) {
-        Filter::Nearest => texel(x.floor() as i64, y.floor() as i64),
-        Filter::Bilinear => {
-            let (fx, fy) = (x - 0.5, y - 0.5);
-            let (x0, y0) = (fx.floor(), fy.floor());
-            let (tx, ty) = (fx - x0, fy - y0);
-            let (x0, y0) = (x0 as i64, y0 as i64);
-            let top = texel(x0, y0).lerp(texel(x0 + 1, y0), tx);
-            let bottom = texel(x0, y0 + 1).lerp(texel(x0 + 1, y0 + 1), tx);
-            top.lerp(bottom, ty)
+    let (filter, a, c, weight) = match filter {
+        Some(f) => (f, 0, 0, 0.0),
+        None => {
+            let det = (r0[0] * r1[1] - r0[1] * r1[0]).abs();
+            let texels = uv_footprint[set] * det.sqrt() * (tex.width as f64 * tex.height as f64).sqrt();
+            select_levels(texels.log2(), tex.level_count(), b)
         }
+    };
+    let level = |k: usize| {
+        let (w, h, texels) = tex.level(k);
+        let texel = |x: i64, y: i64| {
+            let (x, y) = (wrap_index(x, w, b.wrap_s) as usize, wrap_index(y, h, b.wrap_t) as usize);
+            texels[y * w as usize + x].as_dvec4()
+        };
+        let (x, y) = (uv.x * w as f64, uv.y * h as f64);
+        match filter {
+            Filter::Nearest => texel(x.floor() as i64, y.floor() as i64),
+            Filter::Bilinear => {
+                let (fx, fy) = (x - 0.5, y - 0.5);
+                let (x0, y0) = (fx.floor(), fy.floor());
+                let (tx, ty) = (fx - x0, fy - y0);
+                let (x0, y0) = (x0 as i64, y0 as i64);
+                let top = texel(x0, y0).lerp(texel(x0 + 1, y0), tx);
+                let bottom = texel(x0, y0 + 1).lerp(texel(x0 + 1, y0 + 1), tx);
+                top.lerp(bottom, ty)
+            }
+        }
+    };
+    let va = level(a);
+    if weight > 0.0 {
+        va.lerp(level(c), weight)
+    } else {
+        va
     }
 }
 
@@ -534,12 +556,21 @@ fn terminator_lift_f64(mesh: &MeshData, idx: [usize; 3], b: [f64; 3], normal_mat
     lift
 }
 
+/// How camera hits read textures: `filter` overrides every binding's sampler (full resolution), the
+/// cone gives footprints (as `ShadeOptions::texture_filter` and `cone` do for the fast path).
+#[derive(Clone, Copy)]
+struct Lookups {
+    filter: Option<Filter>,
+    cone: Option<RayCone>,
+}
+
 struct PixelResult {
     radiance: DVec3,
     shadow: u8,
 }
 
-fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, filter: Option<Filter>, tests: &mut u64) -> PixelResult {
+fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, look: Lookups, tests: &mut u64) -> PixelResult {
+    let filter = look.filter;
     let inst = &scene.instances[f.instance];
     let mesh = &*inst.mesh;
     let [i0, i1, i2] = mesh.triangle(f.triangle as usize).map(|i| i as usize);
@@ -574,6 +605,22 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
     };
     let uvs = [interp2(&mesh.uv0), interp2(&mesh.uv1)];
     let m = &inst.material;
+    // The texture footprint (`crate::shade::footprint`, in f64): the cone's width where the ray
+    // meets the surface, over cos θ, scaled by each UV set's area ratio.
+    let mut fp = [0.0f64; 2];
+    if let (Some(cone), true) = (look.cone, m.has_textures()) {
+        let width = (cone.width as f64 + cone.spread as f64 * f.t) / ng.dot(r.d).abs();
+        let [a, b, c] = [i0, i1, i2].map(|i| inst.positions[i]);
+        let world_area = (b - a).cross(c - a).length();
+        for (k, set) in [&mesh.uv0, &mesh.uv1].into_iter().enumerate() {
+            if !set.is_empty() && world_area > 0.0 {
+                let [ta, tb, tc] = [i0, i1, i2].map(|i| set[i].as_dvec2());
+                let uv_area = (tb - ta).perp_dot(tc - ta).abs();
+                let w = width * (uv_area / world_area).sqrt();
+                fp[k] = if w.is_finite() { w } else { f64::MAX };
+            }
+        }
+    }
     // The normal map (`shade::material::shading_normal`, in f64).
     if let (Some(map), false) = (&m.normal_texture, mesh.tangents.is_empty()) {
         let tv = w0 * mesh.tangents[i0].as_dvec4() + w1 * mesh.tangents[i1].as_dvec4() + w2 * mesh.tangents[i2].as_dvec4();
@@ -587,7 +634,7 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         let tangent = (tangent - ns * ns.dot(tangent)).normalize_or_zero();
         if tangent != DVec3::ZERO {
             let b = sign * ns.cross(tangent);
-            let texel = sample_texture_f64(&map.binding, uvs, filter).truncate() * 2.0 - DVec3::ONE;
+            let texel = sample_texture_f64(&map.binding, uvs, fp, filter).truncate() * 2.0 - DVec3::ONE;
             let scale = map.scale as f64;
             let mapped = (tangent * (texel.x * scale) + b * (texel.y * scale) + ns * texel.z).normalize_or_zero();
             if mapped.dot(ng) > 0.0 && mapped.is_finite() {
@@ -597,7 +644,7 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
     }
     let mut t = DVec3::ONE;
     if let Some(b) = &m.base_color_texture {
-        t *= sample_texture_f64(b, uvs, filter).truncate();
+        t *= sample_texture_f64(b, uvs, fp, filter).truncate();
     }
     if m.use_vertex_colors && !mesh.colors.is_empty() {
         t *= (w0 * mesh.colors[i0].as_dvec4() + w1 * mesh.colors[i1].as_dvec4() + w2 * mesh.colors[i2].as_dvec4()).truncate();
@@ -605,7 +652,7 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
     let mut emitted = m.emissive.as_dvec3();
     if let Some(b) = &m.emissive_texture {
         if emitted != DVec3::ZERO {
-            emitted *= sample_texture_f64(b, uvs, filter).truncate();
+            emitted *= sample_texture_f64(b, uvs, fp, filter).truncate();
         }
     }
     if m.unlit {
@@ -618,7 +665,7 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         Some(mr) => {
             let (mut metallic, mut roughness) = (mr.metallic as f64, mr.roughness as f64);
             if let Some(b) = &mr.texture {
-                let texel = sample_texture_f64(b, uvs, filter);
+                let texel = sample_texture_f64(b, uvs, fp, filter);
                 roughness *= texel.y;
                 metallic *= texel.z;
             }
@@ -627,7 +674,7 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
         }
     };
     if let Some(o) = &m.occlusion_texture {
-        let occ = sample_texture_f64(&o.binding, uvs, filter).x;
+        let occ = sample_texture_f64(&o.binding, uvs, fp, filter).x;
         ambient *= 1.0 + o.strength as f64 * (occ - 1.0);
     }
     let mut radiance = scene.ambient * ambient + emitted;
@@ -674,7 +721,8 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, fil
 /// The radiance along camera ray `r` whose closest hit is `found`, through the surfaces that let it
 /// through (`render::alpha`: the same layer rules), and the shadow mask of its first surface (0 when
 /// the ray passed through it).
-fn trace_layers(scene: &RefScene, r: RefRay, found: Option<Found>, settings: &RenderSettings, filter: Option<Filter>, tests: &mut u64) -> (DVec3, u8) {
+fn trace_layers(scene: &RefScene, r: RefRay, found: Option<Found>, settings: &RenderSettings, look: Lookups, tests: &mut u64) -> (DVec3, u8) {
+    let filter = look.filter;
     let background = settings.background.as_dvec3();
     let (mut ray, mut found, mut weight, mut radiance, mut mask) = (r, found, 1.0f64, DVec3::ZERO, 0u8);
     for layer in 0..MAX_CAMERA_LAYERS {
@@ -694,7 +742,7 @@ fn trace_layers(scene: &RefScene, r: RefRay, found: Option<Found>, settings: &Re
             Some(c) => c,
         };
         if share > 0.0 {
-            let pr = shade(scene, &ray, &f, settings, filter, tests);
+            let pr = shade(scene, &ray, &f, settings, look, tests);
             radiance += weight * share * pr.radiance;
             if layer == 0 {
                 mask = pr.shadow;
@@ -752,7 +800,7 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
     if estimated > options.max_triangle_tests {
         return Err(ReferenceError::TooLarge { estimated, limit: options.max_triangle_tests });
     }
-    let filter = settings.texture_filter;
+    let look = Lookups { filter: settings.texture_filter, cone: Some(RayCone::of_camera(&camera, height, spp)) };
     // Per row: radiance, first hits, shadow masks, triangle tests.
     type Row = (Vec<DVec3>, Vec<ReferenceHit>, Vec<u8>, u64);
     let rows: Vec<Row> = (0..height)
@@ -768,7 +816,7 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
                     let r = camera_ray(&camera, render_from_camera, width, height, px, py, sample_offset(s, spp));
                     let valid = r.o.is_finite() && r.d.is_finite() && r.d != DVec3::ZERO && r.t_min <= r.t_max;
                     let found = if valid { scene.closest(&r, None, &mut tests) } else { None };
-                    let (radiance, shadow) = trace_layers(&scene, r, found, settings, filter, &mut tests);
+                    let (radiance, shadow) = trace_layers(&scene, r, found, settings, look, &mut tests);
                     sum += radiance;
                     if s == 0 {
                         hits.push(match found {

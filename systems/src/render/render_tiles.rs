@@ -32,6 +32,7 @@ use crate::render::view::View;
 use crate::scene::lights::LightSet;
 use crate::settings::RenderSettings;
 use crate::shade::analyse_scene::{analyse_scene, SceneFeatures};
+use crate::shade::footprint::RayCone;
 use crate::shade::shade_hits::{shade_hits, ShadeOptions};
 use crate::shade::surface::AttributeNeeds;
 use crate::stats::{FrameStats, SkipCounters};
@@ -62,10 +63,13 @@ impl<'a> FramePlan<'a> {
         Self { scene, lights, view, settings, features }
     }
 
-    /// The shading options of this frame (the one place they are derived from the settings).
+    /// The shading options of this frame (the one place they are derived from the settings), with
+    /// the ray cone of the view's camera samples for texture footprints.
     pub fn shade_options(&self) -> ShadeOptions<'_> {
         let needs: &[AttributeNeeds] = if self.settings.skips.attributes { &self.features.instance_needs } else { &[] };
-        ShadeOptions::from_settings(self.settings, needs)
+        let mut opts = ShadeOptions::from_settings(self.settings, needs);
+        opts.cone = Some(RayCone::of_camera(&self.view.camera, self.view.height, self.settings.spp));
+        opts
     }
 
     /// `generate_camera_rays` for one tile and sample, in the frame's pixel blocks.

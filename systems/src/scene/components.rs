@@ -210,7 +210,8 @@ pub enum Wrap {
     ClampToEdge,
 }
 
-/// Texture filtering.
+/// Texture filtering within one level of a texture (glTF sampler `magFilter`, and the texel part of
+/// `minFilter`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Filter {
     Nearest,
@@ -218,23 +219,43 @@ pub enum Filter {
     Bilinear,
 }
 
-/// A decoded texture: linear RGBA, rows top to bottom (glTF's UV origin is the top-left corner).
-#[derive(Clone, Debug)]
-pub struct Texture {
+/// One level of a texture's mip pyramid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MipLevel {
     pub width: u32,
     pub height: u32,
     pub texels: Vec<Vec4>,
 }
 
+/// A decoded texture: linear RGBA, rows top to bottom (glTF's UV origin is the top-left corner), and
+/// its mip pyramid (built by [`Texture::new`], see `crate::shade::texture`).
+#[derive(Clone, Debug)]
+pub struct Texture {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec4>,
+    /// Levels 1, 2, … down to 1×1 (level 0 is `texels`); empty when `texels` does not hold
+    /// `width × height` texels (such a texture reads as white).
+    pub(crate) mips: Vec<MipLevel>,
+}
+
 /// A texture as a material uses it: which UV set, how it wraps and filters, and the
 /// `KHR_texture_transform` applied to the UVs (`uv' = uv_transform * (u, v, 1)`).
+///
+/// Filtering follows the glTF sampler: where the lookup's footprint (see `crate::shade::footprint`)
+/// is at most one texel the texture is magnified and `mag_filter` applies at level 0; where it is
+/// larger, `min_filter` applies within the mip level(s) `mip_filter` picks (`None`: level 0 only, as
+/// glTF's `NEAREST`/`LINEAR` minification filters ask; `Some(Nearest)`: the nearest level;
+/// `Some(Bilinear)`: the two nearest, blended, i.e. trilinear filtering).
 #[derive(Clone, Debug)]
 pub struct TextureBinding {
     pub texture: Arc<Texture>,
     pub uv_set: u32,
     pub wrap_s: Wrap,
     pub wrap_t: Wrap,
-    pub filter: Filter,
+    pub mag_filter: Filter,
+    pub min_filter: Filter,
+    pub mip_filter: Option<Filter>,
     /// Rows of a 2×3 affine matrix: `[a, b, tx], [c, d, ty]`.
     pub uv_transform: [[f32; 3]; 2],
 }
@@ -242,13 +263,17 @@ pub struct TextureBinding {
 impl TextureBinding {
     pub const IDENTITY_UV_TRANSFORM: [[f32; 3]; 2] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
 
+    /// A binding of UV set 0 with repeat wrapping, bilinear magnification and trilinear
+    /// minification (what glTF viewers use for a sampler that names no filters).
     pub fn new(texture: Arc<Texture>) -> Self {
         Self {
             texture,
             uv_set: 0,
             wrap_s: Wrap::Repeat,
             wrap_t: Wrap::Repeat,
-            filter: Filter::Bilinear,
+            mag_filter: Filter::Bilinear,
+            min_filter: Filter::Bilinear,
+            mip_filter: Some(Filter::Bilinear),
             uv_transform: Self::IDENTITY_UV_TRANSFORM,
         }
     }
@@ -410,6 +435,11 @@ impl Material {
     /// Whether shadow rays can pass through the surface, wholly or in part.
     pub fn lets_shadow_rays_through(&self) -> bool {
         self.alpha_mode != AlphaMode::Opaque
+    }
+
+    /// Whether the material samples any texture.
+    pub fn has_textures(&self) -> bool {
+        self.textures().next().is_some()
     }
 
     /// Every texture the material samples.

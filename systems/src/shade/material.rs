@@ -24,10 +24,11 @@ pub fn reflectances(material: &Material, s: &SurfacePoint) -> Reflectances {
     reflectances_filtered(material, s, None)
 }
 
-/// [`reflectances`] with every texture filtered by `filter` when given (instead of its binding's).
+/// [`reflectances`] with every texture read at full resolution with `filter` when given (instead of
+/// its binding's sampler over the mip levels of `s.uv_footprint`).
 #[inline]
 pub fn reflectances_filtered(material: &Material, s: &SurfacePoint, filter: Option<Filter>) -> Reflectances {
-    let sample = |b: &TextureBinding| b.sample_filtered(s.uv, filter.unwrap_or(b.filter));
+    let sample = |b: &TextureBinding| b.sample_footprint(s.uv, s.uv_footprint, filter);
     let mut t = Vec3::ONE;
     if let Some(tex) = &material.base_color_texture {
         t *= sample(tex).xyz();
@@ -84,7 +85,7 @@ pub fn shading_normal(material: &Material, s: &SurfacePoint, filter: Option<Filt
         return s.ns;
     }
     let b = s.tangent.w * n.cross(t);
-    let texel = map.binding.sample_filtered(s.uv, filter.unwrap_or(map.binding.filter)).xyz() * 2.0 - Vec3::ONE;
+    let texel = map.binding.sample_footprint(s.uv, s.uv_footprint, filter).xyz() * 2.0 - Vec3::ONE;
     let mapped = (t * (texel.x * map.scale) + b * (texel.y * map.scale) + n * texel.z).normalize_or_zero();
     if mapped.dot(s.ng) > 0.0 && mapped.is_finite() {
         mapped
@@ -94,12 +95,14 @@ pub fn shading_normal(material: &Material, s: &SurfacePoint, filter: Option<Filt
 }
 
 /// The coverage (alpha) of `material` at `s`: the alpha factor × the base-colour texture's alpha ×
-/// the vertex colour's alpha (when the material uses vertex colours).
+/// the vertex colour's alpha (when the material uses vertex colours). Read at full resolution with
+/// the binding's magnification filter (or `filter`), whatever the footprint: a mask's cut-outs keep
+/// their shape with distance instead of eroding as its alpha averages away in coarse mip levels.
 #[inline]
 pub fn coverage(material: &Material, s: &SurfacePoint, filter: Option<Filter>) -> f32 {
     let mut a = material.alpha;
     if let Some(tex) = &material.base_color_texture {
-        a *= tex.sample_filtered(s.uv, filter.unwrap_or(tex.filter)).w;
+        a *= tex.sample_filtered(s.uv, filter.unwrap_or(tex.mag_filter)).w;
     }
     if material.use_vertex_colors {
         a *= s.color.w;

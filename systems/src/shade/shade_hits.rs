@@ -21,6 +21,7 @@ use crate::stats::SkipCounters;
 use crate::scene::lights::{Incident, Light, LightSet};
 use crate::accel::ray::Hit;
 use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances};
+use crate::shade::footprint::{uv_footprint, RayCone};
 use crate::shade::surface::{shadow_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
@@ -47,8 +48,11 @@ pub struct ShadeOptions<'a> {
     pub falloff: Falloff,
     /// Radiance of rays that hit nothing.
     pub background: Vec3,
-    /// Overrides every texture binding's filter.
+    /// Reads every texture at full resolution with this filter (no mip-mapping).
     pub texture_filter: Option<Filter>,
+    /// The cone of each camera sample, for texture footprints (`crate::shade::footprint`); `None`
+    /// reads textures at full resolution.
+    pub cone: Option<RayCone>,
     /// See `RenderSettings::light_cull_threshold` (0: off).
     pub light_cull_threshold: f32,
     /// Per instance, the attributes to interpolate; empty: all of them.
@@ -61,15 +65,17 @@ impl<'a> ShadeOptions<'a> {
     /// Options with every choice at its default: no filter override, no light culling, every
     /// attribute interpolated, the shadow-terminator fix on.
     pub fn new(falloff: Falloff, background: Vec3) -> Self {
-        Self { falloff, background, texture_filter: None, light_cull_threshold: 0.0, needs: &[], shadow_terminator: true }
+        Self { falloff, background, texture_filter: None, cone: None, light_cull_threshold: 0.0, needs: &[], shadow_terminator: true }
     }
 
-    /// The options a frame rendered with `settings` shades with; `needs` per instance (empty: all).
+    /// The options a frame rendered with `settings` shades with; `needs` per instance (empty: all);
+    /// no ray cone (the frame's view sets it, see `FramePlan::shade_options`).
     pub fn from_settings(settings: &RenderSettings, needs: &'a [AttributeNeeds]) -> Self {
         Self {
             falloff: settings.falloff,
             background: settings.background,
             texture_filter: settings.texture_filter,
+            cone: None,
             light_cull_threshold: settings.light_cull_threshold,
             needs,
             shadow_terminator: settings.shadow_terminator,
@@ -118,6 +124,9 @@ pub fn shade_hits(
         let needs = opts.needs.get(hit.instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
         let lift = opts.shadow_terminator && material.reflects_direct_light() && !lights.lights.is_empty();
         let mut s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs, lift);
+        if let (Some(cone), true) = (opts.cone, material.has_textures()) {
+            s.uv_footprint = uv_footprint(inst, hit.triangle, cone.surface_width(hit.t, ray.direction, s.ng));
+        }
         s.ns = shading_normal(material, &s, opts.texture_filter);
         let r = reflectances_filtered(material, &s, opts.texture_filter);
         radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;

@@ -30,6 +30,9 @@ pub struct SurfacePoint {
     /// Render-space tangent (xyz, not unit) and bitangent sign (w), turned with `ns` when `ns` was
     /// turned toward the viewer (so that the normal map's frame turns whole); zero without tangents.
     pub tangent: Vec4,
+    /// Width of the point's texture footprint in the units of each UV set (`crate::shade::footprint`);
+    /// 0 (what [`surface_point`] gives) reads textures at full resolution.
+    pub uv_footprint: [f32; 2],
 }
 
 /// Which interpolated vertex attributes a shading kernel will read (see `analyse_scene`). An attribute
@@ -137,6 +140,7 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
         uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])],
         color,
         tangent,
+        uv_footprint: [0.0; 2],
     }
 }
 

@@ -52,8 +52,8 @@ fn render(world: &mut World) -> Vec<Vec3> {
 fn mask_material() -> (Material, [[bool; 4]; 4]) {
     let pattern = [[true, false, false, true], [false, true, true, false], [true, true, false, false], [false, false, true, true]];
     let texels = pattern.iter().flatten().map(|&solid| Vec4::new(1.0, 1.0, 1.0, if solid { 0.9 } else { 0.1 })).collect();
-    let mut binding = TextureBinding::new(Arc::new(Texture { width: 4, height: 4, texels }));
-    binding.filter = Filter::Nearest;
+    let mut binding = TextureBinding::new(Arc::new(Texture::new(4, 4, texels)));
+    binding.mag_filter = Filter::Nearest;
     let mut m = Material::phong(Vec3::new(1.0, 0.0, 0.0), Vec3::ZERO, 1.0);
     m.base_color_texture = Some(binding);
     m.alpha_mode = AlphaMode::Mask { cutoff: 0.5 };

@@ -1,7 +1,8 @@
 //! Integration tests of the systems, one test binary (`cargo test -p raylit-systems --test integration
 //! [NAME]`): the BVH against brute force (`bvh`), one film whatever the thread count (`determinism`),
 //! the lighting model against closed forms (`lighting`), packets against single rays (`packets`), the
-//! shadow-terminator fix on a coarse smooth sphere (`shadow_terminator`).
+//! shadow-terminator fix on a coarse smooth sphere (`shadow_terminator`), mip-mapped texture lookups
+//! (`textures`).
 
 mod alpha;
 mod bvh;
@@ -10,3 +11,4 @@ mod lighting;
 mod materials;
 mod packets;
 mod shadow_terminator;
+mod textures;

@@ -38,8 +38,8 @@ fn render_plane(mut mesh: MeshData, material: Material, to_light: Vec3, e: f32, 
 }
 
 fn texture(width: u32, height: u32, texels: Vec<Vec4>) -> TextureBinding {
-    let mut b = TextureBinding::new(Arc::new(Texture { width, height, texels }));
-    b.filter = Filter::Nearest;
+    let mut b = TextureBinding::new(Arc::new(Texture::new(width, height, texels)));
+    b.mag_filter = Filter::Nearest;
     b
 }
 
