@@ -6,7 +6,8 @@
 //! - BVH build preset, shadow-ray order, trace path, `analyse_scene` skips: **cannot change the image**;
 //!   the report checks each is bit-identical to the base render and lists violations;
 //! - light culling by contribution threshold (`RenderSettings::light_cull_threshold`);
-//! - texture filtering forced to nearest or bilinear (`RenderSettings::texture_filter`).
+//! - texture filtering at full resolution, nearest or bilinear, instead of mip-mapped lookups
+//!   (`RenderSettings::texture_filter`).
 //!
 //! Errors are against the ground truth, the f64 reference at `AccuracyOptions::reference_spp`, in
 //! linear radiance: RMSE over pixels and channels; relative MSE `mean((x − r)² / (r² + 0.01))`

@@ -69,7 +69,8 @@ pub struct RenderSettings {
     pub build_preset: BuildPreset,
     /// Record nodes visited per pixel (for the profiler's heat maps).
     pub record_pixel_counts: bool,
-    /// Filter every texture lookup with this instead of each binding's own filter (`None`: as bound).
+    /// Read every texture at full resolution with this filter instead of each binding's sampler over the
+    /// mip levels of the lookup's footprint (`None`: as bound; see `crate::shade::texture`).
     pub texture_filter: Option<Filter>,
     /// Light culling, **changes the image**: a light whose unshadowed contribution at a surface point
     /// (largest RGB channel of `l·(r_d·(n·l) + r_s·(n·h)^ns)`, linear radiance) is below this gets no

@@ -22,6 +22,10 @@ use crate::scene::components::{Filter, MipLevel, Texture, TextureBinding, Wrap};
 #[inline]
 pub fn wrap_index(i: i64, n: u32, wrap: Wrap) -> u32 {
     let n = n as i64;
+    // Inside the texture every mode is the identity (and this skips the division).
+    if (0..n).contains(&i) {
+        return i as u32;
+    }
     let r = match wrap {
         Wrap::Repeat => i.rem_euclid(n),
         Wrap::ClampToEdge => i.clamp(0, n - 1),
