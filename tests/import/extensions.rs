@@ -435,7 +435,8 @@ fn sampler_filters_import_as_the_bindings_filters() {
     use Filter::{Bilinear, Nearest};
     let png = encoded([255, 255, 255, 255], false);
     // (magFilter, minFilter) → (mag, min, mip level filter); no filters named: trilinear.
-    let cases: [(Option<u32>, Option<u32>, (Filter, Filter, Option<Filter>)); 8] = [
+    type Filters = (Filter, Filter, Option<Filter>);
+    let cases: [(Option<u32>, Option<u32>, Filters); 8] = [
         (None, None, (Bilinear, Bilinear, Some(Bilinear))),
         (Some(9728), Some(9728), (Nearest, Nearest, None)),
         (Some(9729), Some(9729), (Bilinear, Bilinear, None)),
