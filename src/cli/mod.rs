@@ -228,18 +228,43 @@ pub struct ProfileRaysArgs {
 pub struct AccuracyArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    #[arg(long, default_value_t = 160)]
+    #[arg(long, default_value_t = 320)]
     pub width: u32,
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 240)]
     pub height: u32,
     #[arg(long)]
     pub camera: Option<String>,
-    /// Timed runs per setting (the median is reported).
-    #[arg(long, default_value_t = 3)]
-    pub repeat: u32,
     #[arg(long, value_enum, default_value_t = FalloffArg::InverseSquare)]
     pub falloff: FalloffArg,
-    /// Folder for accuracy.csv and accuracy.png.
+    /// Samples-per-pixel levels of the grid, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [1u32, 4, 16])]
+    pub spp: Vec<u32>,
+    /// Samples per pixel of the converged image the total error is measured against (f64 reference).
+    #[arg(long, default_value_t = 64)]
+    pub converged_spp: u32,
+    /// Each timed sample renders frames until it lasts this long (milliseconds).
+    #[arg(long, default_value_t = 100)]
+    pub min_sample_ms: u64,
+    /// Rounds of interleaved timing before the spread may stop it.
+    #[arg(long, default_value_t = 5)]
+    pub min_rounds: usize,
+    /// Stop timing once every setting's spread (half the interquartile range over the median) is
+    /// at most this.
+    #[arg(long, default_value_t = 0.02)]
+    pub target_spread: f64,
+    /// Stop timing after this many seconds (once --min-rounds are done), spread reached or not.
+    #[arg(long, default_value_t = 120.0)]
+    pub time_budget: f64,
+    /// Print the fastest setting whose total error is within --max-flip and/or --max-rmse.
+    #[arg(long)]
+    pub recommend: bool,
+    /// Error budget for --recommend: mean FLIP against the converged image.
+    #[arg(long)]
+    pub max_flip: Option<f64>,
+    /// Error budget for --recommend: RMSE (linear radiance) against the converged image.
+    #[arg(long)]
+    pub max_rmse: Option<f64>,
+    /// Folder for accuracy.csv, accuracy.svg and the FLIP maps in flip/.
     #[arg(short = 'o', long = "output", default_value = "accuracy")]
     pub output: PathBuf,
 }

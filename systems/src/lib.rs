@@ -39,7 +39,7 @@ pub use reference::{render_reference, ReferenceFilm, ReferenceFrame, ReferenceOp
 pub use render::film::{Film, FrameOutput};
 pub use render::schedule::{render_frame, render_frame_with, RenderError};
 pub use scene::components::*;
-pub use settings::{FeatureSkips, RenderSettings, ShadowOrder, TracePath};
+pub use settings::{FeatureSkips, RenderSettings, ShadowOffset, ShadowOrder, TracePath};
 pub use shade::analyse_scene::SceneFeatures;
 pub use stats::FrameStats;
 pub use glam;

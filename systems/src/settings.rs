@@ -50,6 +50,23 @@ impl ShadowOrder {
     pub const ALL: [ShadowOrder; 4] = [ShadowOrder::Pixel, ShadowOrder::Grouped, ShadowOrder::ByLight, ShadowOrder::Adaptive];
 }
 
+/// Where a shadow ray starts relative to the surface point it leaves (the acne/leak trade-off; see
+/// docs/accuracy.md).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum ShadowOffset {
+    /// Past the point's rounding-error bound along the geometric normal, rounded away from the
+    /// surface (pbrt-v4 §6.8.6): the ray cannot re-hit the surface it leaves, and starts no further
+    /// off it than the point's own uncertainty.
+    #[default]
+    ErrorBound,
+    /// A fixed shadow epsilon along the geometric normal: `epsilon · max(1, max |pᵢ|)` (relative to
+    /// the coordinates' size beyond 1). Too small gives self-shadowing "acne", too large lets light
+    /// leak under contact points and through thin walls.
+    Fixed(f32),
+    /// No offset: the ray starts at the hit point itself and may hit its own surface (acne).
+    None,
+}
+
 /// Everything that decides what a frame looks like and how it is computed.
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
@@ -86,6 +103,9 @@ pub struct RenderSettings {
     /// effect on meshes without vertex normals or where they equal the face normals. Off: shadow rays
     /// start at the flat hit point, as in renderers without the fix (POV-Ray).
     pub shadow_terminator: bool,
+    /// How shadow rays leave the surface (default: past the error bound); other choices **change
+    /// the image** and exist for the accuracy report.
+    pub shadow_offset: ShadowOffset,
 }
 
 /// Which of `analyse_scene`'s exact skips are enabled. Each leaves the image bit-identical; they
@@ -127,6 +147,7 @@ impl Default for RenderSettings {
             light_cull_threshold: 0.0,
             skips: FeatureSkips::ALL,
             shadow_terminator: true,
+            shadow_offset: ShadowOffset::ErrorBound,
         }
     }
 }

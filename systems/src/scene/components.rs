@@ -212,7 +212,7 @@ pub enum Wrap {
 
 /// Texture filtering within one level of a texture (glTF sampler `magFilter`, and the texel part of
 /// `minFilter`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum Filter {
     Nearest,
     #[default]

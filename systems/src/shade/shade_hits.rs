@@ -16,7 +16,7 @@ use glam::Vec3;
 use crate::accel::bvh::SceneBvh;
 use crate::scene::components::{Falloff, Filter};
 use crate::accel::streams::{RayBatch, ShadowRays};
-use crate::settings::RenderSettings;
+use crate::settings::{RenderSettings, ShadowOffset};
 use crate::stats::SkipCounters;
 use crate::scene::lights::{Incident, Light, LightSet};
 use crate::accel::ray::Hit;
@@ -59,13 +59,15 @@ pub struct ShadeOptions<'a> {
     pub needs: &'a [AttributeNeeds],
     /// See `RenderSettings::shadow_terminator`.
     pub shadow_terminator: bool,
+    /// See `RenderSettings::shadow_offset`.
+    pub shadow_offset: ShadowOffset,
 }
 
 impl<'a> ShadeOptions<'a> {
     /// Options with every choice at its default: no filter override, no light culling, every
     /// attribute interpolated, the shadow-terminator fix on.
     pub fn new(falloff: Falloff, background: Vec3) -> Self {
-        Self { falloff, background, texture_filter: None, cone: None, light_cull_threshold: 0.0, needs: &[], shadow_terminator: true }
+        Self { falloff, background, texture_filter: None, cone: None, light_cull_threshold: 0.0, needs: &[], shadow_terminator: true, shadow_offset: ShadowOffset::ErrorBound }
     }
 
     /// The options a frame rendered with `settings` shades with; `needs` per instance (empty: all);
@@ -79,6 +81,7 @@ impl<'a> ShadeOptions<'a> {
             light_cull_threshold: settings.light_cull_threshold,
             needs,
             shadow_terminator: settings.shadow_terminator,
+            shadow_offset: settings.shadow_offset,
         }
     }
 }
@@ -145,9 +148,10 @@ pub fn shade_hits(
 /// [`SHADOW_RAY_SHORTENING`] short of a point or spot light (`t_max` infinite for directional lights).
 /// Where the fix lifted the point, the direction and distance to a point or spot light are taken from
 /// the lifted point, so the ray still ends at the light (the lift can be a few per cent of a facet);
-/// the error-bound offset is too small to re-aim for (below the rounding of the direction).
+/// the error-bound offset is too small to re-aim for (below the rounding of the direction). `offset`
+/// other than the default error bound replaces that last step (see [`ShadowOffset`]).
 #[inline]
-pub fn shadow_ray_segment(s: &SurfacePoint, light: &Light, inc: &Incident, terminator: bool) -> (Vec3, Vec3, f32) {
+pub fn shadow_ray_segment(s: &SurfacePoint, light: &Light, inc: &Incident, terminator: bool, offset: ShadowOffset) -> (Vec3, Vec3, f32) {
     let (mut to_light, mut distance) = (inc.to_light, inc.distance);
     if terminator && s.p_shadow != s.p {
         if let Some(at) = light.position() {
@@ -158,7 +162,21 @@ pub fn shadow_ray_segment(s: &SurfacePoint, light: &Light, inc: &Incident, termi
             }
         }
     }
-    let origin = shadow_ray_origin(s, to_light, terminator);
+    let origin = match offset {
+        ShadowOffset::ErrorBound => shadow_ray_origin(s, to_light, terminator),
+        ShadowOffset::Fixed(epsilon) => {
+            let p = if terminator { s.p_shadow } else { s.p };
+            let side = if to_light.dot(s.ng) < 0.0 { -s.ng } else { s.ng };
+            p + side * (epsilon * p.abs().max_element().max(1.0))
+        }
+        ShadowOffset::None => {
+            if terminator {
+                s.p_shadow
+            } else {
+                s.p
+            }
+        }
+    };
     let t_max = if distance.is_finite() { distance * (1.0 - SHADOW_RAY_SHORTENING) } else { f32::INFINITY };
     (origin, to_light, t_max)
 }
@@ -207,7 +225,7 @@ pub fn light_point(
             skipped.zero_contribution += 1;
             continue;
         }
-        let (origin, direction, t_max) = shadow_ray_segment(s, light, &inc, opts.shadow_terminator);
+        let (origin, direction, t_max) = shadow_ray_segment(s, light, &inc, opts.shadow_terminator, opts.shadow_offset);
         shadow.push(origin, direction, t_max, pixel, contribution, j as u32);
     }
 }
