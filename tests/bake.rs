@@ -172,7 +172,7 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
             let mut skipped = SkipCounters::default();
             let to_eye = Vec3::Y;
             let opts = shade_hits::ShadeOptions::new(Falloff::InverseSquare, Vec3::ZERO);
-            shade_hits::light_point(&lights, &opts, &sp, &r, material.has_specular().then_some(to_eye), 1.0, 0, &mut shadow, &mut skipped);
+            shade_hits::light_point(&lights, None, &opts, &sp, &r, material.has_specular().then_some(to_eye), 1.0, 0, &mut shadow, &mut skipped);
             let mut counts = TraversalCounts64::default();
             in_shadow += trace_shadow_rays::trace_shadow_rays(scene, &mut shadow, ShadowOrder::Pixel, TracePath::Single, &mut radiance, None, &mut counts, &mut Default::default());
             let (a, b) = (map.get(x, y), radiance[0]);

@@ -105,7 +105,7 @@ impl Context<'_> {
             }
             if direct {
                 // No eye: the bake is view-independent (no specular).
-                light_point(self.lights, &opts, &p.s, &r, None, 1.0, i as u32, &mut shadow, &mut skipped);
+                light_point(self.lights, None, &opts, &p.s, &r, None, 1.0, i as u32, &mut shadow, &mut skipped);
             }
         }
         let mut counts = TraversalCounts64::default();

@@ -146,13 +146,10 @@ pub fn variants(base: &RenderSettings, options: &AccuracyOptions) -> Vec<Variant
             push(format!("trace path {path:?}"), "trace path", true, RenderSettings { path, ..base.clone() });
         }
     }
-    for (name, skips) in [
-        ("skips none", FeatureSkips::NONE),
-        ("skips attributes only", FeatureSkips { attributes: true, unreachable_lights: false }),
-        ("skips lights only", FeatureSkips { attributes: false, unreachable_lights: true }),
-    ] {
-        if skips != base.skips {
-            push(name.to_string(), "skips", true, RenderSettings { skips, ..base.clone() });
+    if base.skips == FeatureSkips::ALL {
+        push("skips none".into(), "skips", true, RenderSettings { skips: FeatureSkips::NONE, ..base.clone() });
+        for name in FeatureSkips::NAMES {
+            push(format!("skip {name} off"), "skips", true, RenderSettings { skips: FeatureSkips::all_but(name), ..base.clone() });
         }
     }
     for &epsilon in &options.shadow_epsilons {

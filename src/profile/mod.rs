@@ -512,6 +512,8 @@ pub struct SkipReport {
     pub zero_contribution: u64,
     pub no_direct_term: u64,
     pub specular_skipped: u64,
+    /// Lights not visited at all: they cannot reach the hit instance.
+    pub not_near_instance: u64,
 }
 
 /// The scene and tracer settings a profile ran with (both profilers report them, flattened into
@@ -734,6 +736,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
             zero_contribution: k.zero_contribution,
             no_direct_term: k.no_direct_term,
             specular_skipped: k.specular_skipped,
+            not_near_instance: k.not_near_instance,
         },
         heatmaps,
     };
@@ -843,8 +846,8 @@ impl std::fmt::Display for ProfileReport {
         let k = &self.skipped;
         writeln!(
             f,
-            "shadow rays saved by shading: facing away {}, out of range {}, zero contribution {}, no direct term {} (specular evaluations skipped: {})",
-            k.facing_away, k.out_of_range, k.zero_contribution, k.no_direct_term, k.specular_skipped
+            "shadow rays saved by shading: facing away {}, out of range {}, zero contribution {}, no direct term {}, not near the instance {} (specular evaluations skipped: {})",
+            k.facing_away, k.out_of_range, k.zero_contribution, k.no_direct_term, k.not_near_instance, k.specular_skipped
         )?;
         write!(
             f,

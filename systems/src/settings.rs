@@ -116,11 +116,35 @@ pub struct FeatureSkips {
     pub attributes: bool,
     /// Leave out lights that cannot reach any instance (range or cone misses the scene bounds).
     pub unreachable_lights: bool,
+    /// Per instance, visit only the lights whose range and cone can reach its bounds (many ranged
+    /// lights in a large scene: each point tests the few near it, not all).
+    pub instance_lights: bool,
+    /// Skip the specular term of materials that have none.
+    pub specular: bool,
+    /// Skip the lights of materials that reflect no direct light (unlit, emissive-only).
+    pub direct_light: bool,
 }
 
 impl FeatureSkips {
-    pub const ALL: Self = Self { attributes: true, unreachable_lights: true };
-    pub const NONE: Self = Self { attributes: false, unreachable_lights: false };
+    pub const ALL: Self = Self { attributes: true, unreachable_lights: true, instance_lights: true, specular: true, direct_light: true };
+    pub const NONE: Self = Self { attributes: false, unreachable_lights: false, instance_lights: false, specular: false, direct_light: false };
+
+    /// The skips' field names, for reports and [`FeatureSkips::all_but`].
+    pub const NAMES: [&'static str; 5] = ["attributes", "unreachable_lights", "instance_lights", "specular", "direct_light"];
+
+    /// [`FeatureSkips::ALL`] with the skip named `name` (one of [`FeatureSkips::NAMES`]) off.
+    pub fn all_but(name: &str) -> Self {
+        let mut s = Self::ALL;
+        match name {
+            "attributes" => s.attributes = false,
+            "unreachable_lights" => s.unreachable_lights = false,
+            "instance_lights" => s.instance_lights = false,
+            "specular" => s.specular = false,
+            "direct_light" => s.direct_light = false,
+            _ => {}
+        }
+        s
+    }
 }
 
 impl Default for FeatureSkips {

@@ -33,6 +33,8 @@ pub struct SkipCounters {
     pub specular_skipped: u64,
     /// Below [`crate::settings::RenderSettings::light_cull_threshold`] (not emitted, not added: changes the image).
     pub culled: u64,
+    /// Not visited: the light cannot reach the hit instance's bounds (`FeatureSkips::instance_lights`).
+    pub not_near_instance: u64,
 }
 
 impl std::ops::AddAssign for SkipCounters {
@@ -43,6 +45,7 @@ impl std::ops::AddAssign for SkipCounters {
         self.no_direct_term += o.no_direct_term;
         self.specular_skipped += o.specular_skipped;
         self.culled += o.culled;
+        self.not_near_instance += o.not_near_instance;
     }
 }
 

@@ -31,7 +31,7 @@ use crate::render::trace_shadow_rays::trace_shadow_rays;
 use crate::render::view::View;
 use crate::scene::lights::LightSet;
 use crate::settings::RenderSettings;
-use crate::shade::analyse_scene::{analyse_scene, SceneFeatures};
+use crate::shade::analyse_scene::{analyse_scene, InstanceLights, SceneFeatures};
 use crate::shade::footprint::RayCone;
 use crate::shade::shade_hits::{shade_hits, ShadeOptions};
 use crate::shade::surface::AttributeNeeds;
@@ -53,14 +53,18 @@ pub struct FramePlan<'a> {
     pub settings: &'a RenderSettings,
     /// What `analyse_scene` found.
     pub features: SceneFeatures,
+    /// Per instance, the lights that can reach it (with `settings.skips.instance_lights`).
+    pub instance_lights: Option<InstanceLights>,
 }
 
 impl<'a> FramePlan<'a> {
-    /// Runs `analyse_scene` and applies the exact skips `settings.skips` enables.
+    /// Runs `analyse_scene` and applies the exact skips `settings.skips` enables (the frame's light
+    /// list, then the instances' light lists over it).
     pub fn new(scene: &'a SceneBvh, lights: &'a LightSet, view: &'a View, settings: &'a RenderSettings) -> Self {
         let features = analyse_scene(scene, lights);
         let lights = if settings.skips.unreachable_lights { Cow::Owned(features.reaching(lights)) } else { Cow::Borrowed(lights) };
-        Self { scene, lights, view, settings, features }
+        let instance_lights = settings.skips.instance_lights.then(|| InstanceLights::new(scene, &lights));
+        Self { scene, lights, view, settings, features, instance_lights }
     }
 
     /// The shading options of this frame (the one place they are derived from the settings), with
@@ -69,6 +73,7 @@ impl<'a> FramePlan<'a> {
         let needs: &[AttributeNeeds] = if self.settings.skips.attributes { &self.features.instance_needs } else { &[] };
         let mut opts = ShadeOptions::from_settings(self.settings, needs);
         opts.cone = Some(RayCone::of_camera(&self.view.camera, self.view.height, self.settings.spp));
+        opts.instance_lights = self.instance_lights.as_ref();
         opts
     }
 

@@ -12,6 +12,9 @@
 //!   scene's bounding box, or a spot whose outer cone misses the box's bounding sphere, delivers zero
 //!   everywhere, so it is left out of the frame's light list. The tests are conservative (a relative
 //!   margin of 1e-3 on the range, 1e-3 rad on the cone), so only lights that deliver exact zeros go.
+//! - per instance, the lights whose range and cone can reach its bounds ([`InstanceLights`], by the
+//!   same conservative test), built once the frame's light list is final: shading a point visits
+//!   those only, so a point in a large scene lit by many ranged lights tests the few near it.
 //! - scene-wide flags for the report: textures, UV sets, vertex colours and specular in use, and
 //!   whether the top-level tree was kept from the last frame (nothing moved).
 //!
@@ -58,6 +61,55 @@ impl SceneFeatures {
             ambient: lights.ambient,
         }
     }
+}
+
+/// Per instance, the indices (into the frame's [`LightSet`]) of the lights that can reach its
+/// render-space bounds, in light order; one flat list with offsets.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct InstanceLights {
+    offsets: Vec<u32>,
+    lights: Vec<u32>,
+}
+
+impl InstanceLights {
+    /// The lights that can reach instance `i`.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.lights[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// The lists of `scene`'s instances for `lights`: [`light_reaches`] on each instance's bounds
+    /// (its bottom-level root box through its transform).
+    pub fn new(scene: &SceneBvh, lights: &LightSet) -> Self {
+        let mut out = Self { offsets: Vec::with_capacity(scene.instances.len() + 1), lights: Vec::new() };
+        out.offsets.push(0);
+        for inst in &scene.instances {
+            if let Some(root) = inst.blas.nodes.first() {
+                let (lo, hi) = transformed_box(&inst.render_from_local, root.lo, root.hi);
+                for (j, l) in lights.lights.iter().enumerate() {
+                    if light_reaches(l, lo, hi) {
+                        out.lights.push(j as u32);
+                    }
+                }
+            }
+            out.offsets.push(out.lights.len() as u32);
+        }
+        out
+    }
+}
+
+/// The box around `[lo, hi]` mapped by `m`, padded by a relative 1e-5 for the rounding of the map
+/// (light_reaches adds its own margin).
+fn transformed_box(m: &glam::Affine3A, lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
+    let (mut a, mut b) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    for k in 0..8 {
+        let c = Vec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z });
+        let p = m.transform_point3(c);
+        a = a.min(p);
+        b = b.max(p);
+    }
+    let pad = (b - a).max(a.abs().max(b.abs())) * 1e-5;
+    (a - pad, b + pad)
 }
 
 /// Whether `light` can deliver anything inside the box `[lo, hi]` (conservative: `true` when unsure).

@@ -21,6 +21,7 @@ use crate::stats::SkipCounters;
 use crate::scene::lights::{Incident, Light, LightSet};
 use crate::accel::ray::Hit;
 use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances};
+use crate::shade::analyse_scene::InstanceLights;
 use crate::shade::footprint::{uv_footprint, RayCone};
 use crate::shade::surface::{shadow_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
 
@@ -61,13 +62,30 @@ pub struct ShadeOptions<'a> {
     pub shadow_terminator: bool,
     /// See `RenderSettings::shadow_offset`.
     pub shadow_offset: ShadowOffset,
+    /// Per instance, the lights that can reach it (`FeatureSkips::instance_lights`); `None`: all.
+    pub instance_lights: Option<&'a InstanceLights>,
+    /// `FeatureSkips::specular` and `FeatureSkips::direct_light`.
+    pub skip_specular: bool,
+    pub skip_no_direct: bool,
 }
 
 impl<'a> ShadeOptions<'a> {
     /// Options with every choice at its default: no filter override, no light culling, every
     /// attribute interpolated, the shadow-terminator fix on.
     pub fn new(falloff: Falloff, background: Vec3) -> Self {
-        Self { falloff, background, texture_filter: None, cone: None, light_cull_threshold: 0.0, needs: &[], shadow_terminator: true, shadow_offset: ShadowOffset::ErrorBound }
+        Self {
+            falloff,
+            background,
+            texture_filter: None,
+            cone: None,
+            light_cull_threshold: 0.0,
+            needs: &[],
+            shadow_terminator: true,
+            shadow_offset: ShadowOffset::ErrorBound,
+            instance_lights: None,
+            skip_specular: true,
+            skip_no_direct: true,
+        }
     }
 
     /// The options a frame rendered with `settings` shades with; `needs` per instance (empty: all);
@@ -82,6 +100,9 @@ impl<'a> ShadeOptions<'a> {
             needs,
             shadow_terminator: settings.shadow_terminator,
             shadow_offset: settings.shadow_offset,
+            instance_lights: None,
+            skip_specular: settings.skips.specular,
+            skip_no_direct: settings.skips.direct_light,
         }
     }
 }
@@ -133,12 +154,13 @@ pub fn shade_hits(
         s.ns = shading_normal(material, &s, opts.texture_filter);
         let r = reflectances_filtered(material, &s, opts.texture_filter);
         radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
-        if !material.reflects_direct_light() {
+        if !material.reflects_direct_light() && opts.skip_no_direct {
             skipped.no_direct_term += lights.lights.len() as u64;
             continue;
         }
-        let eye = material.has_specular().then_some(to_eye);
-        light_point(lights, opts, &s, &r, eye, weight, pixel, shadow, skipped);
+        let eye = (material.has_specular() || !opts.skip_specular).then_some(to_eye);
+        let only = opts.instance_lights.map(|l| l.of(hit.instance as usize));
+        light_point(lights, only, opts, &s, &r, eye, weight, pixel, shadow, skipped);
     }
 }
 
@@ -184,13 +206,15 @@ pub fn shadow_ray_segment(s: &SurfacePoint, light: &Light, inc: &Incident, termi
 /// The per-light half of shading one surface point, shared by [`shade_hits`] and the lightmap baker
 /// so that both see the same lights through the same shadow rays: for each light that reaches `s`
 /// and faces it, pushes a shadow ray carrying `weight · direct_term` (see [`direct_term`]) for
-/// `pixel`, unless the term is below `opts.light_cull_threshold`. `to_eye` is the unit direction to
-/// the eye for view-dependent shading (specular included), `None` for view-independent lighting
-/// (no specular: what a bake stores).
+/// `pixel`, unless the term is below `opts.light_cull_threshold`. `only`, when given, lists the
+/// lights to visit (indices into `lights`, in order; the others cannot reach the point). `to_eye` is
+/// the unit direction to the eye for view-dependent shading (specular included), `None` for
+/// view-independent lighting (no specular: what a bake stores).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn light_point(
     lights: &LightSet,
+    only: Option<&[u32]>,
     opts: &ShadeOptions,
     s: &SurfacePoint,
     r: &Reflectances,
@@ -203,14 +227,14 @@ pub fn light_point(
     let has_specular = to_eye.is_some();
     let to_eye = to_eye.unwrap_or(Vec3::ZERO);
     let (falloff, cull_threshold) = (opts.falloff, opts.light_cull_threshold);
-    for (j, light) in lights.lights.iter().enumerate() {
+    let visit = |j: usize, light: &Light, shadow: &mut ShadowRays, skipped: &mut SkipCounters| {
         let Some(inc) = light.incident(s.p, falloff) else {
             skipped.out_of_range += 1;
-            continue;
+            return;
         };
         let Some(term) = direct_term(r, s.ns, inc.to_light, to_eye, inc.radiance, has_specular) else {
             skipped.facing_away += 1;
-            continue;
+            return;
         };
         if !has_specular {
             skipped.specular_skipped += 1;
@@ -218,14 +242,27 @@ pub fn light_point(
         // Light culling (off at 0): lights whose unshadowed term is below the threshold get no shadow ray.
         if term.max_element() < cull_threshold {
             skipped.culled += 1;
-            continue;
+            return;
         }
         let contribution = term * weight;
         if !(contribution.max_element() > 0.0) || !contribution.is_finite() {
             skipped.zero_contribution += 1;
-            continue;
+            return;
         }
         let (origin, direction, t_max) = shadow_ray_segment(s, light, &inc, opts.shadow_terminator, opts.shadow_offset);
         shadow.push(origin, direction, t_max, pixel, contribution, j as u32);
+    };
+    match only {
+        Some(list) => {
+            skipped.not_near_instance += (lights.lights.len() - list.len()) as u64;
+            for &j in list {
+                visit(j as usize, &lights.lights[j as usize], shadow, skipped);
+            }
+        }
+        None => {
+            for (j, light) in lights.lights.iter().enumerate() {
+                visit(j, light, shadow, skipped);
+            }
+        }
     }
 }
