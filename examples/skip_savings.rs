@@ -14,7 +14,11 @@
 //! - the same spheres, diffuse only (no specular), three lights: `specular`;
 //! - the same spheres, unlit (emission only), three lights: `direct_light`;
 //! - the same spheres with two UV sets and vertex colours that no material reads: `attributes`;
-//! - the spheres over 8 frames in which nothing moves, the BVH cache kept against rebuilt per frame.
+//! - the spheres merged into one mesh over 8 frames in which nothing moves, the BVH cache kept
+//!   against rebuilt per frame.
+//!
+//! The frame's light list (`unreachable_lights`) and the per-instance lists both drop lights out of
+//! reach; the first is timed with the second off on both sides, or it would save nothing.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -117,19 +121,30 @@ fn main() {
     let args: Vec<u32> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let (width, height) = (args.first().copied().unwrap_or(1920), args.get(1).copied().unwrap_or(1080));
     let base = RenderSettings { width, height, ..Default::default() };
-    let cases: Vec<(&str, &str, World)> = vec![
-        ("interior, 48 point lights of 6 m range", "instance_lights", interior()),
-        ("spheres, 1 light + 40 out of reach", "unreachable_lights", with_far_lights()),
-        ("spheres, diffuse only, 3 lights", "specular", lit_spheres(Material::phong(Vec3::splat(0.7), Vec3::ZERO, 1.0))),
-        ("spheres, unlit, 3 lights", "direct_light", lit_spheres(unlit())),
-        ("spheres, UV sets and colours unread, 3 lights", "attributes", unread_attributes()),
+    // (scene, rule, world, what else is off on both sides): the frame's light list and the per-instance
+    // lists both drop lights out of reach, so the first is timed with the second off.
+    let cases: Vec<(&str, &str, World, Option<&str>)> = vec![
+        ("interior, 48 point lights of 6 m range", "instance_lights", interior(), None),
+        ("spheres, 1 light + 40 out of reach", "unreachable_lights", with_far_lights(), Some("instance_lights")),
+        ("spheres, diffuse only, 3 lights", "specular", lit_spheres(Material::phong(Vec3::splat(0.7), Vec3::ZERO, 1.0)), None),
+        ("spheres, unlit, 3 lights", "direct_light", lit_spheres(unlit()), None),
+        ("spheres, UV sets and colours unread, 3 lights", "attributes", unread_attributes(), None),
     ];
     println!("{width}×{height}, 1 spp, packet path, {} threads; ms per frame, medians (± spread)\n", rayon::current_num_threads());
     println!("| scene | rule | triangles | lights | rule on | rule off | saved | pixels changed |");
     println!("|---|---|---:|---:|---:|---:|---:|---:|");
-    for (name, rule, mut world) in cases {
-        let on_settings = base.clone();
-        let off_settings = RenderSettings { skips: FeatureSkips::all_but(rule), ..base.clone() };
+    for (name, rule, mut world, also_off) in cases {
+        let on_skips = also_off.map_or(FeatureSkips::ALL, FeatureSkips::all_but);
+        let mut off_skips = FeatureSkips::all_but(rule);
+        if let Some(other) = also_off {
+            off_skips = FeatureSkips { instance_lights: off_skips.instance_lights && other != "instance_lights", ..off_skips };
+        }
+        let on_settings = RenderSettings { skips: on_skips, ..base.clone() };
+        let off_settings = RenderSettings { skips: off_skips, ..base.clone() };
+        let rule = match also_off {
+            Some(other) => format!("`{rule}` (`{other}` off)"),
+            None => format!("`{rule}`"),
+        };
         let a = render_frame(&mut world, &mut BvhCache::default(), &on_settings).expect("render");
         let b = render_frame(&mut world, &mut BvhCache::default(), &off_settings).expect("render");
         let changed = a.film.pixels.iter().zip(&b.film.pixels).filter(|(x, y)| x != y).count();
@@ -142,7 +157,7 @@ fn main() {
             render_frame(&mut world, &mut cache, if on { &on_settings } else { &off_settings }).expect("render");
         });
         println!(
-            "| {name} | `{rule}` | {triangles} | {lights} | {:.1} (±{:.1} %) | {:.1} (±{:.1} %) | {:.1} % | {changed} |",
+            "| {name} | {rule} | {triangles} | {lights} | {:.1} (±{:.1} %) | {:.1} (±{:.1} %) | {:.1} % | {changed} |",
             ton * 1e3,
             son * 100.0,
             toff * 1e3,
@@ -150,8 +165,12 @@ fn main() {
             100.0 * (1.0 - ton / toff)
         );
     }
-    // Nothing moves over 8 frames: the cache keeps every tree (rule on) or each frame rebuilds them.
-    let mut world = lit_spheres(Material::phong(Vec3::splat(0.7), Vec3::splat(0.1), 32.0));
+    // Nothing moves over 8 frames: the cache keeps every tree (rule on) or each frame rebuilds them
+    // (the spheres merged into one mesh, so that there is a tree worth keeping).
+    let mut world = spheres_on_ground(9, 3, false);
+    for (k, p) in [Vec3::new(6.0, 8.0, 4.0), Vec3::new(-7.0, 6.0, -3.0)].into_iter().enumerate() {
+        world.spawn((Transform::from_translation(p), PointLight { color: Vec3::ONE, intensity: 60.0 + 10.0 * k as f32, range: None }));
+    }
     let triangles: usize = world.query_mut::<&Mesh>().into_iter().map(|m| m.0.triangle_count()).sum();
     let mut kept = BvhCache::default();
     let first = render_frame(&mut world, &mut kept, &base).expect("render");

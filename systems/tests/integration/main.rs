@@ -2,7 +2,7 @@
 //! [NAME]`): the BVH against brute force (`bvh`), one film whatever the thread count (`determinism`),
 //! the lighting model against closed forms (`lighting`), packets against single rays (`packets`), the
 //! shadow-terminator fix on a coarse smooth sphere (`shadow_terminator`), mip-mapped texture lookups
-//! (`textures`).
+//! (`textures`), the exact skips of scene analysis (`skips`).
 
 mod alpha;
 mod bvh;
@@ -11,4 +11,5 @@ mod lighting;
 mod materials;
 mod packets;
 mod shadow_terminator;
+mod skips;
 mod textures;
