@@ -271,3 +271,27 @@ fn a_file_with_animation_pointer_channels_is_described_but_not_rendered() {
     assert!(stderr(&o).contains("pointer.gltf") && stderr(&o).contains("KHR_animation_pointer"), "{}", stderr(&o));
     assert!(!png.exists(), "nothing written");
 }
+
+#[test]
+fn accuracy_writes_its_report_and_recommends_within_a_budget() {
+    let dir = temp_dir("accuracy");
+    let out = dir.join("report");
+    let quick = ["accuracy", "--width", "32", "--height", "24", "--spp", "1,4", "--converged-spp", "8", "--min-sample-ms", "0", "--min-rounds", "1", "--time-budget", "0"];
+    let mut args: Vec<&str> = quick.to_vec();
+    args.extend(["-o", out.to_str().unwrap(), "--recommend", "--max-flip", "1"]);
+    let o = raylit(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("recommended: "), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("accuracy.csv")).unwrap();
+    let svg = std::fs::read_to_string(out.join("accuracy.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("Pareto front"));
+    let maps = std::fs::read_dir(out.join("flip")).unwrap().count();
+    assert_eq!(maps, csv.lines().count() - 1, "one FLIP map per row");
+    // A budget is required with --recommend, and checked before anything is loaded.
+    let mut args: Vec<&str> = quick.to_vec();
+    args.extend(["-o", out.to_str().unwrap(), "--recommend", "/nonexistent/scene.gltf"]);
+    let o = raylit(&args);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-flip"), "{}", stderr(&o));
+}
