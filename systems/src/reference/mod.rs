@@ -3,12 +3,14 @@
 //! Reads the World directly (`Transform`/`WorldTransform`, `Mesh`, `Material`, the light components,
 //! `Camera`) and renders it with the same lighting model as [`crate::shade::shade_hits`] (see that module's
 //! doc for the formula and [`crate::scene::lights`] for the light units), but with none of the fast path's
-//! machinery: no BVH, no f32, no error bounds. Everything is f64:
+//! machinery: not its BVH, no f32, no error bounds. Everything is f64:
 //!
 //! - Geometry: every vertex is transformed by the f64 `world_from_local` and rebased on the camera
 //!   (camera-relative, like the fast path, so both see the same numbers up to rounding).
-//! - Rays: one at a time; brute force over every triangle of every instance, with only an f64 slab
-//!   test per instance (its world box, padded) to skip instances a ray cannot touch.
+//! - Rays: one at a time, through the reference's own f64 BVH over every triangle of every instance
+//!   ([`bvh`]: binned SAH, padded boxes and a conservative slab test). The closest hit is the least by
+//!   `t`, equal `t` settled by the smallest (instance, triangle), so it is bit for bit what a loop over
+//!   every triangle finds ([`ReferenceOptions::brute_force`] renders by that loop, to check it).
 //! - Ray/triangle: its own test, independent of [`crate::accel::intersect`]: the three signed volumes
 //!   `d·(pᵢ×pⱼ)` of the ray with each edge (pᵢ relative to the ray origin; the Plücker form). A
 //!   shared edge gives exactly negated values in its two triangles (the products commute and
@@ -25,9 +27,10 @@
 //! Instances, triangles, lights and cameras are skipped by the same rules as the fast path (singular or
 //! non-finite transforms, meshes that fail [`MeshData::validate`], non-finite or zero-area triangles,
 //! zero or non-finite light intensities), and non-finite pixels become 0 as in
-//! [`crate::render::resolve_film`]. Cost is `pixels × spp × triangles × (1 + lights)` triangle tests; a frame
-//! over [`ReferenceOptions::max_triangle_tests`] is refused rather than left running for hours (the
-//! suite scenes need < 1e8).
+//! [`crate::render::resolve_film`]. Cost is about `pixels × spp × (1 + lights) × log(triangles)` node and
+//! triangle tests, plus the tree's build, `O(triangles · log(triangles))`, once per frame.
+
+mod bvh;
 
 use std::sync::Arc;
 
@@ -77,17 +80,13 @@ pub struct ReferenceFrame {
     pub triangle_tests: u64,
 }
 
-/// Limits of the reference renderer.
-#[derive(Clone, Copy, Debug)]
+/// How the reference renderer traces.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct ReferenceOptions {
-    /// Upper bound on the estimated triangle tests of a frame.
-    pub max_triangle_tests: u64,
-}
-
-impl Default for ReferenceOptions {
-    fn default() -> Self {
-        Self { max_triangle_tests: 20_000_000_000 }
-    }
+    /// Test every ray against every triangle instead of going through the reference's BVH: the same
+    /// frame bit for bit, at a cost of `pixels × spp × triangles × (1 + lights)` triangle tests. For
+    /// checking the BVH on small scenes.
+    pub brute_force: bool,
 }
 
 /// Why the reference could not render a frame.
@@ -95,17 +94,12 @@ impl Default for ReferenceOptions {
 pub enum ReferenceError {
     /// Camera choice or image size, as for the fast path.
     Render(RenderError),
-    /// Brute force would take more triangle tests than allowed.
-    TooLarge { estimated: u64, limit: u64 },
 }
 
 impl std::fmt::Display for ReferenceError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             ReferenceError::Render(e) => write!(f, "{e}"),
-            ReferenceError::TooLarge { estimated, limit } => {
-                write!(f, "the reference would need ~{estimated} triangle tests (limit {limit})")
-            }
         }
     }
 }
@@ -130,8 +124,6 @@ struct RefInstance {
     normal_matrix: DMat3,
     /// Triangles that can be hit (finite, non-zero area), by original index.
     triangles: Vec<u32>,
-    lo: DVec3,
-    hi: DVec3,
 }
 
 #[derive(Clone, Copy)]
@@ -147,7 +139,8 @@ struct RefScene {
     partial_shadows: bool,
     lights: Vec<RefLight>,
     ambient: DVec3,
-    triangle_count: u64,
+    /// The tree over `instances`; `None`: every ray is tested against every triangle.
+    bvh: Option<bvh::RefBvh>,
 }
 
 #[derive(Clone, Copy)]
@@ -158,7 +151,7 @@ struct RefRay {
     t_max: f64,
 }
 
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct Found {
     t: f64,
     instance: usize,
@@ -167,10 +160,24 @@ struct Found {
     w: [f64; 3],
 }
 
-fn gather(world: &World, origin: DVec3) -> RefScene {
+impl Found {
+    /// The order of hits: nearer first, equal `t` by the smaller (instance, triangle). A total order on
+    /// the hits of one ray, so the closest hit does not depend on the order triangles are tested in.
+    fn before(&self, other: &Found) -> bool {
+        self.t < other.t || (self.t == other.t && (self.instance, self.triangle) < (other.instance, other.triangle))
+    }
+
+    /// Whether this hit of `r` replaces `best`: it lies in `(r.t_min, r.t_max)` and comes before it.
+    #[inline]
+    fn offered_to(&self, r: &RefRay, best: Option<&Found>) -> bool {
+        self.t > r.t_min && self.t < r.t_max && best.is_none_or(|b| self.before(b))
+    }
+}
+
+/// The scene relative to `origin`, with its BVH unless `brute_force`.
+fn gather(world: &World, origin: DVec3, brute_force: bool) -> RefScene {
     let default_material = Material::default();
     let mut instances = Vec::new();
-    let mut triangle_count = 0u64;
     for (entity, mesh, w, material) in world.query::<(Entity, &Mesh, &WorldTransform, Option<&Material>)>().iter() {
         let m = &mesh.0;
         if m.triangle_count() == 0 || m.validate().is_err() {
@@ -184,22 +191,16 @@ fn gather(world: &World, origin: DVec3) -> RefScene {
         }
         let positions: Vec<DVec3> = m.positions.iter().map(|p| render_from_local.transform_point3(p.as_dvec3())).collect();
         let mut triangles = Vec::new();
-        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
         for t in 0..m.triangle_count() {
             let [a, b, c] = m.triangle(t).map(|i| positions[i as usize]);
             if !(a.is_finite() && b.is_finite() && c.is_finite()) || (b - a).cross(c - a) == DVec3::ZERO {
                 continue;
             }
             triangles.push(t as u32);
-            lo = lo.min(a).min(b).min(c);
-            hi = hi.max(a).max(b).max(c);
         }
         if triangles.is_empty() {
             continue;
         }
-        // Pad the box far beyond f64 rounding so the cull never decides a hit.
-        let pad = 1e-9 * (hi - lo).max_element().max(lo.abs().max(hi.abs()).max_element()).max(1.0);
-        triangle_count += triangles.len() as u64;
         instances.push(RefInstance {
             entity,
             mesh: m.clone(),
@@ -208,8 +209,6 @@ fn gather(world: &World, origin: DVec3) -> RefScene {
             linear: render_from_local.matrix3,
             normal_matrix: render_from_local.matrix3.inverse().transpose(),
             triangles,
-            lo: lo - pad,
-            hi: hi + pad,
         });
     }
     let usable = |v: DVec3| v.is_finite() && v.max_element() > 0.0;
@@ -253,7 +252,8 @@ fn gather(world: &World, origin: DVec3) -> RefScene {
         }
     }
     let partial_shadows = instances.iter().any(|i| i.material.lets_shadow_rays_through());
-    RefScene { instances, partial_shadows, lights, ambient, triangle_count }
+    let bvh = (!brute_force).then(|| bvh::RefBvh::build(&instances));
+    RefScene { instances, partial_shadows, lights, ambient, bvh }
 }
 
 /// The reference ray/triangle test (see the module doc). `a, b, c` are the vertices relative to the
@@ -281,35 +281,30 @@ pub fn intersect_triangle_f64(d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<
     t.is_finite().then_some((t, w))
 }
 
-fn slab(lo: DVec3, hi: DVec3, r: &RefRay, t_max: f64) -> bool {
-    let inv = r.d.recip();
-    let t0 = (lo - r.o) * inv;
-    let t1 = (hi - r.o) * inv;
-    // NaN (0·∞ for a ray in a slab plane) must not cull: treat it as "no constraint".
-    let near = t0.min(t1);
-    let far = t0.max(t1);
-    let mut t_near = r.t_min;
-    let mut t_far = t_max;
-    for i in 0..3 {
-        if !near[i].is_nan() {
-            t_near = t_near.max(near[i]);
-        }
-        if !far[i].is_nan() {
-            t_far = t_far.min(far[i]);
-        }
-    }
-    t_near <= t_far
+/// Whether `r` can hit anything: a finite origin and direction (the triangle test's arithmetic means
+/// nothing otherwise; both traversals miss such a ray alike).
+fn traceable(r: &RefRay) -> bool {
+    r.o.is_finite() && r.d.is_finite()
 }
 
 impl RefScene {
-    /// Closest hit in `(t_min, t_max)`, skipping triangle `skip` = (instance, triangle).
+    /// Closest hit in `(t_min, t_max)`, skipping triangle `skip` = (instance, triangle): the least hit by
+    /// [`Found::before`], through the BVH (or by brute force without one).
     fn closest(&self, r: &RefRay, skip: Option<(usize, u32)>, tests: &mut u64) -> Option<Found> {
+        match &self.bvh {
+            Some(b) if traceable(r) => b.closest(r, skip, tests),
+            Some(_) => None,
+            None => self.closest_brute(r, skip, tests),
+        }
+    }
+
+    /// [`Self::closest`] by testing every triangle of every instance: the oracle of the BVH.
+    fn closest_brute(&self, r: &RefRay, skip: Option<(usize, u32)>, tests: &mut u64) -> Option<Found> {
+        if !traceable(r) {
+            return None;
+        }
         let mut best: Option<Found> = None;
         for (ii, inst) in self.instances.iter().enumerate() {
-            let t_max = best.map_or(r.t_max, |b| b.t);
-            if !slab(inst.lo, inst.hi, r, t_max) {
-                continue;
-            }
             for &t in &inst.triangles {
                 if skip == Some((ii, t)) {
                     continue;
@@ -317,13 +312,9 @@ impl RefScene {
                 *tests += 1;
                 let [a, b, c] = inst.mesh.triangle(t as usize).map(|i| inst.positions[i as usize] - r.o);
                 let Some((th, w)) = intersect_triangle_f64(r.d, a, b, c) else { continue };
-                let limit = best.map_or(r.t_max, |b| b.t);
-                let closer = match best {
-                    None => th < limit,
-                    Some(b) => th < b.t || (th == b.t && (ii, t) < (b.instance, b.triangle)),
-                };
-                if th > r.t_min && closer && th < r.t_max {
-                    best = Some(Found { t: th, instance: ii, triangle: t, w });
+                let f = Found { t: th, instance: ii, triangle: t, w };
+                if f.offered_to(r, best.as_ref()) {
+                    best = Some(f);
                 }
             }
         }
@@ -394,11 +385,21 @@ impl RefScene {
         0.0
     }
 
+    /// Whether anything other than `skip` is hit in `(t_min, t_max)` (any hit), through the BVH (or by
+    /// brute force without one).
     fn occluded(&self, r: &RefRay, skip: Option<(usize, u32)>, tests: &mut u64) -> bool {
+        match &self.bvh {
+            Some(b) => traceable(r) && b.occluded(r, skip, tests),
+            None => self.occluded_brute(r, skip, tests),
+        }
+    }
+
+    /// [`Self::occluded`] by testing every triangle of every instance: the oracle of the BVH.
+    fn occluded_brute(&self, r: &RefRay, skip: Option<(usize, u32)>, tests: &mut u64) -> bool {
+        if !traceable(r) {
+            return false;
+        }
         for (ii, inst) in self.instances.iter().enumerate() {
-            if !slab(inst.lo, inst.hi, r, r.t_max) {
-                continue;
-            }
             for &t in &inst.triangles {
                 if skip == Some((ii, t)) {
                     continue;
@@ -416,19 +417,20 @@ impl RefScene {
     }
 }
 
-
 /// The reference's geometry alone, for settling rays on which two fast tracers disagree: every instance
 /// and triangle [`render_reference`] would trace, in f64, placed by the World's `WorldTransform`s (run
 /// [`propagate_transforms`] first) and not rebased on a camera.
 pub struct ReferenceGeometry(RefScene);
 
 impl ReferenceGeometry {
+    /// Gathers the World's geometry and builds the reference's BVH over it.
     pub fn new(world: &World) -> Self {
-        Self(gather(world, DVec3::ZERO))
+        Self(gather(world, DVec3::ZERO, false))
     }
 
     /// `t` of the closest hit of `origin + t·direction` with `t` in `(t_min, t_max)` (in units of
-    /// `direction`), by brute force over every triangle; `None` for a miss.
+    /// `direction`), through the reference's BVH (the same answer as a loop over every triangle);
+    /// `None` for a miss.
     pub fn closest_t(&self, origin: DVec3, direction: DVec3, t_min: f64, t_max: f64) -> Option<f64> {
         self.0.closest(&RefRay { o: origin, d: direction, t_min, t_max }, None, &mut 0).map(|f| f.t)
     }
@@ -784,7 +786,8 @@ fn camera_ray(camera: &Camera, render_from_camera: DMat3, width: u32, height: u3
 /// Renders `world` with the f64 reference (see the module doc). Uses `settings`' size, samples per
 /// pixel (same sample positions as the fast path), camera, falloff and background; tracing options
 /// (path, preset, shadow order, tiles) do not apply. `texture_filter` overrides every binding's filter
-/// when set, as [`RenderSettings::texture_filter`] does for the fast path.
+/// when set, as [`RenderSettings::texture_filter`] does for the fast path. `options.brute_force` traces
+/// without the BVH (the same frame, far slower).
 pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &ReferenceOptions) -> Result<ReferenceFrame, ReferenceError> {
     let (width, height) = (settings.width, settings.height);
     if width == 0 || height == 0 {
@@ -794,12 +797,8 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
     let (camera, world_from_camera) = frame_camera(world, settings)?;
     let origin = world_from_camera.translation;
     let render_from_camera = camera_axes(world_from_camera.matrix3);
-    let scene = gather(world, origin);
+    let scene = gather(world, origin, options.brute_force);
     let spp = settings.spp.max(1);
-    let estimated = (width as u64 * height as u64 * spp as u64).saturating_mul(scene.triangle_count.max(1)).saturating_mul(1 + scene.lights.len() as u64);
-    if estimated > options.max_triangle_tests {
-        return Err(ReferenceError::TooLarge { estimated, limit: options.max_triangle_tests });
-    }
     let look = Lookups { filter: settings.texture_filter, cone: Some(RayCone::of_camera(&camera, height, spp)) };
     // Per row: radiance, first hits, shadow masks, triangle tests.
     type Row = (Vec<DVec3>, Vec<ReferenceHit>, Vec<u8>, u64);

@@ -1,8 +1,8 @@
 //! Integration tests of the systems, one test binary (`cargo test -p raylit-systems --test integration
 //! [NAME]`): the BVH against brute force (`bvh`), one film whatever the thread count (`determinism`),
 //! the lighting model against closed forms (`lighting`), packets against single rays (`packets`), the
-//! shadow-terminator fix on a coarse smooth sphere (`shadow_terminator`), mip-mapped texture lookups
-//! (`textures`).
+//! f64 reference's BVH against its brute force (`reference`), the shadow-terminator fix on a coarse
+//! smooth sphere (`shadow_terminator`), mip-mapped texture lookups (`textures`).
 
 mod alpha;
 mod bvh;
@@ -10,5 +10,6 @@ mod determinism;
 mod lighting;
 mod materials;
 mod packets;
+mod reference;
 mod shadow_terminator;
 mod textures;
