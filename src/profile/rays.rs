@@ -173,11 +173,12 @@ pub struct ReferenceReport {
 
 /// Slots that differ listed in the report, at most.
 pub const LISTED_SLOTS: usize = 100;
-/// Slots that differ settled by the f64 brute-force arbiter, at most (each tests every triangle).
+/// Slots that differ settled by the f64 arbiter, at most.
 pub const ARBITRATED_SLOTS: usize = 200;
 
-/// Where raylit and the reference differ, the answer of an f64 brute-force test of every triangle
-/// ([`ReferenceGeometry`]: the reference renderer's scene and triangle test, in world space), and which
+/// Where raylit and the reference differ, the f64 closest hit among all triangles
+/// ([`ReferenceGeometry`]: the reference renderer's scene, triangle test and BVH, in world space; the
+/// same answer as a loop over every triangle), and which
 /// of the two it agrees with: a hit at a t within [`T_TOLERANCE`] of the f64 closest hit (any
 /// triangle, since rays through a shared edge hit both), or the same miss / occlusion.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -552,7 +553,7 @@ impl std::fmt::Display for RaysReport {
             if a.slots > 0 {
                 writeln!(
                     f,
-                    "f64 brute force on {} of them agrees with raylit only {}, with the reference only {}, with both {}, with neither {}",
+                    "the f64 arbiter on {} of them agrees with raylit only {}, with the reference only {}, with both {}, with neither {}",
                     a.slots, a.raylit_only, a.reference_only, a.both, a.neither
                 )?;
             }

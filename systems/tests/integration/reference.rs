@@ -44,8 +44,7 @@ fn bvh_frames_are_bit_identical_to_brute_force() {
 fn bvh_frames_with_layers_and_axis_parallel_shadow_rays_are_bit_identical() {
     let mut world = spheres_on_ground(3, 2, true);
     // Blended and masked spheres (camera and shadow rays go on through them), single-sided back faces.
-    let mut k = 0;
-    for (_, m) in world.query_mut::<&mut Material>() {
+    for (k, m) in world.query_mut::<&mut Material>().into_iter().enumerate() {
         match k % 3 {
             0 => {
                 m.alpha_mode = AlphaMode::Blend;
@@ -54,7 +53,6 @@ fn bvh_frames_with_layers_and_axis_parallel_shadow_rays_are_bit_identical() {
             1 => m.double_sided = false,
             _ => {}
         }
-        k += 1;
     }
     let soup = triangle_soup(300, 0.4, 3);
     let mut blend = Material::phong(Vec3::new(0.2, 0.6, 0.9), Vec3::ZERO, 1.0);
