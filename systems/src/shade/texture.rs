@@ -248,7 +248,7 @@ mod tests {
     use std::sync::Arc;
 
     fn checker(n: u32) -> Texture {
-        let texels = (0..n * n).map(|i| if (i % n + i / n) % 2 == 0 { Vec4::ZERO } else { Vec4::ONE }).collect();
+        let texels = (0..n * n).map(|i| if (i % n + i / n).is_multiple_of(2) { Vec4::ZERO } else { Vec4::ONE }).collect();
         Texture::new(n, n, texels)
     }
 

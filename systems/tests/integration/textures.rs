@@ -20,7 +20,7 @@ const H: u32 = 48;
 
 fn checker() -> Arc<Texture> {
     let n = 32u32;
-    let texels = (0..n * n).map(|i| if ((i % n) / 2 + (i / n) / 2) % 2 == 0 { Vec4::ZERO } else { Vec4::ONE }).collect();
+    let texels = (0..n * n).map(|i| if ((i % n) / 2 + (i / n) / 2).is_multiple_of(2) { Vec4::ZERO } else { Vec4::ONE }).collect();
     Arc::new(Texture::new(n, n, texels))
 }
 
