@@ -8,7 +8,7 @@
 //! - Geometry: every vertex is transformed by the f64 `world_from_local` and rebased on the camera
 //!   (camera-relative, like the fast path, so both see the same numbers up to rounding).
 //! - Rays: one at a time, through the reference's own f64 BVH over every triangle of every instance
-//!   ([`bvh`]: binned SAH, padded boxes and a conservative slab test). The closest hit is the least by
+//!   (`reference/bvh.rs`: binned SAH, padded boxes, a conservative slab test). The closest hit is the least by
 //!   `t`, equal `t` settled by the smallest (instance, triangle), so it is bit for bit what a loop over
 //!   every triangle finds ([`ReferenceOptions::brute_force`] renders by that loop, to check it).
 //! - Ray/triangle: its own test, independent of [`crate::accel::intersect`]: the three signed volumes
