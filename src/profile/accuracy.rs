@@ -206,7 +206,8 @@ pub struct AccuracyRow {
     pub speedup: f64,
     /// The difference from the base setting's time is within the two spreads.
     pub within_noise: bool,
-    /// 1 for the fastest; rows within noise of the row ranked before them share its rank.
+    /// One more than the number of rows faster than this one by more than their two spreads (so 1
+    /// for the fastest, and rows within noise of each other share a rank).
     pub rank: usize,
     pub numerical: ErrorStats,
     pub total: ErrorStats,
@@ -440,18 +441,13 @@ fn rank_rows(rows: &mut [AccuracyRow]) {
         r.speedup = base_t / t.max(1e-12);
         r.within_noise = !r.reference && (t / base_t - 1.0).abs() <= r.timing.spread + base_spread;
     }
-    let mut order: Vec<usize> = (0..rows.len()).collect();
-    order.sort_by(|&a, &b| rows[a].timing.median.cmp(&rows[b].timing.median));
-    let mut rank = 0;
-    let mut previous: Option<(f64, f64)> = None;
-    for (k, &i) in order.iter().enumerate() {
-        let (t, s) = (rows[i].timing.median.as_secs_f64(), rows[i].timing.spread);
-        let tied = previous.is_some_and(|(pt, ps)| (t / pt - 1.0) <= s + ps);
-        if !tied {
-            rank = k + 1;
-        }
-        rows[i].rank = rank;
-        previous = Some((t, s));
+    // A row's rank is one more than the number of rows faster than it by more than their two
+    // spreads: rows within noise of each other share ranks, without chains of near-ties linking
+    // rows that differ by much more than the noise.
+    let times: Vec<(f64, f64)> = rows.iter().map(|r| (r.timing.median.as_secs_f64(), r.timing.spread)).collect();
+    for (i, r) in rows.iter_mut().enumerate() {
+        let (t, s) = times[i];
+        r.rank = 1 + times.iter().filter(|&&(u, su)| u < t && t / u - 1.0 > s + su).count();
     }
 }
 
