@@ -14,7 +14,8 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
     if args.width == 0 || args.height == 0 || args.converged_spp == 0 || args.spp.is_empty() || args.spp.contains(&0) {
         return Err(CliError::usage("--width, --height, --converged-spp and every --spp level must be at least 1"));
     }
-    if !(args.time_budget >= 0.0 && args.time_budget.is_finite()) || !(args.target_spread >= 0.0) {
+    let valid = args.time_budget >= 0.0 && args.time_budget.is_finite() && args.target_spread >= 0.0;
+    if !valid {
         return Err(CliError::usage("--time-budget and --target-spread must be finite and not negative"));
     }
     let mut budgets = Vec::new();
