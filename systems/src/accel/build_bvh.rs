@@ -215,7 +215,7 @@ struct DeformingBlas {
 }
 
 /// Refitting is abandoned for a full rebuild once the SAH cost exceeds this multiple of the cost the
-/// tree had when it was last built. Measured with `examples/refit_quality.rs` (a tree built on the
+/// tree had when it was last built. Measured with `tests/animation/refit_quality.rs` (a tree built on the
 /// first frame and only refitted, against a fresh build of every pose, 24 fps): the worst refit/fresh
 /// ratio is 1.12 over CesiumMan's walk and 1.05 / 1.22 / 1.23 over Fox's Survey / Walk / Run, while a
 /// rebuild costs 5× (CesiumMan, 4.7k triangles) to 30× (Fox, 576) a refit. The rule compares with the
