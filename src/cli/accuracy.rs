@@ -32,7 +32,7 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
     let settings = RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), ..Default::default() };
     let timing = TimingOptions {
         min_sample: Duration::from_millis(args.min_sample_ms),
-        min_rounds: args.min_rounds.max(1),
+        min_passes: args.min_passes.max(1),
         target_spread: args.target_spread,
         budget: Duration::from_secs_f64(args.time_budget),
         ..Default::default()

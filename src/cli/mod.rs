@@ -245,14 +245,14 @@ pub struct AccuracyArgs {
     /// Each timed sample renders frames until it lasts this long (milliseconds).
     #[arg(long, default_value_t = 100)]
     pub min_sample_ms: u64,
-    /// Rounds of interleaved timing before the spread may stop it.
+    /// Passes of interleaved timing before the spread may stop it.
     #[arg(long, default_value_t = 5)]
-    pub min_rounds: usize,
+    pub min_passes: usize,
     /// Stop timing once every setting's spread (half the interquartile range over the median) is
     /// at most this.
     #[arg(long, default_value_t = 0.02)]
     pub target_spread: f64,
-    /// Stop timing after this many seconds (once --min-rounds are done), spread reached or not.
+    /// Stop timing after this many seconds (once --min-passes are done), spread reached or not.
     #[arg(long, default_value_t = 120.0)]
     pub time_budget: f64,
     /// Print the fastest setting whose total error is within --max-flip and/or --max-rmse.

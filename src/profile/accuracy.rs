@@ -21,10 +21,10 @@
 //!
 //! **Timing** ([`TimingOptions`]): each timed sample renders whole frames (`render_frame`, BVH built
 //! from scratch) back to back until it lasts at least `min_sample`, and counts the time per frame.
-//! Settings are interleaved: round after round, one sample of every setting in turn, so that a change
-//! in machine load hits all of them alike. Rounds go on until every row's spread (half the
+//! Settings are interleaved: pass after pass, one sample of every setting in turn, so that a change
+//! in machine load hits all of them alike. Passes go on until every row's spread (half the
 //! interquartile range over the median) is within `target_spread`, or the time budget is spent (after
-//! `min_rounds`). A row whose median differs from the base setting's by less than the two spreads
+//! `min_passes`). A row whose median differs from the base setting's by less than the two spreads
 //! together is marked as within noise, and rows are ranked by median time with such rows sharing a rank.
 //!
 //! Statistics: RMSE over pixels and channels (linear radiance); relative MSE `mean((x − r)² / (r² +
@@ -67,19 +67,19 @@ pub fn trace_paths() -> Vec<TracePath> {
 pub struct TimingOptions {
     /// A timed sample renders frames until it lasts at least this long.
     pub min_sample: Duration,
-    /// Rounds (one sample of every setting each) before the spread may stop the timing.
-    pub min_rounds: usize,
-    /// Rounds at most.
-    pub max_rounds: usize,
+    /// Passes (one sample of every setting each) before the spread may stop the timing.
+    pub min_passes: usize,
+    /// Passes at most.
+    pub max_passes: usize,
     /// Stop once every row's spread (half the interquartile range over the median) is at most this.
     pub target_spread: f64,
-    /// Stop after this much timing, spread or not (once `min_rounds` are done).
+    /// Stop after this much timing, spread or not (once `min_passes` are done).
     pub budget: Duration,
 }
 
 impl Default for TimingOptions {
     fn default() -> Self {
-        Self { min_sample: Duration::from_millis(100), min_rounds: 5, max_rounds: 40, target_spread: 0.02, budget: Duration::from_secs(120) }
+        Self { min_sample: Duration::from_millis(100), min_passes: 5, max_passes: 40, target_spread: 0.02, budget: Duration::from_secs(120) }
     }
 }
 
@@ -226,8 +226,8 @@ pub struct AccuracyReport {
     /// Samples per pixel of the converged image, and the time it took.
     pub converged_spp: u32,
     pub converged_time: Duration,
-    /// Rounds of interleaved timing, and whether every spread reached the target.
-    pub rounds: usize,
+    /// Passes of interleaved timing, and whether every spread reached the target.
+    pub passes: usize,
     pub converged_timing: bool,
     /// Settings that should not change the image but did.
     pub violations: Vec<String>,
@@ -342,9 +342,9 @@ pub fn accuracy_report(world: &mut World, base_settings: &RenderSettings, option
     let frames: Vec<u32> = per_frame.iter().map(|d| (t.min_sample.as_secs_f64() / d.as_secs_f64().max(1e-9)).ceil().clamp(1.0, 1e6) as u32).collect();
     let mut samples: Vec<Vec<f64>> = vec![Vec::new(); grid.len()];
     let timing_start = Instant::now();
-    let mut rounds = 0;
+    let mut passes = 0;
     let mut converged_timing = false;
-    while rounds < t.max_rounds.max(1) {
+    while passes < t.max_passes.max(1) {
         for (i, v) in grid.iter().enumerate() {
             let start = Instant::now();
             for _ in 0..frames[i] {
@@ -352,8 +352,8 @@ pub fn accuracy_report(world: &mut World, base_settings: &RenderSettings, option
             }
             samples[i].push(start.elapsed().as_secs_f64() / frames[i] as f64);
         }
-        rounds += 1;
-        if rounds >= t.min_rounds {
+        passes += 1;
+        if passes >= t.min_passes {
             converged_timing = samples.iter().all(|s| median_and_spread(s).1 <= t.target_spread);
             if converged_timing || timing_start.elapsed() >= t.budget {
                 break;
@@ -427,7 +427,7 @@ pub fn accuracy_report(world: &mut World, base_settings: &RenderSettings, option
         height: base_settings.height,
         converged_spp: converged_settings.spp,
         converged_time,
-        rounds,
+        passes,
         converged_timing,
         violations,
     })
@@ -502,10 +502,10 @@ impl AccuracyReport {
     pub fn write_table_to(&self, f: &mut impl Write) -> std::io::Result<()> {
         writeln!(
             f,
-            "{}×{}; timing: {} interleaved rounds, {}; total error against the f64 reference at {} spp ({:.1} s)",
+            "{}×{}; timing: {} interleaved passes, {}; total error against the f64 reference at {} spp ({:.1} s)",
             self.width,
             self.height,
-            self.rounds,
+            self.passes,
             if self.converged_timing { "every spread within the target" } else { "stopped by the budget before every spread reached the target" },
             self.converged_spp,
             self.converged_time.as_secs_f64()
@@ -703,7 +703,7 @@ mod tests {
     }
 
     fn quick() -> AccuracyOptions {
-        let timing = TimingOptions { min_sample: Duration::ZERO, min_rounds: 2, max_rounds: 2, target_spread: 0.0, budget: Duration::ZERO };
+        let timing = TimingOptions { min_sample: Duration::ZERO, min_passes: 2, max_passes: 2, target_spread: 0.0, budget: Duration::ZERO };
         AccuracyOptions { spp: vec![1, 4], converged_spp: 16, cull_thresholds: vec![0.2], shadow_epsilons: vec![1e-3], timing, ..Default::default() }
     }
 
@@ -713,7 +713,7 @@ mod tests {
         let base = RenderSettings { width: 48, height: 32, ..Default::default() };
         let report = accuracy_report(&mut world, &base, &quick()).unwrap();
         assert!(report.exact_settings_ok(), "{:?}", report.violations);
-        assert_eq!(report.rounds, 2);
+        assert_eq!(report.passes, 2);
         for r in &report.rows {
             if r.exact {
                 assert_eq!(r.diff_vs_base, Some(0), "{}", r.setting);

@@ -276,7 +276,7 @@ fn a_file_with_animation_pointer_channels_is_described_but_not_rendered() {
 fn accuracy_writes_its_report_and_recommends_within_a_budget() {
     let dir = temp_dir("accuracy");
     let out = dir.join("report");
-    let quick = ["accuracy", "--width", "32", "--height", "24", "--spp", "1,4", "--converged-spp", "8", "--min-sample-ms", "0", "--min-rounds", "1", "--time-budget", "0"];
+    let quick = ["accuracy", "--width", "32", "--height", "24", "--spp", "1,4", "--converged-spp", "8", "--min-sample-ms", "0", "--min-passes", "1", "--time-budget", "0"];
     let mut args: Vec<&str> = quick.to_vec();
     args.extend(["-o", out.to_str().unwrap(), "--recommend", "--max-flip", "1"]);
     let o = raylit(&args);
