@@ -2,9 +2,10 @@
 
 use std::time::Duration;
 
-use raylit::import::LoadOptions;
+use raylit::import::{load_animations, LoadOptions};
 use raylit::output::atomic::Staged;
 use raylit::profile::accuracy::{accuracy_report, AccuracyOptions, Budget, TimingOptions};
+use raylit::profile::refit::{refit_report, RefitOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
 
@@ -27,6 +28,14 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
     if !args.recommend && !budgets.is_empty() {
         return Err(CliError::usage("--max-flip and --max-rmse are budgets for --recommend"));
     }
+    if args.sequence {
+        if args.recommend {
+            return Err(CliError::usage("--recommend chooses among the still frame's settings, not with --sequence"));
+        }
+        if args.sequence_frames < 2 || !(args.fps.is_finite() && args.fps > 0.0) || args.refit_ratios.iter().any(|r| !(*r >= 0.0)) {
+            return Err(CliError::usage("--sequence-frames must be at least 2, --fps positive and every --refit-ratios value 0 or more"));
+        }
+    }
     let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
     let settings = RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), ..Default::default() };
@@ -37,6 +46,9 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
         budget: Duration::from_secs_f64(args.time_budget),
         ..Default::default()
     };
+    if args.sequence {
+        return sequence(&args, &mut scene, &settings, timing);
+    }
     let options = AccuracyOptions { spp: args.spp.clone(), converged_spp: args.converged_spp, timing, ..Default::default() };
     let report = accuracy_report(&mut scene.world, &settings, &options).map_err(CliError::failure)?;
     let mut table = Vec::new();
@@ -72,6 +84,26 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
     }
     if !report.exact_settings_ok() {
         return Err(CliError::failure(format!("settings that cannot change the image did: {:?}", report.violations)));
+    }
+    Ok(())
+}
+
+/// `--sequence`: the refit report over the clip, printed and written to accuracy-sequence.csv.
+fn sequence(args: &AccuracyArgs, scene: &mut raylit::import::LoadedScene, settings: &RenderSettings, timing: TimingOptions) -> Result<(), CliError> {
+    let animations = load_animations(scene).map_err(CliError::failure)?;
+    let clip = animations.choose(args.animation.as_deref()).map_err(CliError::usage)?;
+    let options = RefitOptions { ratios: args.refit_ratios.clone(), frames: args.sequence_frames, fps: args.fps, timing };
+    let report = refit_report(&mut scene.world, &animations, clip, settings, &options).map_err(CliError::failure)?;
+    let mut table = Vec::new();
+    report.write_table_to(&mut table).map_err(CliError::failure)?;
+    print!("{}", String::from_utf8_lossy(&table));
+    let csv = args.output.join("accuracy-sequence.csv");
+    std::fs::create_dir_all(&args.output).map_err(|e| CliError::failure(format!("{}: {e}", args.output.display())))?;
+    raylit::output::atomic::write_with(&csv, |w| report.write_csv_to(w)).map_err(|e| CliError::failure(format!("{}: {e}", csv.display())))?;
+    println!("wrote {}", csv.display());
+    let violations = report.violations();
+    if !violations.is_empty() {
+        return Err(CliError::failure(format!("ratios that cannot change the image did: {violations:?}")));
     }
     Ok(())
 }

@@ -126,6 +126,11 @@ pub struct RenderArgs {
     /// Which animation to play, by name or index (`raylit info` lists them); default: the first.
     #[arg(long, value_name = "NAME|INDEX")]
     pub animation: Option<String>,
+    /// With --frames: a skinned or morphed mesh's refitted BVH is rebuilt once its SAH cost exceeds R
+    /// times its cost at the last build (0: rebuild every frame; inf: refit forever). Never changes
+    /// the image; `raylit accuracy --sequence` times the choices.
+    #[arg(long, value_name = "R", default_value_t = raylit::DEFAULT_REFIT_REBUILD_RATIO, requires = "frames", allow_hyphen_values = true)]
+    pub refit_rebuild_ratio: f32,
     /// With --frames: leave frames that already exist alone (resume an interrupted run).
     #[arg(long, requires = "frames")]
     pub skip_existing: bool,
@@ -264,9 +269,27 @@ pub struct AccuracyArgs {
     /// Error budget for --recommend: RMSE (linear radiance) against the converged image.
     #[arg(long)]
     pub max_rmse: Option<f64>,
-    /// Folder for accuracy.csv, accuracy.svg and the FLIP maps in flip/.
+    /// Folder for accuracy.csv, accuracy.svg and the FLIP maps in flip/ (with --sequence:
+    /// accuracy-sequence.csv).
     #[arg(short = 'o', long = "output", default_value = "accuracy")]
     pub output: PathBuf,
+    /// Instead of the still frame's grid, time the refit-vs-rebuild ratios of skinned and morphed
+    /// meshes over an animated sequence (BVH quality against build time per frame).
+    #[arg(long)]
+    pub sequence: bool,
+    /// With --sequence: the animation played, by name or index; default: the first.
+    #[arg(long, value_name = "NAME|INDEX", requires = "sequence")]
+    pub animation: Option<String>,
+    /// With --sequence: frames 0..N-1 of the clip.
+    #[arg(long, value_name = "N", default_value_t = 48, requires = "sequence")]
+    pub sequence_frames: u32,
+    /// With --sequence: frames per second (frame N is at N / fps seconds).
+    #[arg(long, value_name = "F", default_value_t = 24.0, requires = "sequence")]
+    pub fps: f64,
+    /// With --sequence: the refit-rebuild ratios compared, comma-separated (0: rebuild every frame,
+    /// inf: never); the default ratio is always included.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0f32, 1.1, 1.25, 1.5, 2.0, 4.0, f32::INFINITY], requires = "sequence")]
+    pub refit_ratios: Vec<f32>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

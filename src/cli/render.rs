@@ -32,6 +32,9 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     if !(args.exposure.is_finite() && args.exposure.abs() <= MAX_EXPOSURE) {
         return Err(CliError::usage(format!("--exposure must be a number of stops from -{MAX_EXPOSURE} to {MAX_EXPOSURE}")));
     }
+    if !(args.refit_rebuild_ratio >= 0.0) {
+        return Err(CliError::usage("--refit-rebuild-ratio must be 0 or more (inf: never rebuild)"));
+    }
     let tone_map = ToneMap::from(args.tonemap);
     if tone_map != ToneMap::Clamp && matches!(ImageFormat::from_path(&args.output), Some(ImageFormat::Exr | ImageFormat::Hdr)) {
         eprintln!("raylit: warning: --tonemap {} has no effect on {}: EXR and HDR stay linear", tone_map.name(), args.output.display());
@@ -68,6 +71,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
             FalloffArg::None => Falloff::None,
         },
         shadow_terminator: !args.no_terminator_fix,
+        refit_rebuild_ratio: args.refit_rebuild_ratio,
         ..Default::default()
     };
     match frames {

@@ -339,27 +339,10 @@ pub fn accuracy_report(world: &mut World, base_settings: &RenderSettings, option
 
     // Interleaved timing.
     let t = &options.timing;
-    let frames: Vec<u32> = per_frame.iter().map(|d| (t.min_sample.as_secs_f64() / d.as_secs_f64().max(1e-9)).ceil().clamp(1.0, 1e6) as u32).collect();
-    let mut samples: Vec<Vec<f64>> = vec![Vec::new(); grid.len()];
-    let timing_start = Instant::now();
-    let mut passes = 0;
-    let mut converged_timing = false;
-    while passes < t.max_passes.max(1) {
-        for (i, v) in grid.iter().enumerate() {
-            let start = Instant::now();
-            for _ in 0..frames[i] {
-                render(world, &v.settings)?;
-            }
-            samples[i].push(start.elapsed().as_secs_f64() / frames[i] as f64);
-        }
-        passes += 1;
-        if passes >= t.min_passes {
-            converged_timing = samples.iter().all(|s| median_and_spread(s).1 <= t.target_spread);
-            if converged_timing || timing_start.elapsed() >= t.budget {
-                break;
-            }
-        }
-    }
+    let repeats = repeats_for(&per_frame, t);
+    let timed = interleave(&repeats, t, |i| render(world, &grid[i].settings).map(drop))?;
+    let (samples, passes, converged_timing) = (timed.samples, timed.passes, timed.converged);
+    let frames = repeats;
 
     // The references: one per distinct sampling of the grid, and the converged image.
     let mut references: HashMap<(u32, Option<Filter>, bool), (Target, Duration)> = HashMap::new();
@@ -435,20 +418,70 @@ pub fn accuracy_report(world: &mut World, base_settings: &RenderSettings, option
 
 /// Speed-ups against row 0 (the base setting), the within-noise marks and the ranks.
 fn rank_rows(rows: &mut [AccuracyRow]) {
-    let (base_t, base_spread) = (rows[0].timing.median.as_secs_f64(), rows[0].timing.spread);
-    for r in rows.iter_mut() {
-        let t = r.timing.median.as_secs_f64();
-        r.speedup = base_t / t.max(1e-12);
-        r.within_noise = !r.reference && (t / base_t - 1.0).abs() <= r.timing.spread + base_spread;
-    }
-    // A row's rank is one more than the number of rows faster than it by more than their two
-    // spreads: rows within noise of each other share ranks, without chains of near-ties linking
-    // rows that differ by much more than the noise.
     let times: Vec<(f64, f64)> = rows.iter().map(|r| (r.timing.median.as_secs_f64(), r.timing.spread)).collect();
+    let ranks = ranks(&times);
     for (i, r) in rows.iter_mut().enumerate() {
-        let (t, s) = times[i];
-        r.rank = 1 + times.iter().filter(|&&(u, su)| u < t && t / u - 1.0 > s + su).count();
+        r.speedup = speedup(times[0].0, times[i].0);
+        r.within_noise = !r.reference && within_noise(times[0], times[i]);
+        r.rank = ranks[i];
     }
+}
+
+/// The base time over `t`.
+pub(crate) fn speedup(base: f64, t: f64) -> f64 {
+    base / t.max(1e-12)
+}
+
+/// Whether two (median, spread) timings differ by no more than their two spreads together.
+pub(crate) fn within_noise((base_t, base_spread): (f64, f64), (t, spread): (f64, f64)) -> bool {
+    (t / base_t - 1.0).abs() <= spread + base_spread
+}
+
+/// Each (median, spread) timing's rank: one more than the number of timings faster than it by more
+/// than their two spreads. Timings within noise of each other share ranks, without chains of
+/// near-ties linking timings that differ by much more than the noise.
+pub(crate) fn ranks(times: &[(f64, f64)]) -> Vec<usize> {
+    times.iter().map(|&(t, s)| 1 + times.iter().filter(|&&(u, su)| u < t && t / u - 1.0 > s + su).count()).collect()
+}
+
+/// How many times each setting runs per timed sample so that a sample lasts at least
+/// `timing.min_sample`, from one untimed run of each (`once`).
+pub(crate) fn repeats_for(once: &[Duration], timing: &TimingOptions) -> Vec<u32> {
+    once.iter().map(|d| (timing.min_sample.as_secs_f64() / d.as_secs_f64().max(1e-9)).ceil().clamp(1.0, 1e6) as u32).collect()
+}
+
+/// Samples of interleaved timing: per setting, seconds per run.
+pub(crate) struct Interleaved {
+    pub samples: Vec<Vec<f64>>,
+    pub passes: usize,
+    /// Every spread reached `target_spread` (rather than the budget or `max_passes` ending it).
+    pub converged: bool,
+}
+
+/// Times `run(i)` for every setting `i`, interleaved: pass after pass, one sample of each setting
+/// in turn (`repeats[i]` runs per sample), until every spread is within `timing.target_spread`
+/// (after `min_passes`), the budget is spent or `max_passes` are done (see the module doc).
+pub(crate) fn interleave<E>(repeats: &[u32], timing: &TimingOptions, mut run: impl FnMut(usize) -> Result<(), E>) -> Result<Interleaved, E> {
+    let mut samples: Vec<Vec<f64>> = vec![Vec::new(); repeats.len()];
+    let start = Instant::now();
+    let (mut passes, mut converged) = (0, false);
+    while passes < timing.max_passes.max(1) {
+        for (i, &n) in repeats.iter().enumerate() {
+            let t = Instant::now();
+            for _ in 0..n {
+                run(i)?;
+            }
+            samples[i].push(t.elapsed().as_secs_f64() / n as f64);
+        }
+        passes += 1;
+        if passes >= timing.min_passes {
+            converged = samples.iter().all(|s| median_and_spread(s).1 <= timing.target_spread);
+            if converged || start.elapsed() >= timing.budget {
+                break;
+            }
+        }
+    }
+    Ok(Interleaved { samples, passes, converged })
 }
 
 /// Which error an error budget is on.

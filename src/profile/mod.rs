@@ -28,6 +28,7 @@ pub mod accuracy;
 pub mod flip;
 pub mod ray_file;
 pub mod rays;
+pub mod refit;
 
 use std::path::Path;
 use std::time::{Duration, Instant};

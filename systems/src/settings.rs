@@ -106,6 +106,11 @@ pub struct RenderSettings {
     /// How shadow rays leave the surface (default: past the error bound); other choices **change
     /// the image** and exist for the accuracy report.
     pub shadow_offset: ShadowOffset,
+    /// Animated sequences: a deforming mesh's refitted BVH is rebuilt once its SAH cost exceeds this
+    /// multiple of its cost at the last build (0: rebuild every frame; `f32::INFINITY`: refit
+    /// forever). Trades tree quality (trace time) against build time per frame; never changes the
+    /// image. Default [`crate::accel::build_bvh::DEFAULT_REFIT_REBUILD_RATIO`].
+    pub refit_rebuild_ratio: f32,
 }
 
 /// Which of `analyse_scene`'s exact skips are enabled. Each leaves the image bit-identical; they
@@ -172,6 +177,7 @@ impl Default for RenderSettings {
             skips: FeatureSkips::ALL,
             shadow_terminator: true,
             shadow_offset: ShadowOffset::ErrorBound,
+            refit_rebuild_ratio: crate::accel::build_bvh::DEFAULT_REFIT_REBUILD_RATIO,
         }
     }
 }

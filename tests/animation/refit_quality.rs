@@ -1,6 +1,6 @@
 //! One question: how much does refitting degrade a skinned mesh's BLAS over a clip? For every frame
 //! (24 fps) it prints the SAH cost of the BLAS refitted from the first frame's tree, the cost of a
-//! fresh build of the same pose, and their ratio (what `REFIT_REBUILD_RATIO` is compared against is
+//! fresh build of the same pose, and their ratio (what `DEFAULT_REFIT_REBUILD_RATIO` is compared against is
 //! refit / cost-at-last-build; this shows refit / fresh, the degradation itself).
 //!
 //! `cargo test --release --test animation refit_quality -- --nocapture`. Asserts that refitting never
@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use raylit::animation::{animate, deform_meshes};
 use raylit::import::{load_animations, load_gltf, LoadOptions};
-use raylit_systems::accel::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset, REFIT_REBUILD_RATIO};
+use raylit_systems::accel::build_bvh::{build_blas, refit_blas, sah_cost, BuildPreset, DEFAULT_REFIT_REBUILD_RATIO};
 use raylit_systems::scene::propagate_transforms::propagate_transforms;
 use raylit_systems::{DeformingMesh, Mesh};
 
@@ -60,6 +60,6 @@ fn refitting_skinned_clips_stays_within_the_rebuild_ratio() {
             build_s * 1e3 / frames as f64,
             refit_s * 1e3 / frames as f64
         );
-        assert!(worst < REFIT_REBUILD_RATIO, "{file}: refit degraded the tree {worst}× past a fresh build");
+        assert!(worst < DEFAULT_REFIT_REBUILD_RATIO, "{file}: refit degraded the tree {worst}× past a fresh build");
     }
 }

@@ -295,3 +295,30 @@ fn accuracy_writes_its_report_and_recommends_within_a_budget() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--max-flip"), "{}", stderr(&o));
 }
+
+#[test]
+fn accuracy_sequence_times_the_refit_ratios_and_render_checks_its_ratio() {
+    let dir = temp_dir("accuracy-sequence");
+    let out = dir.join("report");
+    let scene = asset("RiggedSimple/RiggedSimple.glb");
+    let args = [
+        "accuracy", &scene, "--sequence", "--sequence-frames", "4", "--refit-ratios", "0,inf", "--width", "24", "--height", "18",
+        "--min-sample-ms", "0", "--min-passes", "1", "--time-budget", "0", "-o", out.to_str().unwrap(),
+    ];
+    let o = raylit(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("accuracy-sequence.csv")).unwrap();
+    let ratios: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(ratios, ["1.5", "0", "inf"], "{csv}");
+    // Ratio 0 rebuilds all 3 frames after the first; inf none.
+    let rebuilds: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').nth(9).unwrap()).collect();
+    assert_eq!(rebuilds[1..], ["3", "0"], "{csv}");
+    // A static scene has nothing to refit: a failure naming why.
+    let o = raylit(&["accuracy", "--sequence", "--sequence-frames", "2", "--width", "8", "--height", "6", "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing to refit"), "{}", stderr(&o));
+    // A negative ratio is a usage error before loading.
+    let o = raylit(&["render", "/nonexistent/scene.gltf", "--frames", "0..1", "--refit-rebuild-ratio", "-1", "-o", dir.join("f.png").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--refit-rebuild-ratio"), "{}", stderr(&o));
+}

@@ -8,7 +8,7 @@
 //! Entities marked [`DeformingMesh`] (skinned / morphed) get a BLAS of their own, keyed by entity:
 //! when their `Mesh` is replaced by one with the same triangles, the BLAS is **refitted** (same tree,
 //! node boxes recomputed bottom-up, [`refit_blas`]) unless its SAH cost ([`sah_cost`]) has grown past
-//! [`REFIT_REBUILD_RATIO`] times the cost it had when it was last built, in which case it is rebuilt.
+//! [`BvhCache::refit_rebuild_ratio`] times (default [`DEFAULT_REFIT_REBUILD_RATIO`]) the cost it had when it was last built, in which case it is rebuilt.
 //! Runs after `propagate_transforms`.
 
 use std::collections::HashMap;
@@ -181,9 +181,12 @@ pub struct BuildCounters {
 }
 
 /// The BVH state kept between frames.
-#[derive(Default)]
 pub struct BvhCache {
     pub preset: BuildPreset,
+    /// A deforming entity's refitted tree is rebuilt once its SAH cost exceeds this multiple of its
+    /// cost at the last build (0: rebuild every frame; infinity: refit forever). Set from
+    /// `RenderSettings::refit_rebuild_ratio` each frame.
+    pub refit_rebuild_ratio: f32,
     blas: HashMap<usize, (Weak<MeshData>, Arc<Blas>)>,
     /// BLAS of each [`DeformingMesh`] entity, kept across mesh replacements.
     deforming: HashMap<hecs::Entity, DeformingBlas>,
@@ -193,6 +196,21 @@ pub struct BvhCache {
     pub counters: BuildCounters,
     /// Time spent building in the last frame.
     pub last_build_time: Duration,
+}
+
+impl Default for BvhCache {
+    fn default() -> Self {
+        Self {
+            preset: BuildPreset::default(),
+            refit_rebuild_ratio: DEFAULT_REFIT_REBUILD_RATIO,
+            blas: HashMap::new(),
+            deforming: HashMap::new(),
+            key: Vec::new(),
+            scene: SceneBvh::default(),
+            counters: BuildCounters::default(),
+            last_build_time: Duration::ZERO,
+        }
+    }
 }
 
 impl BvhCache {
@@ -214,15 +232,15 @@ struct DeformingBlas {
     built_cost: f32,
 }
 
-/// Refitting is abandoned for a full rebuild once the SAH cost exceeds this multiple of the cost the
-/// tree had when it was last built. Measured with `tests/animation/refit_quality.rs` (a tree built on the
+/// The default [`BvhCache::refit_rebuild_ratio`]: refitting is abandoned for a full rebuild once the
+/// SAH cost exceeds this multiple of the cost the tree had when it was last built. Measured with `tests/animation/refit_quality.rs` (a tree built on the
 /// first frame and only refitted, against a fresh build of every pose, 24 fps): the worst refit/fresh
 /// ratio is 1.12 over CesiumMan's walk and 1.05 / 1.22 / 1.23 over Fox's Survey / Walk / Run, while a
 /// rebuild costs 5× (CesiumMan, 4.7k triangles) to 30× (Fox, 576) a refit. The rule compares with the
 /// cost at the last build because the fresh cost of the current pose is exactly what is not computed;
 /// pose alone moves that cost (CesiumMan's fresh cost varies by 1.4× over the walk), so 1.5 leaves
 /// room for it and rebuilds only when a tree has clearly degraded (CesiumMan: once in 24 frames).
-pub const REFIT_REBUILD_RATIO: f32 = 1.5;
+pub const DEFAULT_REFIT_REBUILD_RATIO: f32 = 1.5;
 
 /// Surface-area-heuristic cost of a tree, relative to its root box (so trees of differently sized
 /// meshes compare): `Σ_inner A(n)/A(root) · 1 + Σ_leaf A(n)/A(root) · count(n)` (one unit per node
@@ -273,7 +291,7 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
 
 /// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same
 /// triangles) or built. Returns the entry and what was done.
-fn update_deforming(old: Option<&DeformingBlas>, mesh: &Arc<MeshData>, preset: BuildPreset) -> (DeformingBlas, Update) {
+fn update_deforming(old: Option<&DeformingBlas>, mesh: &Arc<MeshData>, preset: BuildPreset, ratio: f32) -> (DeformingBlas, Update) {
     match old {
         Some(d) if Arc::ptr_eq(&d.mesh, mesh) => {
             (DeformingBlas { mesh: mesh.clone(), blas: d.blas.clone(), built_cost: d.built_cost }, Update::Kept)
@@ -281,7 +299,7 @@ fn update_deforming(old: Option<&DeformingBlas>, mesh: &Arc<MeshData>, preset: B
         Some(d) if d.mesh.indices == mesh.indices && d.mesh.positions.len() == mesh.positions.len() => {
             let refitted = refit_blas(&d.blas, mesh);
             let cost = sah_cost(&refitted);
-            if d.built_cost > 0.0 && cost > REFIT_REBUILD_RATIO * d.built_cost {
+            if d.built_cost > 0.0 && cost > ratio * d.built_cost {
                 let blas = build_blas(mesh, preset);
                 let built_cost = sah_cost(&blas);
                 (DeformingBlas { mesh: mesh.clone(), blas: Arc::new(blas), built_cost }, Update::DegradedRebuild)
@@ -368,7 +386,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
             missing.push(mesh.clone());
         }
     }
-    let preset = cache.preset;
+    let (preset, ratio) = (cache.preset, cache.refit_rebuild_ratio);
     let built: Vec<(Arc<MeshData>, Blas)> = missing.into_par_iter().map(|m| {
         let b = build_blas(&m, preset);
         (m, b)
@@ -385,7 +403,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     let updated: Vec<(hecs::Entity, DeformingBlas, Update)> = deforming
         .into_par_iter()
         .map(|(entity, mesh)| {
-            let (d, how) = update_deforming(previous.get(&entity), &mesh, preset);
+            let (d, how) = update_deforming(previous.get(&entity), &mesh, preset, ratio);
             (entity, d, how)
         })
         .collect();

@@ -108,7 +108,8 @@ pub struct PreparedFrame {
 }
 
 /// Runs the three stages of a camera frame: [`update_transforms`] (with `after_transforms`),
-/// [`resolve_view`], [`prepare_scene`] at the camera's position with `settings.build_preset`.
+/// [`resolve_view`], [`prepare_scene`] at the camera's position with `settings.build_preset` and
+/// `settings.refit_rebuild_ratio`.
 pub fn prepare_frame(
     world: &mut World,
     cache: &mut BvhCache,
@@ -121,6 +122,7 @@ pub fn prepare_frame(
     update_transforms(world, after_transforms);
     let view = resolve_view(world, settings)?;
     cache.preset = settings.build_preset;
+    cache.refit_rebuild_ratio = settings.refit_rebuild_ratio;
     let scene = prepare_scene(world, view.world_origin, cache);
     Ok(PreparedFrame { view, scene })
 }
