@@ -22,6 +22,7 @@ pub mod output;
 pub mod profile;
 pub mod scene;
 pub mod sequence;
+pub mod shard;
 pub mod threads;
 
 pub use raylit_systems::*;

@@ -42,7 +42,14 @@ pub enum FrameSpecError {
     /// The list names no frame.
     #[error("--frames '{spec}' names no frame")]
     Empty { spec: String },
+    /// The list names more frames than [`MAX_FRAMES`].
+    #[error("--frames '{spec}' names more than {MAX_FRAMES} frames")]
+    TooMany { spec: String },
 }
+
+/// The most frames one `--frames` list may name (about 4.8 days at 24 fps): a longer list is a typo,
+/// and the list itself is held in memory.
+pub const MAX_FRAMES: u64 = 10_000_000;
 
 /// Parses `--frames`: a comma-separated list of frame numbers and inclusive ranges `START..END`
 /// (each range taken every `step` frames from START). Returns the frames sorted, without duplicates.
@@ -61,6 +68,8 @@ pub fn parse_frames(spec: &str, step: u32) -> Result<Vec<u32>, FrameSpecError> {
         part: part.to_string(),
     };
     let mut frames = Vec::new();
+    let mut named = 0u64;
+    let too_many = || FrameSpecError::TooMany { spec: spec.to_string() };
     for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         match part.split_once("..") {
             Some((a, b)) => {
@@ -73,9 +82,19 @@ pub fn parse_frames(spec: &str, step: u32) -> Result<Vec<u32>, FrameSpecError> {
                         end,
                     });
                 }
+                named += u64::from(end - start) / u64::from(step) + 1;
+                if named > MAX_FRAMES {
+                    return Err(too_many());
+                }
                 frames.extend((start..=end).step_by(step as usize));
             }
-            None => frames.push(part.parse().map_err(|_| syntax(part))?),
+            None => {
+                named += 1;
+                if named > MAX_FRAMES {
+                    return Err(too_many());
+                }
+                frames.push(part.parse().map_err(|_| syntax(part))?)
+            }
         }
     }
     frames.sort_unstable();
@@ -84,6 +103,28 @@ pub fn parse_frames(spec: &str, step: u32) -> Result<Vec<u32>, FrameSpecError> {
         return Err(FrameSpecError::Empty { spec: spec.to_string() });
     }
     Ok(frames)
+}
+
+/// Every frame of a clip of `duration` seconds at `fps`: 0 to the last frame whose time is within the
+/// clip, `⌊duration·fps⌋` (with a relative tolerance of 1e-9, so that exactly 2 s at 24 fps ends on
+/// frame 48). Played in a loop (`looped`) the frame at the clip's end is the next loop's first, so
+/// the list stops before it: frames whose time is below the duration. `None` when that is more than
+/// [`MAX_FRAMES`] frames or the inputs are not finite (a duration of 0 gives frame 0 alone).
+///
+/// ```
+/// use raylit::sequence::clip_frames;
+/// assert_eq!(clip_frames(2.0, 24.0, false).unwrap().len(), 49);
+/// assert_eq!(clip_frames(2.0, 24.0, true).unwrap().len(), 48);
+/// assert_eq!(clip_frames(1.158, 24.0, false).unwrap().last(), Some(&27));
+/// assert_eq!(clip_frames(0.0, 24.0, true).unwrap(), vec![0]);
+/// ```
+pub fn clip_frames(duration: f64, fps: f64, looped: bool) -> Option<Vec<u32>> {
+    if !(duration >= 0.0 && duration.is_finite() && fps > 0.0 && fps.is_finite()) {
+        return None;
+    }
+    let x = duration * fps;
+    let last = if looped { ((x * (1.0 - 1e-9)).ceil() - 1.0).max(0.0) } else { (x * (1.0 + 1e-9)).floor() };
+    (last < MAX_FRAMES as f64).then(|| (0..=last as u32).collect())
 }
 
 /// Where each frame is written: an output path with `#` runs in its file name.
@@ -143,6 +184,9 @@ impl OutputPattern {
 pub struct SequenceOptions {
     /// Frames per second: frame `n` is at `n / fps` seconds.
     pub fps: f64,
+    /// Play the clip in a loop: frame `n` is at `(n / fps) mod duration` (`Some(duration)`, a
+    /// positive duration); `None`: times past the clip's end hold its last pose.
+    pub loop_duration: Option<f64>,
     /// Leave frames that already exist on disk alone.
     pub skip_existing: bool,
     /// Exposure and tone map of every frame.
@@ -291,14 +335,18 @@ pub fn render_sequence(
     summary
 }
 
-/// Frame `frame`'s time in seconds at `fps`.
-pub fn frame_time(frame: u32, fps: f64) -> f64 {
-    frame as f64 / fps
+/// Frame `frame`'s time in seconds at `fps`, wrapped into `[0, duration)` when looping.
+pub fn frame_time(frame: u32, fps: f64, loop_duration: Option<f64>) -> f64 {
+    let t = frame as f64 / fps;
+    match loop_duration {
+        Some(d) if d > 0.0 => t.rem_euclid(d),
+        _ => t,
+    }
 }
 
 fn render_one(seq: &mut Sequence<'_>, frame: u32, path: PathBuf, options: &SequenceOptions) -> Result<FrameReport, String> {
     let start = Instant::now();
-    let time = frame_time(frame, options.fps);
+    let time = frame_time(frame, options.fps, options.loop_duration);
     let (out, stats) = render_animated_frame(
         seq.world,
         seq.animations,

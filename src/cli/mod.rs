@@ -10,10 +10,12 @@ use raylit_systems::BuildPreset;
 mod accuracy;
 mod bake;
 mod info;
+mod interrupt;
 mod profile;
 mod profile_rays;
 mod progress;
 mod render;
+mod summary;
 
 #[derive(Parser, Debug)]
 #[command(name = "raylit", version, about = "A data-oriented CPU ray tracer for glTF scenes (Phong lighting, shadow rays).")]
@@ -112,11 +114,26 @@ pub struct RenderArgs {
     #[arg(long)]
     pub stats: bool,
     /// Render an animation as numbered frames: `START..END` (inclusive), single frames and ranges
-    /// separated by commas (`1,5,10..20`). Frame N is at N / fps seconds. `-o` becomes a pattern: each
+    /// separated by commas (`1,5,10..20`), or `clip` (also `all`): every frame of the chosen
+    /// animation, 0 to its duration. Frame N is at N / fps seconds. `-o` becomes a pattern: each
     /// run of `#` is the zero-padded frame number (`out/frame_####.png`); without `#`, `_####` is
     /// added before the extension.
     #[arg(long, value_name = "LIST")]
     pub frames: Option<String>,
+    /// With --frames: render only the I-th (from 0) of N contiguous, nearly equal chunks of the frame
+    /// list. `auto/N` reads I from the array scheduler's variable: SLURM_ARRAY_TASK_ID,
+    /// JOB_COMPLETION_INDEX (Kubernetes), AWS_BATCH_JOB_ARRAY_INDEX, SGE_TASK_ID (minus 1) or
+    /// PBS_ARRAY_INDEX, the first that is set.
+    #[arg(long, value_name = "I/N|auto/N", requires = "frames")]
+    pub shard: Option<String>,
+    /// With --frames: play the animation in a loop (frame time modulo the clip's duration) instead
+    /// of holding its last pose past the end.
+    #[arg(long = "loop", requires = "frames")]
+    pub looped: bool,
+    /// Write a JSON summary here when the process ends: frames written, skipped, failed (with
+    /// reasons) and not rendered, seconds per frame, peak memory, the exit code (docs/cli.md).
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
     /// With --frames: take every Nth frame of each range.
     #[arg(long, value_name = "N", default_value_t = 1, requires = "frames")]
     pub step: u32,

@@ -104,6 +104,20 @@ impl FrameProgress {
         Self { bar, rendered, json: !std::io::stdout().is_terminal(), stats }
     }
 
+    /// Reports the start of the run: a `started` JSON line (when stdout is not a terminal) with the
+    /// frames to render, the shard, the frame rate and whether the clip loops.
+    pub fn started(&self, frames: &[u32], shard: Option<raylit::shard::Shard>, fps: f64, looped: bool) {
+        if self.json {
+            let line = serde_json::json!({
+                "status": "started", "frames": frames.len(), "first": frames.first(), "last": frames.last(),
+                "shard": shard.map(|s| s.to_string()), "fps": fps, "loop": looped, "pid": std::process::id(),
+            });
+            let mut out = std::io::stdout().lock();
+            let _ = writeln!(out, "{line}");
+            let _ = out.flush();
+        }
+    }
+
     /// Reports one finished (written, skipped or failed) frame.
     pub fn frame(&mut self, outcome: &FrameOutcome) {
         let line = match outcome {

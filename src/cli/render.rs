@@ -1,13 +1,12 @@
 //! `raylit render`: load, render, write.
 
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use raylit::animation::{render_animated_frame, AnimationSet};
 use raylit::import::{load_animations, LoadOptions};
-use raylit::sequence::{parse_frames, render_sequence, OutputPattern, Sequence, SequenceOptions};
-use signal_hook::consts::{SIGINT, SIGTERM};
+use raylit::sequence::{clip_frames, parse_frames, render_sequence, OutputPattern, Sequence, SequenceOptions};
+use raylit::shard::Shard;
 use raylit::output::exposure::LogAverage;
 use raylit::output::tonemap::ToneMap;
 use raylit::output::{write_film_with, ImageFormat, ViewSettings};
@@ -16,10 +15,28 @@ use raylit::glam::Vec3;
 use raylit::import::{LoadedScene, DEFAULT_LIGHT_NAME};
 use raylit::{BvhCache, Falloff, Name, PointLight, RenderSettings, Transform};
 
+use super::interrupt::Interrupt;
 use super::progress::FrameProgress;
+use super::summary::Summary;
 use super::{with_threads, CliError, FalloffArg, RenderArgs};
 
 pub fn run(args: RenderArgs) -> Result<(), CliError> {
+    // Installed first, so that a signal while the scene loads also ends the process cleanly.
+    let interrupt = Interrupt::install()?;
+    let mut summary = None;
+    let result = run_with(&args, &interrupt, &mut summary);
+    // The summary says how the process ends, failures included.
+    if let (Some(path), Some(s)) = (&args.summary, summary) {
+        let code = result.as_ref().err().map_or(0, |e| e.code);
+        let by = interrupt.received().filter(|&(_, c)| c == code).map(|(name, _)| name);
+        if let Err(e) = s.write(path, code, by) {
+            eprintln!("raylit: could not write the summary: {e}");
+        }
+    }
+    result
+}
+
+fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summary>) -> Result<(), CliError> {
     if args.width == 0 || args.height == 0 {
         return Err(CliError::usage("--width and --height must be at least 1"));
     }
@@ -35,14 +52,27 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
     if !(args.refit_rebuild_ratio >= 0.0) {
         return Err(CliError::usage("--refit-rebuild-ratio must be 0 or more (inf: never rebuild)"));
     }
+    // Frame lists and the output are checked before anything is loaded (`clip` needs the scene).
+    let whole_clip = args.frames.as_deref().is_some_and(|f| matches!(f.trim(), "clip" | "all"));
+    let listed = match &args.frames {
+        Some(spec) if !whole_clip => Some(parse_frames(spec, args.step).map_err(CliError::usage)?),
+        _ => None,
+    };
+    let shard = match &args.shard {
+        Some(spec) => Some(Shard::parse(spec, |v| std::env::var(v).ok()).map_err(CliError::usage)?),
+        None => None,
+    };
+    let pattern = OutputPattern::new(&args.output);
+    let first_output = if args.frames.is_some() { pattern.path(listed.as_ref().map_or(0, |f| f[0])) } else { args.output.clone() };
+    check_output(&first_output)?;
     let tone_map = ToneMap::from(args.tonemap);
     if tone_map != ToneMap::Clamp && matches!(ImageFormat::from_path(&args.output), Some(ImageFormat::Exr | ImageFormat::Hdr)) {
         eprintln!("raylit: warning: --tonemap {} has no effect on {}: EXR and HDR stay linear", tone_map.name(), args.output.display());
     }
-    let frames = match &args.frames {
-        Some(spec) => Some(parse_frames(spec, args.step).map_err(CliError::usage)?),
-        None => None,
-    };
+    if args.frames.is_none() {
+        *summary = Some(Summary::new(None, None));
+    }
+
     let t_load = Instant::now();
     let options = LoadOptions { scene: args.scene.scene_index };
     let path = args.scene.scene.as_deref();
@@ -55,6 +85,7 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
         eprintln!("raylit: warning: {w}");
     }
     let clip = animations.choose(args.animation.as_deref()).map_err(CliError::usage)?;
+    let duration = clip.map(|c| animations.clips[c].duration as f64);
     let load_time = t_load.elapsed();
     add_lights(&mut scene, &args.lights)?;
     let camera = match &args.camera {
@@ -74,13 +105,68 @@ pub fn run(args: RenderArgs) -> Result<(), CliError> {
         refit_rebuild_ratio: args.refit_rebuild_ratio,
         ..Default::default()
     };
-    match frames {
-        Some(frames) => sequence(&args, &mut scene, &animations, clip, &settings, &frames),
-        None => single(&args, &mut scene, &animations, clip, &settings, load_time),
+    if args.frames.is_none() {
+        return single(args, &mut scene, &animations, clip, &settings, load_time, interrupt, summary);
     }
+    let all = match listed {
+        Some(frames) => frames,
+        None => {
+            let d = duration.ok_or_else(|| CliError::usage("--frames clip: the scene has no animation"))?;
+            let frames = clip_frames(d, args.fps, args.looped)
+                .ok_or_else(|| CliError::usage(format!("--frames clip: the clip is longer than {} frames at {} fps", raylit::sequence::MAX_FRAMES, args.fps)))?;
+            frames.into_iter().step_by(args.step.max(1) as usize).collect()
+        }
+    };
+    let loop_duration = match (args.looped, duration) {
+        (true, Some(d)) if d > 0.0 => Some(d),
+        (true, _) => {
+            eprintln!("raylit: warning: --loop: the scene has no animation of positive duration; nothing is looped");
+            None
+        }
+        _ => None,
+    };
+    if let (Some(d), None, Some(c)) = (duration, loop_duration, clip) {
+        let past = all.iter().filter(|&&f| f as f64 / args.fps > d * (1.0 + 1e-9)).count();
+        if past > 0 {
+            let last = clip_frames(d, args.fps, false).and_then(|f| f.last().copied()).unwrap_or(0);
+            eprintln!(
+                "raylit: warning: {past} of the {} frames are past the end of animation '{}' ({d:.3} s: frames 0..{last} at {} fps) and repeat its last pose; --loop plays it again instead",
+                all.len(),
+                animations.clips[c].name,
+                args.fps
+            );
+        }
+    }
+    let frames = match shard {
+        Some(s) => s.frames(&all).to_vec(),
+        None => all,
+    };
+    *summary = Some(Summary::new(shard, Some(frames.clone())));
+    if frames.is_empty() {
+        println!("shard {}: no frames (the list has fewer frames than shards)", shard.map(|s| s.to_string()).unwrap_or_default());
+        return Ok(());
+    }
+    let job = Job { frames: &frames, shard, loop_duration, pattern: &pattern };
+    let summary = summary.as_mut().expect("set above");
+    sequence(args, &mut scene, &animations, clip, &settings, &job, interrupt, summary)
+}
+
+/// The output's format must be known and its folder writable (created when missing): checked
+/// before the scene is loaded, so that a typo costs nothing.
+fn check_output(path: &Path) -> Result<(), CliError> {
+    if ImageFormat::from_path(path).is_none() {
+        return Err(CliError::usage(format!("{}: unknown image format (use .png, .exr or .hdr)", path.display())));
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| CliError::usage(format!("{}: cannot create the output folder: {e}", dir.display())))?;
+    let probe = dir.join(format!(".raylit-probe.{}.tmp", std::process::id()));
+    std::fs::File::create(&probe).map_err(|e| CliError::usage(format!("{}: cannot write to the output folder: {e}", dir.display())))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// One image at t = 0 (the first frame of the chosen animation, the rest pose when there is none).
+#[allow(clippy::too_many_arguments)]
 fn single(
     args: &RenderArgs,
     scene: &mut LoadedScene,
@@ -88,6 +174,8 @@ fn single(
     clip: Option<usize>,
     settings: &RenderSettings,
     load_time: Duration,
+    interrupt: &Interrupt,
+    summary: &mut Option<Summary>,
 ) -> Result<(), CliError> {
     let t_render = Instant::now();
     let (frame, anim) = with_threads(args.threads, || {
@@ -95,10 +183,16 @@ fn single(
     })?
     .map_err(CliError::failure)?;
     let render_time = t_render.elapsed();
+    if let Some((name, code)) = interrupt.received() {
+        return Err(CliError { message: format!("interrupted by {name}: {} not written", args.output.display()), code });
+    }
     let auto = args.auto_exposure.then(|| LogAverage::of(&frame).auto_ev());
     let t_out = Instant::now();
     write_film_with(&frame.film, &args.output, &view(args, auto)).map_err(CliError::failure)?;
     let out_time = t_out.elapsed();
+    if let Some(s) = summary.as_mut() {
+        s.image((render_time + out_time).as_secs_f64());
+    }
     if args.stats {
         let s = &frame.stats;
         eprintln!("load {:.1} ms | animation {:.1} ms | skin/morph {:.1} ms | bvh build {:.1} ms | render {:.1} ms wall (thread time: ray gen {:.1}, primary {:.1}, shading {:.1}, shadow {:.1} ms) | output {:.1} ms",
@@ -129,25 +223,27 @@ fn view(args: &RenderArgs, auto_ev: Option<f32>) -> ViewSettings {
     ViewSettings { exposure_ev, tone_map: args.tonemap.into() }
 }
 
-/// Numbered frames; exit status 1 when a frame failed or the run was interrupted.
+/// What a sequence run renders: its frames (this shard's), where, and how time runs.
+struct Job<'a> {
+    frames: &'a [u32],
+    shard: Option<Shard>,
+    loop_duration: Option<f64>,
+    pattern: &'a OutputPattern,
+}
+
+/// Numbered frames. Exit status 1 when a frame failed, 128 + the signal when interrupted.
+#[allow(clippy::too_many_arguments)]
 fn sequence(
     args: &RenderArgs,
     scene: &mut LoadedScene,
     animations: &AnimationSet,
     clip: Option<usize>,
     settings: &RenderSettings,
-    frames: &[u32],
+    job: &Job<'_>,
+    interrupt: &Interrupt,
+    summary: &mut Summary,
 ) -> Result<(), CliError> {
-    // SIGINT / SIGTERM raise `stop`: the frame in flight finishes and is written, then the run ends.
-    // A second signal while `stop` is raised exits at once (any frame being written is either whole
-    // or not there: writes are atomic).
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in [SIGINT, SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(signal, 1, stop.clone())
-            .and_then(|_| signal_hook::flag::register(signal, stop.clone()))
-            .map_err(|e| CliError::failure(format!("could not install the signal handler: {e}")))?;
-    }
-    let pattern = OutputPattern::new(&args.output);
+    let frames = job.frames;
     let mut cache = BvhCache::default();
     let auto = if args.auto_exposure {
         let metered = with_threads(args.threads, || {
@@ -157,29 +253,32 @@ fn sequence(
     } else {
         None
     };
-    let options = SequenceOptions { fps: args.fps, skip_existing: args.skip_existing, view: view(args, auto) };
+    let options = SequenceOptions { fps: args.fps, loop_duration: job.loop_duration, skip_existing: args.skip_existing, view: view(args, auto) };
     let mut progress = FrameProgress::new(frames.len(), args.stats);
-    let summary = with_threads(args.threads, || {
+    progress.started(frames, job.shard, args.fps, job.loop_duration.is_some());
+    let outcome = with_threads(args.threads, || {
         let mut seq = Sequence { world: &mut scene.world, animations, clip, cache: &mut cache, settings };
-        render_sequence(&mut seq, frames, &pattern, &options, &stop, |outcome| progress.frame(outcome))
+        render_sequence(&mut seq, frames, job.pattern, &options, &interrupt.stop, |outcome| {
+            progress.frame(outcome);
+            summary.frame(outcome);
+        })
     })?;
     progress.finish();
-    if summary.complete() {
+    summary.not_rendered = outcome.not_rendered.clone();
+    if let Some((name, code)) = interrupt.received() {
+        let list: Vec<String> = outcome.not_rendered.iter().map(u32::to_string).collect();
+        let mut message = format!("interrupted by {name}: {} of {} frames not rendered ({})", list.len(), frames.len(), list.join(","));
+        if !outcome.failed.is_empty() {
+            message += &format!("; {} failed", outcome.failed.len());
+        }
+        return Err(CliError { message, code });
+    }
+    if outcome.complete() {
         return Ok(());
     }
-    let mut message = String::new();
-    if !summary.failed.is_empty() {
-        message += &format!("{} of {} frames failed:", summary.failed.len(), frames.len());
-        for (frame, path, error) in &summary.failed {
-            message += &format!("\n  frame {frame} ({}): {error}", path.display());
-        }
-    }
-    if !summary.not_rendered.is_empty() {
-        if !message.is_empty() {
-            message += "\n";
-        }
-        let list: Vec<String> = summary.not_rendered.iter().map(u32::to_string).collect();
-        message += &format!("interrupted: {} frames not rendered ({})", list.len(), list.join(","));
+    let mut message = format!("{} of {} frames failed:", outcome.failed.len(), frames.len());
+    for (frame, path, error) in &outcome.failed {
+        message += &format!("\n  frame {frame} ({}): {error}", path.display());
     }
     Err(CliError::failure(message))
 }

@@ -6,3 +6,4 @@ mod clips;
 mod refit_quality;
 mod refit_ratio;
 mod sequence;
+mod shards;

@@ -102,14 +102,16 @@ fn a_split_run_writes_the_same_bytes_as_one_process() {
     }
     // The animation moves: not every frame is the same picture.
     assert!(w.windows(2).any(|p| p[0].1 != p[1].1));
-    // One JSON line per frame on stdout (not a terminal here).
+    // A `started` line, then one JSON line per frame on stdout (not a terminal here).
     let stdout = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), 12);
-    assert_eq!(lines[3]["frame"], 3);
-    assert_eq!(lines[3]["status"], "written");
-    assert!(lines[3]["rays"].as_u64().unwrap() > 0);
-    assert!(lines[3]["file"].as_str().unwrap().ends_with("frame_0003.png"));
+    assert_eq!(lines.len(), 13);
+    assert_eq!((lines[0]["status"].as_str(), lines[0]["frames"].as_u64()), (Some("started"), Some(12)));
+    let frame3 = &lines[4];
+    assert_eq!(frame3["frame"], 3);
+    assert_eq!(frame3["status"], "written");
+    assert!(frame3["rays"].as_u64().unwrap() > 0);
+    assert!(frame3["file"].as_str().unwrap().ends_with("frame_0003.png"));
 }
 
 #[test]
@@ -142,7 +144,11 @@ fn an_interrupted_run_resumed_with_skip_existing_matches_an_uninterrupted_one() 
         .spawn()
         .unwrap();
     let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    // The `started` line, then the first frame's.
     let mut first = String::new();
+    stdout.read_line(&mut first).unwrap();
+    assert!(first.contains("\"started\""), "{first}");
+    first.clear();
     stdout.read_line(&mut first).unwrap();
     assert!(first.contains("\"written\""), "{first}");
     // SIGTERM after the first frame: the frame in flight finishes, then the run stops.
@@ -152,8 +158,8 @@ fn an_interrupted_run_resumed_with_skip_existing_matches_an_uninterrupted_one() 
     std::io::Read::read_to_string(&mut stdout, &mut rest).unwrap();
     let mut stderr = String::new();
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
-    assert_eq!(status.code(), Some(1), "stderr: {stderr}");
-    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert_eq!(status.code(), Some(143), "128 + SIGTERM; stderr: {stderr}");
+    assert!(stderr.contains("interrupted by SIGTERM"), "{stderr}");
     let partial = contents(&dir);
     assert!(
         !partial.is_empty() && partial.len() < 48,
