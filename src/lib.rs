@@ -19,6 +19,7 @@ pub mod animation;
 pub mod import;
 pub mod info;
 pub mod output;
+pub mod pose;
 pub mod profile;
 pub mod scene;
 pub mod sequence;

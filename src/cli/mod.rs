@@ -13,6 +13,7 @@ mod info;
 mod interrupt;
 mod profile;
 mod profile_rays;
+mod pose;
 mod progress;
 mod render;
 mod summary;
@@ -39,6 +40,9 @@ pub enum Command {
     Accuracy(AccuracyArgs),
     /// Bake direct light and shadows into lightmaps (EXR) or vertex colours.
     Bake(BakeArgs),
+    /// Write the scene as raylit renders it at one time (animation, skins and morph targets applied)
+    /// as a static glTF binary, for any viewer or tool to compare with.
+    Pose(PoseArgs),
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -362,6 +366,33 @@ pub struct BakeArgs {
 pub struct InfoArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
+    /// Print machine-readable JSON (docs/cli.md lists the keys).
+    #[arg(long)]
+    pub json: bool,
+    /// With --json: frame counts of the animations at this frame rate.
+    #[arg(long, value_name = "F", default_value_t = 24.0, requires = "json")]
+    pub fps: f64,
+    /// With --json: also the world-space bounds of every mesh instance at T seconds of the animation.
+    #[arg(long, value_name = "T", requires = "json", allow_hyphen_values = true)]
+    pub time: Option<f32>,
+    /// With --time: the animation played, by name or index; default: the first.
+    #[arg(long, value_name = "NAME|INDEX", requires = "time")]
+    pub animation: Option<String>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct PoseArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Seconds into the animation (clamped to the clip as a render is).
+    #[arg(long, value_name = "T", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub time: f32,
+    /// The animation played, by name or index; default: the first.
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub animation: Option<String>,
+    /// Output file (.glb).
+    #[arg(short = 'o', long = "output", default_value = "posed.glb")]
+    pub output: PathBuf,
 }
 
 impl From<FalloffArg> for raylit::Falloff {
@@ -462,6 +493,7 @@ pub fn main() -> ExitCode {
         Some(Command::ProfileRays(a)) => profile_rays::run(a),
         Some(Command::Accuracy(a)) => accuracy::run(a),
         Some(Command::Bake(a)) => bake::run(a),
+        Some(Command::Pose(a)) => pose::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

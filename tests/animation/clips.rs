@@ -24,9 +24,9 @@ fn load(relative: &str) -> (LoadedScene, AnimationSet) {
 // ---------------------------------------------------------------------------------------------------
 // The reference: the file read with the gltf crate, sampled and composed in f64.
 
-struct Reference {
-    doc: gltf::Document,
-    buffers: Vec<gltf::buffer::Data>,
+pub(crate) struct Reference {
+    pub(crate) doc: gltf::Document,
+    pub(crate) buffers: Vec<gltf::buffer::Data>,
     parents: Vec<Option<usize>>,
 }
 
@@ -37,17 +37,17 @@ enum Mode {
     Cubic,
 }
 
-struct RefChannel {
+pub(crate) struct RefChannel {
     node: usize,
     property: gltf::animation::Property,
     mode: Mode,
-    times: Vec<f64>,
+    pub(crate) times: Vec<f64>,
     /// One element (width floats) per output entry (3 per key for cubic).
     outputs: Vec<Vec<f64>>,
 }
 
 impl Reference {
-    fn new(relative: &str) -> Self {
+    pub(crate) fn new(relative: &str) -> Self {
         let (doc, buffers, _) = gltf::import(asset(relative)).unwrap();
         let mut parents = vec![None; doc.nodes().len()];
         for n in doc.nodes() {
@@ -58,7 +58,7 @@ impl Reference {
         Self { doc, buffers, parents }
     }
 
-    fn channels(&self, animation: usize) -> Vec<RefChannel> {
+    pub(crate) fn channels(&self, animation: usize) -> Vec<RefChannel> {
         let anim = self.doc.animations().nth(animation).unwrap();
         anim.channels()
             .map(|ch| {
@@ -129,7 +129,7 @@ impl Reference {
         DMat4::from_scale_rotation_translation(sc, rot, tr)
     }
 
-    fn world(&self, channels: &[RefChannel], node: usize, t: f64) -> DMat4 {
+    pub(crate) fn world(&self, channels: &[RefChannel], node: usize, t: f64) -> DMat4 {
         let mut m = self.local(channels, node, t);
         let mut cur = self.parents[node];
         while let Some(p) = cur {
@@ -139,7 +139,7 @@ impl Reference {
         m
     }
 
-    fn weights(&self, channels: &[RefChannel], node: usize, t: f64) -> Vec<f64> {
+    pub(crate) fn weights(&self, channels: &[RefChannel], node: usize, t: f64) -> Vec<f64> {
         let n = self.doc.nodes().nth(node).unwrap();
         let mesh = n.mesh().unwrap();
         let count = mesh.primitives().next().unwrap().morph_targets().len();

@@ -3,6 +3,7 @@
 //! (`refit_quality`) and what the refit-rebuild ratio trades (`refit_ratio`). One test binary: `cargo test --test animation [NAME]`.
 
 mod clips;
+mod pose;
 mod refit_quality;
 mod refit_ratio;
 mod sequence;

@@ -322,3 +322,43 @@ fn accuracy_sequence_times_the_refit_ratios_and_render_checks_its_ratio() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--refit-rebuild-ratio"), "{}", stderr(&o));
 }
+
+#[test]
+fn info_json_and_pose_give_submit_scripts_and_viewers_what_they_need() {
+    let fox = asset("Fox/Fox.gltf");
+    let o = raylit(&["info", &fox, "--json", "--fps", "30"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let anims = j["animations"].as_array().unwrap();
+    assert_eq!(anims.len(), 3);
+    assert_eq!(anims[2]["name"], "Run");
+    // Run lasts 1.1583 s: frames 0..34 at 30 fps (34 / 30 = 1.133 s), 35 as a loop.
+    assert_eq!((anims[2]["frames"].as_u64(), anims[2]["loop_frames"].as_u64()), (Some(35), Some(35)));
+    assert_eq!(j["scene_triangles"], 576);
+    assert!(j.get("instances").is_none(), "bounds per instance only with --time");
+    // Instance bounds at a time differ from the rest pose's.
+    let at = |t: &str| -> serde_json::Value {
+        let o = raylit(&["info", &fox, "--json", "--time", t, "--animation", "Run"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (at("0"), at("0.5"));
+    assert_eq!(a["instances"].as_array().unwrap().len(), 1);
+    assert_ne!(a["instances"][0]["max"], b["instances"][0]["max"], "the fox moves");
+    // pose: a GLB that raylit itself loads back, with the posed bounds.
+    let dir = temp_dir("pose");
+    let glb = dir.join("fox.glb");
+    let o = raylit(&["pose", &fox, "--animation", "Run", "--time", "0.5", "-o", glb.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = raylit(&["info", glb.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["scene_triangles"], 576);
+    assert!(p["animations"].as_array().unwrap().is_empty());
+    for k in 0..3 {
+        let (got, want) = (p["bounds"]["min"][k].as_f64().unwrap(), b["instances"][0]["min"][k].as_f64().unwrap());
+        assert!((got - want).abs() <= 1e-4 * want.abs().max(1.0), "axis {k}: {got} vs {want}");
+    }
+    let o = raylit(&["pose", &fox, "-o", dir.join("fox.gltf").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "a .gltf name is a usage error");
+}
