@@ -54,7 +54,7 @@ pub fn instance_bounds(world: &World) -> Vec<(String, Option<SourcePrimitive>, D
 
 /// Appends `bytes` to `bin` (4-byte aligned) as a buffer view; returns its index.
 fn view(bin: &mut Vec<u8>, views: &mut Vec<Value>, bytes: &[u8], target: u32) -> usize {
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len(), "target": target}));
@@ -224,7 +224,7 @@ pub fn posed_glb(world: &World) -> Vec<u8> {
         node["extensions"] = json!({"KHR_lights_punctual": {"light": lights.len() - 1}});
         nodes.push(node);
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let mut doc = json!({
@@ -256,7 +256,7 @@ pub fn posed_glb(world: &World) -> Vec<u8> {
 /// A GLB container: header, JSON chunk (space-padded), BIN chunk (glTF 2.0 §4.4).
 fn glb(doc: &Value, bin: &[u8]) -> Vec<u8> {
     let mut json = serde_json::to_vec(doc).expect("a Value always serialises");
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let total = 12 + 8 + json.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
