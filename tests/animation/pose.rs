@@ -20,7 +20,10 @@ fn asset(relative: &str) -> PathBuf {
 /// World-space positions and triangle indices of every triangle-list primitive of the file's scene
 /// at `t`, evaluated in f64: morph targets blended by the node's weights, then skinned (Σ w·joint
 /// world·inverse bind) or placed by the node's world matrix. Keyed by (node, primitive).
-fn reference_posed(r: &Reference, channels: &[RefChannel], t: f64) -> Vec<((usize, usize), Vec<DVec3>, Vec<u32>)> {
+/// (node, primitive), world-space positions, triangle indices.
+type Posed = ((usize, usize), Vec<DVec3>, Vec<u32>);
+
+fn reference_posed(r: &Reference, channels: &[RefChannel], t: f64) -> Vec<Posed> {
     let get = |b: gltf::Buffer| Some(&r.buffers[b.index()].0[..]);
     let scene = r.doc.default_scene().or(r.doc.scenes().next()).unwrap();
     let mut stack: Vec<gltf::Node> = scene.nodes().collect();
