@@ -18,8 +18,13 @@ mod progress;
 mod render;
 mod summary;
 
+/// The exit statuses, printed under `--help` (docs/cli.md has the full table).
+const EXIT_STATUS: &str = "Exit status: 0 success (render --frames: every frame of the shard on disk); 1 failure (a frame \
+failed, a scene could not be read, a cross-check failed; the message names the file); 2 usage error (before loading \
+where possible); 130 / 143 render interrupted by SIGINT / SIGTERM (the frame in flight finished, nothing partial left).";
+
 #[derive(Parser, Debug)]
-#[command(name = "raylit", version, about = "A data-oriented CPU ray tracer for glTF scenes (Phong lighting, shadow rays).")]
+#[command(name = "raylit", version, about = "A data-oriented CPU ray tracer for glTF scenes (Phong lighting, shadow rays).", after_help = EXIT_STATUS)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -28,6 +33,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Render a glTF scene (or the built-in default scene) to an image.
+    #[command(after_help = EXIT_STATUS)]
     Render(RenderArgs),
     /// Describe a glTF scene: meshes, triangles, materials, lights, cameras, animations, bounds.
     Info(InfoArgs),
