@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use raylit::import::{load_animations, LoadOptions};
+use raylit::import::load_animations;
 use raylit::output::atomic::Staged;
 use raylit::profile::accuracy::{accuracy_report, AccuracyOptions, Budget, TimingOptions};
 use raylit::profile::refit::{refit_report, RefitOptions};
@@ -36,7 +36,7 @@ pub fn run(args: AccuracyArgs) -> Result<(), CliError> {
             return Err(CliError::usage("--sequence-frames must be at least 2, --fps positive and every --refit-ratios value 0 or more"));
         }
     }
-    let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
+    let mut scene = load_scene(args.scene.scene.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
     let settings = RenderSettings { width: args.width, height: args.height, camera, falloff: args.falloff.into(), ..Default::default() };
     let timing = TimingOptions {

@@ -3,7 +3,6 @@
 use std::ops::ControlFlow;
 
 use raylit::bake::{bake_to_dir_with_progress, AmbientOcclusion, BakeKind, BakeMode, BakeSettings, Resolution, WriteOptions};
-use raylit::import::LoadOptions;
 use raylit::scene::load_scene;
 
 use super::{progress, BakeArgs, BakeKindArg, CliError};
@@ -17,7 +16,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         (None, None) => Resolution::Fixed(256),
     };
     let scene_path = args.scene.scene.clone();
-    let scene = load_scene(scene_path.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
+    let scene = load_scene(scene_path.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     for w in scene.report.extension_warnings() {
         eprintln!("warning: {w}");
     }

@@ -1,6 +1,6 @@
 //! `raylit info`: what a scene contains, as text or (`--json`) as data for submit scripts.
 
-use raylit::import::{load_animations, LoadOptions};
+use raylit::import::load_animations;
 use raylit::scene::{load_scene, DEFAULT_SCENE_NAME};
 use raylit::sequence::clip_frames;
 use serde_json::json;
@@ -14,7 +14,7 @@ pub fn run(args: InfoArgs) -> Result<(), CliError> {
     if args.time.is_some_and(|t| !t.is_finite()) {
         return Err(CliError::usage("--time must be a number of seconds"));
     }
-    let options = LoadOptions { scene: args.scene.scene_index };
+    let options = args.scene.load_options();
     let mut scene = load_scene(args.scene.scene.as_deref(), &options).map_err(CliError::failure)?;
     let name = args.scene.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| DEFAULT_SCENE_NAME.to_string());
     if !args.json {

@@ -88,6 +88,16 @@ pub struct SceneArgs {
     /// Which glTF scene to load (default: the file's default scene).
     #[arg(long = "scene", value_name = "N")]
     pub scene_index: Option<usize>,
+    /// Let the scene's buffer and image URIs read files in DIR too (repeatable). By default only
+    /// files inside the scene's own folder are read (docs/cli.md, "Which files a scene may read").
+    #[arg(long = "allow-path", value_name = "DIR")]
+    pub allow_paths: Vec<PathBuf>,
+}
+
+impl SceneArgs {
+    pub fn load_options(&self) -> raylit::import::LoadOptions {
+        raylit::import::LoadOptions { scene: self.scene_index, allow_paths: self.allow_paths.clone() }
+    }
 }
 
 #[derive(Args, Debug, Clone)]

@@ -1,6 +1,6 @@
 //! `raylit pose`: the scene at one time as a static GLB.
 
-use raylit::import::{load_animations, LoadOptions};
+use raylit::import::load_animations;
 use raylit::pose::{pose_world, posed_glb};
 use raylit::scene::load_scene;
 
@@ -14,7 +14,7 @@ pub fn run(args: PoseArgs) -> Result<(), CliError> {
     if !glb {
         return Err(CliError::usage(format!("{}: the posed scene is written as a glTF binary: use a .glb name", args.output.display())));
     }
-    let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
+    let mut scene = load_scene(args.scene.scene.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     let animations = load_animations(&mut scene).map_err(CliError::failure)?;
     for w in &animations.warnings {
         eprintln!("raylit: warning: {w}");

@@ -1,7 +1,6 @@
 //! `raylit profile`: the same frame traced one ray at a time and in SIMD packets, with the figures that
 //! explain the difference.
 
-use raylit::import::LoadOptions;
 use raylit::profile::{profile_frame, ProfileOptions};
 use raylit::scene::load_scene;
 use raylit::RenderSettings;
@@ -13,7 +12,7 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--width and --height must be at least 1"));
     }
     let (isa, tuning, build_preset) = args.tracer.parse()?;
-    let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
+    let mut scene = load_scene(args.scene.scene.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
     let settings = RenderSettings {
         width: args.width,

@@ -1,7 +1,6 @@
 //! `raylit profile-rays`: another tracer's rays traced one at a time and in SIMD packets, with the
 //! answers compared.
 
-use raylit::import::LoadOptions;
 use raylit::profile::ProfileOptions;
 use raylit::profile::rays::{profile_rays, ProfileRaysError, Query, SlotOrder};
 use raylit::profile::ray_file::{read_hits, read_rays};
@@ -16,7 +15,7 @@ pub fn run(args: ProfileRaysArgs) -> Result<(), CliError> {
     })?;
     let rays = read_rays(&args.rays).map_err(CliError::failure)?;
     let reference = args.hits.as_deref().map(read_hits).transpose().map_err(CliError::failure)?;
-    let mut scene = load_scene(args.scene.scene.as_deref(), &LoadOptions { scene: args.scene.scene_index }).map_err(CliError::failure)?;
+    let mut scene = load_scene(args.scene.scene.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     let query = if args.occlusion { Query::Occlusion } else { Query::Closest };
     let options = ProfileOptions { threads: args.tracer.threads, repeat: args.tracer.repeat, tuning, isa };
     let hits_name = || args.hits.as_deref().map(|p| p.display().to_string()).unwrap_or_default();

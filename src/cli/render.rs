@@ -4,7 +4,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use raylit::animation::{render_animated_frame, AnimationSet};
-use raylit::import::{load_animations, LoadOptions};
+use raylit::import::load_animations;
 use raylit::sequence::{clip_frames, parse_frames, render_sequence, OutputPattern, Sequence, SequenceOptions};
 use raylit::shard::Shard;
 use raylit::output::exposure::LogAverage;
@@ -74,7 +74,7 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
     }
 
     let t_load = Instant::now();
-    let options = LoadOptions { scene: args.scene.scene_index };
+    let options = args.scene.load_options();
     let path = args.scene.scene.as_deref();
     let mut scene = load_scene(path, &options).map_err(CliError::failure)?;
     for w in scene.report.extension_warnings() {

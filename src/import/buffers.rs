@@ -70,11 +70,10 @@ enum Filter {
 /// where views were decoded) with the buffer data, one entry per buffer.
 pub(crate) fn load(
     document: gltf::Document,
-    base_dir: Option<&std::path::Path>,
+    files: &super::files::FilePolicy,
     blob: Option<Vec<u8>>,
     file: &str,
 ) -> Result<(gltf::Document, Vec<Data>), ImportError> {
-    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let invalid = |view: usize, problem: String| ImportError::Meshopt { file: file.to_string(), view, problem };
     let mut compressed = Vec::with_capacity(document.views().len());
     for view in document.views() {
@@ -86,7 +85,8 @@ pub(crate) fn load(
         });
     }
     if compressed.iter().all(Option::is_none) {
-        let buffers = gltf::import_buffers(&document, base_dir, blob).map_err(gltf_error)?;
+        let mut blob = blob;
+        let buffers = document.buffers().map(|b| buffer_data(&b, files, &mut blob, file)).collect::<Result<_, _>>()?;
         return Ok((document, buffers));
     }
 
@@ -98,15 +98,7 @@ pub(crate) fn load(
             buffers.push(Data(Vec::new()));
             continue;
         }
-        let data = Data::from_source_and_blob(buffer.source(), base_dir, &mut blob).map_err(gltf_error)?;
-        if data.len() < buffer.length() {
-            return Err(gltf_error(gltf::Error::BufferLength {
-                buffer: buffer.index(),
-                expected: buffer.length(),
-                actual: data.len(),
-            }));
-        }
-        buffers.push(data);
+        buffers.push(buffer_data(&buffer, files, &mut blob, file)?);
     }
 
     let mut root = document.into_json();
@@ -134,6 +126,23 @@ pub(crate) fn load(
     });
     buffers.push(Data(decoded));
     Ok((gltf::Document::from_json_without_validation(root), buffers))
+}
+
+/// The bytes of `buffer`: the GLB's binary chunk, or what its URI names under the file policy;
+/// at least the buffer's declared length, padded to a multiple of 4 as the gltf crate pads.
+fn buffer_data(buffer: &gltf::Buffer<'_>, files: &super::files::FilePolicy, blob: &mut Option<Vec<u8>>, file: &str) -> Result<Data, ImportError> {
+    let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
+    let mut data = match buffer.source() {
+        gltf::buffer::Source::Bin => blob.take().ok_or_else(|| gltf_error(gltf::Error::MissingBlob))?,
+        gltf::buffer::Source::Uri(uri) => files.read(uri, file, &format!("buffer {}", buffer.index()))?,
+    };
+    if data.len() < buffer.length() {
+        return Err(gltf_error(gltf::Error::BufferLength { buffer: buffer.index(), expected: buffer.length(), actual: data.len() }));
+    }
+    while !data.len().is_multiple_of(4) {
+        data.push(0);
+    }
+    Ok(Data(data))
 }
 
 /// Which buffers need not be loaded: placeholders (tagged `fallback`, or without a URI and not the GLB

@@ -52,6 +52,15 @@ pub enum ImportError {
     #[error("{file}: image {image}: {source}")]
     Image { file: String, image: usize, source: Box<dyn std::error::Error + Send + Sync> },
 
+    /// A buffer or image URI that the file-access policy does not let the scene read
+    /// (`import::files`): outside the scene's folder, absolute, remote, or not a regular file.
+    #[error("{file}: {what}: URI '{uri}' is not read: {reason}")]
+    UriRefused { file: String, what: String, uri: String, reason: String },
+
+    /// A buffer or image URI names a file that does not exist.
+    #[error("{file}: {what}: '{path}' (URI '{uri}') does not exist")]
+    MissingFile { file: String, what: String, uri: String, path: String },
+
     /// The file has no scene to load, or the requested scene index does not exist.
     #[error("{file}: {}", match requested {
         Some(i) => format!("scene {i} requested but the file has {available} scene(s)"),
@@ -65,6 +74,8 @@ impl ImportError {
     pub fn file(&self) -> &str {
         match self {
             ImportError::Io { file, .. }
+            | ImportError::UriRefused { file, .. }
+            | ImportError::MissingFile { file, .. }
             | ImportError::Gltf { file, .. }
             | ImportError::Panicked { file, .. }
             | ImportError::UnsupportedVersion { file, .. }

@@ -257,11 +257,7 @@ impl Importer<'_> {
                     .ok_or_else(|| image_error(format!("bufferView {} is out of its buffer", view.index()).into()))?;
                 bytes.to_vec()
             }
-            gltf::image::Source::Uri { uri, .. } => {
-                gltf::buffer::Data::from_source(gltf::buffer::Source::Uri(uri), self.base_dir)
-                    .map_err(|e| image_error(Box::new(e)))?
-                    .0
-            }
+            gltf::image::Source::Uri { uri, .. } => self.files.read(uri, self.file, &format!("image {index}"))?,
         };
         let decoded = image::load_from_memory(&encoded).map_err(|e| image_error(Box::new(e)))?;
         let texture = Arc::new(match space {

@@ -27,6 +27,7 @@ mod animation;
 mod buffers;
 mod document;
 mod error;
+pub mod files;
 mod extensions;
 mod lights;
 mod material;
@@ -39,7 +40,7 @@ pub(crate) mod transform;
 use std::cell::Cell;
 use std::collections::HashMap;
 use std::panic::{self, AssertUnwindSafe};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Once};
 
 use gltf::accessor::{DataType, Dimensions};
@@ -54,11 +55,13 @@ pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMIN
 pub use material::{phong_from_metallic_roughness, texture_transform_matrix, MAX_SHININESS};
 pub use report::{AnimationInfo, CameraInfo, ImportReport, LightCounts};
 
-/// Which scene of the file to load.
+/// Which scene of the file to load, and which files it may read.
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
     /// glTF scene index; `None`: the file's default scene, else its first scene.
     pub scene: Option<usize>,
+    /// Folders besides the scene's own that its URIs may read from (see [`files`]).
+    pub allow_paths: Vec<PathBuf>,
 }
 
 /// An imported scene.
@@ -111,14 +114,16 @@ pub fn load_gltf(path: &Path, options: &LoadOptions) -> Result<LoadedScene, Impo
 }
 
 /// Loads a glTF from memory (a GLB, or a glTF whose buffers are embedded). `base_dir` resolves
-/// relative URIs (`None`: external references are an error); `name` is used in messages.
+/// relative URIs (`None`: external references are an error), under the policy of [`files`];
+/// `name` is used in messages.
 pub fn load_gltf_slice(
     bytes: &[u8],
     base_dir: Option<&Path>,
     name: &str,
     options: &LoadOptions,
 ) -> Result<LoadedScene, ImportError> {
-    match catch_quietly(|| import(bytes, base_dir, name, options)) {
+    let files = files::FilePolicy::new(base_dir, &options.allow_paths);
+    match catch_quietly(|| import(bytes, &files, name, options)) {
         Ok(result) => result,
         Err(message) => Err(ImportError::Panicked { file: name.to_string(), message }),
     }
@@ -155,10 +160,10 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 
 /// Parses the document and loads its buffers (decoding compressed views), the first steps of an
 /// import. Run it inside [`catch_quietly`].
-fn read_document(bytes: &[u8], base_dir: Option<&Path>, file: &str) -> Result<GltfData, ImportError> {
+fn read_document(bytes: &[u8], files: &files::FilePolicy, file: &str) -> Result<GltfData, ImportError> {
     let document::Parsed { document, blob, pointer_channels } = document::parse(bytes, file)?;
     check_version(&document, file)?;
-    let (document, buffers) = buffers::load(document, base_dir, blob, file)?;
+    let (document, buffers) = buffers::load(document, files, blob, file)?;
     check_node_loops(&document, file)?;
     Ok(GltfData { file: file.to_string(), document, buffers, pointer_channels })
 }
@@ -173,11 +178,11 @@ fn animates(report: &ImportReport) -> bool {
 
 fn import(
     bytes: &[u8],
-    base_dir: Option<&Path>,
+    files: &files::FilePolicy,
     file: &str,
     options: &LoadOptions,
 ) -> Result<LoadedScene, ImportError> {
-    let data = read_document(bytes, base_dir, file)?;
+    let data = read_document(bytes, files, file)?;
     let document = &data.document;
     let scene = match options.scene {
         Some(index) => document.scenes().nth(index),
@@ -194,7 +199,7 @@ fn import(
         document,
         formats: quantization::formats(&extensions_used),
         buffers: &data.buffers,
-        base_dir,
+        files,
         report: ImportReport::default(),
         mesh_cache: HashMap::new(),
         material_cache: HashMap::new(),
@@ -284,7 +289,8 @@ pub(crate) struct Importer<'a> {
     /// How POSITION, NORMAL and TEXCOORD_n may be stored (`KHR_mesh_quantization` or not).
     pub(crate) formats: &'static quantization::AttributeFormats,
     pub(crate) buffers: &'a [gltf::buffer::Data],
-    pub(crate) base_dir: Option<&'a Path>,
+    /// What its URIs may read.
+    pub(crate) files: &'a files::FilePolicy,
     pub(crate) report: ImportReport,
     /// (mesh, primitive) → geometry; `None`: skipped.
     pub(crate) mesh_cache: HashMap<(usize, usize), Option<Arc<MeshData>>>,

@@ -20,7 +20,7 @@ fn load(relative: &str) -> LoadedScene {
 }
 
 fn load_with(relative: &str, scene: Option<usize>) -> LoadedScene {
-    match load_gltf(&asset(relative), &LoadOptions { scene }) {
+    match load_gltf(&asset(relative), &LoadOptions { scene, ..Default::default() }) {
         Ok(scene) => scene,
         Err(e) => panic!("{relative} failed to load: {e}"),
     }
@@ -296,7 +296,7 @@ fn multiple_scenes_default_and_explicit() {
     assert_eq!(first.node_entities[1], None);
     let second = load_with("MultipleScenes/MultipleScenes.gltf", Some(1));
     assert_eq!(second.report.scene_triangles, 2);
-    match load_gltf(&asset("MultipleScenes/MultipleScenes.gltf"), &LoadOptions { scene: Some(2) }) {
+    match load_gltf(&asset("MultipleScenes/MultipleScenes.gltf"), &LoadOptions { scene: Some(2), ..Default::default() }) {
         Err(e @ ImportError::NoScene { .. }) => assert!(e.to_string().contains("MultipleScenes.gltf")),
         other => panic!("expected NoScene, got {:?}", other.map(|_| ())),
     }

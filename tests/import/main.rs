@@ -4,5 +4,6 @@
 
 mod assets;
 mod extensions;
+mod file_access;
 mod glb;
 mod validator;

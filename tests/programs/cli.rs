@@ -362,3 +362,29 @@ fn info_json_and_pose_give_submit_scripts_and_viewers_what_they_need() {
     let o = raylit(&["pose", &fox, "-o", dir.join("fox.gltf").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "a .gltf name is a usage error");
 }
+
+#[test]
+fn a_scene_reads_outside_its_folder_only_with_allow_path() {
+    let dir = temp_dir("allow-path");
+    std::fs::create_dir_all(dir.join("scene")).unwrap();
+    let triangle: Vec<u8> = [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0].iter().flat_map(|f| f.to_le_bytes()).collect();
+    std::fs::write(dir.join("shared.bin"), &triangle).unwrap();
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "../shared.bin", "byteLength": 36}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "nodes": [{"mesh": 0}], "scenes": [{"nodes": [0]}], "scene": 0
+    });
+    let scene = dir.join("scene/scene.gltf");
+    std::fs::write(&scene, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let out = dir.join("out.png");
+    let o = raylit(&["render", scene.to_str().unwrap(), "--width", "8", "--height", "8", "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("'../shared.bin' is not read") && stderr(&o).contains("--allow-path"), "{}", stderr(&o));
+    assert!(!out.exists());
+    let o = raylit(&["render", scene.to_str().unwrap(), "--width", "8", "--height", "8", "-o", out.to_str().unwrap(), "--allow-path", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.is_file());
+}
