@@ -122,5 +122,5 @@ fn an_image_outside_the_folder_is_refused_like_a_buffer() {
     std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
     let e = load(&path, &[]).unwrap_err().to_string();
     assert!(e.contains("image 0") && e.contains("../outside.png") && e.contains("outside the scene's folder"), "{e}");
-    assert!(load(&path, &[l.top.clone()]).is_ok());
+    assert!(load(&path, std::slice::from_ref(&l.top)).is_ok());
 }
