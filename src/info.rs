@@ -2,10 +2,12 @@
 
 use std::fmt::Write;
 
+use crate::import::files::printable;
 use crate::import::LoadedScene;
 
 /// A human-readable summary of an imported scene: geometry, materials, textures, lights, cameras,
-/// animations, bounds, features and warnings.
+/// animations, bounds, features and warnings. Names from the file are printed with control
+/// characters escaped, so that a file cannot send escape sequences to the terminal.
 pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
     let r = &scene.report;
     let mut out = String::new();
@@ -33,12 +35,12 @@ pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
     }
     let _ = writeln!(out, "  cameras:     {}", r.cameras.len());
     for c in &r.cameras {
-        let name = if c.name.is_empty() { "(unnamed)" } else { &c.name };
+        let name = if c.name.is_empty() { "(unnamed)".to_string() } else { printable(&c.name) };
         let _ = writeln!(out, "    camera {} '{}' {} (node {})", c.camera, name, c.kind, c.node);
     }
     let _ = writeln!(out, "  animations:  {}", r.animations.len());
     for (i, a) in r.animations.iter().enumerate() {
-        let _ = writeln!(out, "    {i}: '{}' {:.3} s", a.name, a.duration);
+        let _ = writeln!(out, "    {i}: '{}' {:.3} s", printable(&a.name), a.duration);
     }
     match r.bounds {
         Some((lo, hi)) => {
@@ -71,7 +73,7 @@ pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
     }
     let _ = writeln!(out, "  warnings:    {}", r.warnings.len());
     for w in &r.warnings {
-        let _ = writeln!(out, "    {w}");
+        let _ = writeln!(out, "    {}", printable(&w.to_string()));
     }
     out
 }

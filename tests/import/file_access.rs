@@ -124,3 +124,25 @@ fn an_image_outside_the_folder_is_refused_like_a_buffer() {
     assert!(e.contains("image 0") && e.contains("../outside.png") && e.contains("outside the scene's folder"), "{e}");
     assert!(load(&path, std::slice::from_ref(&l.top)).is_ok());
 }
+
+#[test]
+fn names_from_the_file_reach_the_terminal_with_control_characters_escaped() {
+    let l = layout("names");
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "inside.bin", "byteLength": 36}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "cameras": [{"name": "cam\u{1b}]0;owned\u{7}", "type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.1}}],
+        "nodes": [{"mesh": 0}, {"camera": 0, "name": "n\u{1b}[2J"}],
+        "scenes": [{"nodes": [0, 1]}],
+        "scene": 0
+    });
+    let path = l.scene_dir.join("names.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let scene = load_gltf(&path, &LoadOptions::default()).unwrap();
+    let text = raylit::info::describe(&scene, "names.gltf");
+    assert!(!text.contains('\u{1b}') && !text.contains('\u{7}'), "{text:?}");
+    assert!(text.contains("\\u{1b}"), "{text}");
+}
