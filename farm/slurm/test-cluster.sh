@@ -140,7 +140,7 @@ SchedulerType=sched/backfill
 ReturnToService=2
 SlurmdTimeout=30
 # SIGKILL follows SIGTERM after this many seconds (scancel, a node fault, the time limit).
-KillWait=5
+KillWait=10
 # Finished jobs stay visible to scontrol/squeue for an hour.
 MinJobAge=3600
 # No accounting daemon: sacct does not work; a finished job's state and ExitCode are read with

@@ -12,7 +12,7 @@
 //!   ExitCode=143:0` (a process killed by the signal itself would read `0:15`).
 //! - Cancelling one task mid-run: `scancel ARRAY_INDEX`. Slurm sends SIGCONT and SIGTERM to the
 //!   task's processes (raylit is the batch shell: the script execs it), then SIGKILL after
-//!   KillWait (5 s in the test cluster, 30 s by default): the frame in flight must finish within
+//!   KillWait (10 s in the test cluster, 30 s by default): the frame in flight must finish within
 //!   KillWait for the task to end on its own and write its summary.
 //! - A node fault: `scontrol update nodename=NODE state=down reason=...` ends the node's tasks the
 //!   same way (SIGTERM, SIGKILL after KillWait) and requeues those submitted with --requeue. With
@@ -53,9 +53,10 @@ struct Render {
 
 /// Small frames, quick to render: the whole array takes seconds.
 const SMALL: Render = Render { frames: "0..47", list: 0..48, args: &["--width", "64", "--height", "48"] };
-/// Frames slow enough (about a second each) that a test can act while a task is mid-frame, quick
-/// enough that the frame in flight finishes well within KillWait.
-const SLOW: Render = Render { frames: "0..15", list: 0..16, args: &["--width", "320", "--height", "240", "--spp", "2"] };
+/// Frames slow enough (about half a second each on 2 cores, a second with two tasks sharing them)
+/// that a test can act while a task is mid-shard, quick enough that the frame in flight finishes
+/// well within KillWait.
+const SLOW: Render = Render { frames: "0..15", list: 0..16, args: &["--width", "640", "--height", "480", "--spp", "6"] };
 
 fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -415,7 +416,7 @@ fn a_node_fault_requeues_the_running_tasks_and_they_finish_the_range() {
         assert_eq!((t.state.as_str(), t.exit_code.as_str()), ("COMPLETED", "0:0"), "task {i}\n{}", c.diagnostics(&logs));
     }
     assert!(tasks[&0].restarts >= 1, "task 0 ran on the faulty node but was not requeued: {tasks:?}");
-    for (i, t) in tasks.iter().filter(|(_, t)| t.restarts >= 1) {
+    for i in tasks.iter().filter(|(_, t)| t.restarts >= 1).map(|(i, _)| i) {
         let log = task_log(&logs, &job, *i);
         // raylit-frames.sbatch prints SLURM_RESTART_COUNT on each run; append mode keeps both.
         assert!(log.contains(", restart 0\n") && log.contains(", restart 1\n"), "task {i} log:\n{log}");
