@@ -1,7 +1,7 @@
 //! Whole programs run as child processes: the `raylit` command line as a user meets it (`cli`, and
 //! exposure and tone mapping in `exposure`), POV-Ray as an independent reference renderer
-//! (`povray`), and the farm front ends around `raylit render` (`openjd`; helpers in `farm`). One test
-//! binary:
+//! (`povray`), and the farm front ends around `raylit render` (`openjd`, `parallel`; helpers in
+//! `farm`). One test binary:
 //! `cargo test --test programs [NAME]`.
 
 #[path = "../common/mod.rs"]
@@ -11,4 +11,5 @@ mod cli;
 mod exposure;
 mod farm;
 mod openjd;
+mod parallel;
 mod povray;
