@@ -1,7 +1,7 @@
 //! Whole programs run as child processes: the `raylit` command line as a user meets it (`cli`, and
 //! exposure and tone mapping in `exposure`), POV-Ray as an independent reference renderer
-//! (`povray`), and the farm front ends around `raylit render` (`openjd`, `parallel`; helpers in
-//! `farm`). One test binary:
+//! (`povray`), and the farm front ends around `raylit render` (`openjd`, `parallel`, `kubernetes`,
+//! helpers in `farm`). One test binary:
 //! `cargo test --test programs [NAME]`.
 
 #[path = "../common/mod.rs"]
@@ -10,6 +10,7 @@ mod common;
 mod cli;
 mod exposure;
 mod farm;
+mod kubernetes;
 mod openjd;
 mod parallel;
 mod povray;
