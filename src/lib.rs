@@ -16,6 +16,7 @@
 //! ```
 pub mod bake;
 pub mod animation;
+pub mod budget;
 pub mod import;
 pub mod info;
 pub mod output;

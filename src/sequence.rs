@@ -187,7 +187,8 @@ pub struct SequenceOptions {
     /// Play the clip in a loop: frame `n` is at `(n / fps) mod duration` (`Some(duration)`, a
     /// positive duration); `None`: times past the clip's end hold its last pose.
     pub loop_duration: Option<f64>,
-    /// Leave frames that already exist on disk alone.
+    /// Leave frames that are already on disk alone: files that decode as an image of the size
+    /// rendered ([`frame_is_complete`]). Any other file under a frame's name is rendered over.
     pub skip_existing: bool,
     /// Exposure and tone map of every frame.
     pub view: ViewSettings,
@@ -213,7 +214,7 @@ pub struct FrameReport {
 #[derive(Clone, Debug)]
 pub enum FrameOutcome {
     Written(FrameReport),
-    /// Left alone: the file existed and `skip_existing` was set.
+    /// Left alone: the frame was complete on disk and `skip_existing` was set.
     Skipped {
         frame: u32,
         path: PathBuf,
@@ -315,7 +316,7 @@ pub fn render_sequence(
             break;
         }
         let path = pattern.path(frame);
-        let outcome = if options.skip_existing && path.is_file() {
+        let outcome = if options.skip_existing && frame_is_complete(&path, seq.settings.width, seq.settings.height) {
             summary.skipped += 1;
             FrameOutcome::Skipped { frame, path }
         } else {
@@ -333,6 +334,17 @@ pub fn render_sequence(
         on_frame(&outcome);
     }
     summary
+}
+
+/// Whether `path` holds a whole frame of `width` × `height`: it decodes as an image of that size.
+/// raylit's own writes are atomic, so this guards against what happens to files outside it: a copy
+/// or a sync cut short, an empty placeholder, a frame of an earlier run at another size.
+pub fn frame_is_complete(path: &Path, width: u32, height: u32) -> bool {
+    if !path.is_file() {
+        return false;
+    }
+    let Ok(reader) = image::ImageReader::open(path).and_then(|r| r.with_guessed_format()) else { return false };
+    reader.decode().is_ok_and(|image| (image.width(), image.height()) == (width, height))
 }
 
 /// Frame `frame`'s time in seconds at `fps`, wrapped into `[0, duration)` when looping.

@@ -29,12 +29,22 @@ set -euo pipefail
 : "${RAYLIT_SCENE:?}" "${RAYLIT_FRAMES:?}" "${RAYLIT_SHARDS:?}" "${RAYLIT_OUTPUT:?}" "${RAYLIT_LOGDIR:?}"
 mkdir -p "$RAYLIT_LOGDIR" "$(dirname "$RAYLIT_OUTPUT")"
 
+# Worker threads: the CPUs Slurm gave the task (--cpus-per-task, else the job's CPUs on the node),
+# unless the arguments name --threads. Without this every task would start one thread per CPU of
+# the node, however many tasks share it.
+cpus=${SLURM_CPUS_PER_TASK:-${SLURM_CPUS_ON_NODE:-}}
+threads=()
+[ -z "$cpus" ] || threads=(--threads "$cpus")
+for a in "$@"; do
+  case $a in --threads | --threads=*) threads=() ;; esac
+done
+
 # One line per run in the task's log: a requeued task's log (opened in append mode) shows each attempt.
-echo "raylit-frames: job ${SLURM_JOB_ID} (array ${SLURM_ARRAY_JOB_ID}, task ${SLURM_ARRAY_TASK_ID}) on $(hostname -s), restart ${SLURM_RESTART_COUNT:-0}"
+echo "raylit-frames: job ${SLURM_JOB_ID} (array ${SLURM_ARRAY_JOB_ID}, task ${SLURM_ARRAY_TASK_ID}) on $(hostname -s), cpus ${cpus:-?}, restart ${SLURM_RESTART_COUNT:-0}"
 
 # exec: raylit replaces the shell, so Slurm's signals reach it directly and the task's exit code is
 # raylit's (0 done, 1 a frame failed, 143 SIGTERM, 2 usage).
 exec "${RAYLIT:-raylit}" render "$RAYLIT_SCENE" \
   --frames "$RAYLIT_FRAMES" --shard "auto/$RAYLIT_SHARDS" --skip-existing \
   --summary "$RAYLIT_LOGDIR/summary-${SLURM_ARRAY_TASK_ID}.json" \
-  -o "$RAYLIT_OUTPUT" "$@"
+  -o "$RAYLIT_OUTPUT" "${threads[@]}" "$@"

@@ -362,6 +362,9 @@ pub enum BakeError {
     /// The source glTF cannot take the baked vertex colours.
     #[error("{path}: {message}")]
     Gltf { path: PathBuf, message: String },
+    /// A file the bake would write is one the scene was loaded from (a texture, a buffer, the glTF).
+    #[error("{path}: the bake would overwrite this input of the scene; write the bake into another folder")]
+    OverwritesInput { path: PathBuf },
 }
 
 /// Bakes `world` with a fresh BVH cache. See [`bake_with_cache`].

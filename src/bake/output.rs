@@ -28,11 +28,14 @@ pub struct WriteOptions {
     /// `<stem>.baked.gltf`, a copy of it with `COLOR_0` (see [`write_vertex_colors_gltf`]). `None`:
     /// each vertex-baked entity gets `<name>.colors.bin` (little-endian f32 RGB per vertex).
     pub source_gltf: Option<PathBuf>,
+    /// Files the bake must not replace: the scene's inputs ([`crate::import::ImportReport::files_read`]).
+    /// A bake that would write one of them fails with [`BakeError::OverwritesInput`] and writes nothing.
+    pub inputs: Vec<PathBuf>,
 }
 
 impl Default for WriteOptions {
     fn default() -> Self {
-        Self { png_previews: true, preview_exposure: 1.0, source_gltf: None }
+        Self { png_previews: true, preview_exposure: 1.0, source_gltf: None, inputs: Vec::new() }
     }
 }
 
@@ -106,9 +109,14 @@ pub const MANIFEST: &str = "manifest.json";
 /// Writes `output` into `dir` (see the module doc). Returns the manifest and the files written.
 pub fn write_bake(output: &BakeOutput, dir: &Path, options: &WriteOptions) -> Result<(Manifest, Vec<PathBuf>), BakeError> {
     std::fs::create_dir_all(dir).map_err(|source| BakeError::Io { path: dir.to_path_buf(), source })?;
+    // Temporary files of an earlier bake into `dir` that was killed before its rename.
+    crate::output::atomic::remove_stale(dir);
     // Dropped on an error, the staging removes every temporary file it wrote.
     let mut staged = Staged::new();
     let manifest = stage_all(output, dir, options, &mut staged)?;
+    if let Some(path) = staged.targets().find_map(|t| crate::output::overwrites_input(t, &options.inputs)) {
+        return Err(BakeError::OverwritesInput { path: path.to_path_buf() });
+    }
     let files = staged.commit().map_err(|e| BakeError::Io { path: e.path, source: e.source })?;
     Ok((manifest, files))
 }

@@ -5,9 +5,13 @@ use std::ops::ControlFlow;
 use raylit::bake::{bake_to_dir_with_progress, AmbientOcclusion, BakeKind, BakeMode, BakeSettings, Resolution, WriteOptions};
 use raylit::scene::load_scene;
 
+use super::interrupt::Interrupt;
 use super::{progress, BakeArgs, BakeKindArg, CliError};
 
 pub fn run(args: BakeArgs) -> Result<(), CliError> {
+    // SIGINT / SIGTERM cancel the bake between batches: nothing is written, the previous bake in the
+    // folder stays as it was, and the exit status is 130 / 143.
+    let interrupt = Interrupt::install()?;
     let resolution = match (args.resolution, args.texel_density) {
         (Some(_), Some(_)) => return Err(CliError::usage("give --resolution or --texel-density, not both")),
         (Some(n), None) => Resolution::Fixed(n),
@@ -34,17 +38,24 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         shadow_terminator: !args.no_terminator_fix,
         ..Default::default()
     };
-    let options = WriteOptions { png_previews: args.previews, preview_exposure: 1.0, source_gltf: scene_path };
+    let options = WriteOptions { png_previews: args.previews, preview_exposure: 1.0, source_gltf: scene_path, inputs: scene.report.files_read.clone() };
     let mut bar = None;
     let mut progress = |p: raylit::bake::BakeProgress| {
         if p.samples_total > 0 {
             bar.get_or_insert_with(|| progress::bake_bar(p.samples_total, p.entities)).set(p.samples_done, p.samples_total);
         }
-        ControlFlow::Continue(())
+        if interrupt.stop.load(std::sync::atomic::Ordering::SeqCst) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
     };
     let summary = bake_to_dir_with_progress(&scene.world, &settings, &args.output, &options, &mut progress);
     if let Some(bar) = &bar {
         bar.finish();
+    }
+    if let (Err(raylit::bake::BakeError::Cancelled { .. }), Some((name, code))) = (&summary, interrupt.received()) {
+        return Err(CliError { message: format!("interrupted by {name}: nothing written to {}", args.output.display()), code });
     }
     let summary = summary.map_err(CliError::failure)?;
     for w in &summary.output.warnings {

@@ -21,7 +21,7 @@ mod summary;
 /// The exit statuses, printed under `--help` (docs/cli.md has the full table).
 const EXIT_STATUS: &str = "Exit status: 0 success (render --frames: every frame of the shard on disk); 1 failure (a frame \
 failed, a scene could not be read, a cross-check failed; the message names the file); 2 usage error (before loading \
-where possible); 130 / 143 render interrupted by SIGINT / SIGTERM (the frame in flight finished, nothing partial left).";
+where possible); 130 / 143 render or bake interrupted by SIGINT / SIGTERM (the frame in flight finished, nothing partial left).";
 
 #[derive(Parser, Debug)]
 #[command(name = "raylit", version, about = "A data-oriented CPU ray tracer for glTF scenes (Phong lighting, shadow rays).", after_help = EXIT_STATUS)]
@@ -92,11 +92,15 @@ pub struct SceneArgs {
     /// files inside the scene's own folder are read (docs/cli.md, "Which files a scene may read").
     #[arg(long = "allow-path", value_name = "DIR")]
     pub allow_paths: Vec<PathBuf>,
+    /// Memory budget for what the scene file and the flags ask for (decoded textures, the frame),
+    /// checked before allocating: a size such as 512M or 8G. Default: half of physical memory.
+    #[arg(long = "max-memory", value_name = "SIZE", value_parser = raylit::budget::parse_size)]
+    pub max_memory: Option<u64>,
 }
 
 impl SceneArgs {
     pub fn load_options(&self) -> raylit::import::LoadOptions {
-        raylit::import::LoadOptions { scene: self.scene_index, allow_paths: self.allow_paths.clone() }
+        raylit::import::LoadOptions { scene: self.scene_index, allow_paths: self.allow_paths.clone(), max_memory: self.max_memory }
     }
 }
 
@@ -214,7 +218,7 @@ pub struct ProfileArgs {
     pub dump_rays: Option<PathBuf>,
 }
 
-/// The settings both profilers take: threads, rounds, and the tracer's trade-offs.
+/// The settings both profilers take: threads, timing passes, and the tracer's trade-offs.
 #[derive(Args, Debug, Clone)]
 pub struct TracerArgs {
     /// Worker threads (default: one per core).

@@ -105,12 +105,12 @@ impl FrameProgress {
     }
 
     /// Reports the start of the run: a `started` JSON line (when stdout is not a terminal) with the
-    /// frames to render, the shard, the frame rate and whether the clip loops.
-    pub fn started(&self, frames: &[u32], shard: Option<raylit::shard::Shard>, fps: f64, looped: bool) {
+    /// frames to render, the shard, the frame rate, whether the clip loops and the worker threads.
+    pub fn started(&self, frames: &[u32], shard: Option<raylit::shard::Shard>, fps: f64, looped: bool, threads: usize) {
         if self.json {
             let line = serde_json::json!({
                 "status": "started", "frames": frames.len(), "first": frames.first(), "last": frames.last(),
-                "shard": shard.map(|s| s.to_string()), "fps": fps, "loop": looped, "pid": std::process::id(),
+                "shard": shard.map(|s| s.to_string()), "fps": fps, "loop": looped, "threads": threads, "pid": std::process::id(),
             });
             let mut out = std::io::stdout().lock();
             let _ = writeln!(out, "{line}");

@@ -23,13 +23,14 @@ use super::{with_threads, CliError, FalloffArg, RenderArgs};
 pub fn run(args: RenderArgs) -> Result<(), CliError> {
     // Installed first, so that a signal while the scene loads also ends the process cleanly.
     let interrupt = Interrupt::install()?;
+    let start = Instant::now();
     let mut summary = None;
     let result = run_with(&args, &interrupt, &mut summary);
     // The summary says how the process ends, failures included.
     if let (Some(path), Some(s)) = (&args.summary, summary) {
         let code = result.as_ref().err().map_or(0, |e| e.code);
         let by = interrupt.received().filter(|&(_, c)| c == code).map(|(name, _)| name);
-        if let Err(e) = s.write(path, code, by) {
+        if let Err(e) = s.write(path, code, by, start.elapsed().as_secs_f64()) {
             eprintln!("raylit: could not write the summary: {e}");
         }
     }
@@ -43,6 +44,14 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
     if args.spp == 0 {
         return Err(CliError::usage("--spp must be at least 1"));
     }
+    let pixels = u64::from(args.width) * u64::from(args.height);
+    if pixels > raylit::MAX_PIXELS {
+        return Err(CliError::usage(format!("--width {} --height {}: {pixels} pixels, more than a frame may have ({})", args.width, args.height, raylit::MAX_PIXELS)));
+    }
+    let budget = raylit::budget::MemoryBudget::with_limit(args.scene.max_memory);
+    budget
+        .check(pixels.saturating_mul(raylit::budget::FRAME_BYTES_PER_PIXEL))
+        .map_err(|e| CliError::usage(format!("--width {} --height {}: a frame of {pixels} pixels {e}", args.width, args.height)))?;
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(CliError::usage("--fps must be a positive number"));
     }
@@ -85,6 +94,7 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
         eprintln!("raylit: warning: {w}");
     }
     let clip = animations.choose(args.animation.as_deref()).map_err(CliError::usage)?;
+    refuse_overwriting_inputs(args, listed.as_deref(), &pattern, &scene.report.files_read)?;
     let duration = clip.map(|c| animations.clips[c].duration as f64);
     let load_time = t_load.elapsed();
     add_lights(&mut scene, &args.lights)?;
@@ -142,6 +152,7 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
         None => all,
     };
     *summary = Some(Summary::new(shard, Some(frames.clone())));
+    summary.as_mut().expect("set above").load_seconds = Some(load_time.as_secs_f64());
     if frames.is_empty() {
         println!("shard {}: no frames (the list has fewer frames than shards)", shard.map(|s| s.to_string()).unwrap_or_default());
         return Ok(());
@@ -149,6 +160,29 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
     let job = Job { frames: &frames, shard, loop_duration, pattern: &pattern };
     let summary = summary.as_mut().expect("set above");
     sequence(args, &mut scene, &animations, clip, &settings, &job, interrupt, summary)
+}
+
+/// An output that would replace a file the scene was read from (its glTF, a buffer, a texture) is
+/// a usage error. For `--frames clip` the frames are not known yet: the pattern's frame 0 and a
+/// pattern without `#` are checked.
+fn refuse_overwriting_inputs(args: &RenderArgs, listed: Option<&[u32]>, pattern: &OutputPattern, inputs: &[std::path::PathBuf]) -> Result<(), CliError> {
+    let refuse = |input: &Path| CliError::usage(format!("{}: the output would overwrite this input of the scene", input.display()));
+    if args.frames.is_none() {
+        return raylit::output::overwrites_input(&args.output, inputs).map_or(Ok(()), |i| Err(refuse(i)));
+    }
+    // Only inputs in the output's folder can be hit; each is matched against the frames' names.
+    let frames = listed.map_or(vec![0], <[u32]>::to_vec);
+    let dir = args.output.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let near: Vec<std::path::PathBuf> = dir.canonicalize().map_or_else(|_| Vec::new(), |d| inputs.iter().filter(|i| i.parent() == Some(d.as_path())).cloned().collect());
+    if near.is_empty() {
+        return Ok(());
+    }
+    for f in frames {
+        if let Some(i) = raylit::output::overwrites_input(&pattern.path(f), &near) {
+            return Err(refuse(i));
+        }
+    }
+    Ok(())
 }
 
 /// The output's format must be known and its folder writable (created when missing): checked
@@ -159,9 +193,12 @@ fn check_output(path: &Path) -> Result<(), CliError> {
     }
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| CliError::usage(format!("{}: cannot create the output folder: {e}", dir.display())))?;
-    let probe = dir.join(format!(".raylit-probe.{}.tmp", std::process::id()));
+    let probe = raylit::output::atomic::temp_path(&dir.join("raylit-probe")).map_err(|e| CliError::usage(e.to_string()))?;
     std::fs::File::create(&probe).map_err(|e| CliError::usage(format!("{}: cannot write to the output folder: {e}", dir.display())))?;
     let _ = std::fs::remove_file(&probe);
+    for stale in raylit::output::atomic::remove_stale(dir) {
+        eprintln!("raylit: removed {}, left by a raylit process of this machine that ended before renaming it", stale.display());
+    }
     Ok(())
 }
 
@@ -192,6 +229,7 @@ fn single(
     let out_time = t_out.elapsed();
     if let Some(s) = summary.as_mut() {
         s.image((render_time + out_time).as_secs_f64());
+        s.load_seconds = Some(load_time.as_secs_f64());
     }
     if args.stats {
         let s = &frame.stats;
@@ -255,8 +293,8 @@ fn sequence(
     };
     let options = SequenceOptions { fps: args.fps, loop_duration: job.loop_duration, skip_existing: args.skip_existing, view: view(args, auto) };
     let mut progress = FrameProgress::new(frames.len(), args.stats);
-    progress.started(frames, job.shard, args.fps, job.loop_duration.is_some());
     let outcome = with_threads(args.threads, || {
+        progress.started(frames, job.shard, args.fps, job.loop_duration.is_some(), rayon::current_num_threads());
         let mut seq = Sequence { world: &mut scene.world, animations, clip, cache: &mut cache, settings };
         render_sequence(&mut seq, frames, job.pattern, &options, &interrupt.stop, |outcome| {
             progress.frame(outcome);

@@ -20,6 +20,13 @@ pub struct Summary {
     pub interrupted_by: Option<&'static str>,
     pub exit_code: u8,
     pub seconds_per_frame: Option<MinMedianMax>,
+    /// Seconds spent reading the scene and its animations, before the first frame; `None` when the
+    /// process ended before the scene was loaded.
+    pub load_seconds: Option<f64>,
+    /// The sum of the written frames' seconds (each frame: pose, BVH, trace, shade, encode, write).
+    pub frame_seconds: f64,
+    /// Seconds from the start of `render` to the summary.
+    pub wall_seconds: f64,
     pub peak_memory_bytes: Option<u64>,
     #[serde(skip)]
     seconds: Vec<f64>,
@@ -70,8 +77,10 @@ impl Summary {
     }
 
     /// Fills in how the process ends and writes the summary to `path` atomically.
-    pub fn write(mut self, path: &Path, exit_code: u8, interrupted_by: Option<&'static str>) -> Result<(), String> {
+    pub fn write(mut self, path: &Path, exit_code: u8, interrupted_by: Option<&'static str>, wall_seconds: f64) -> Result<(), String> {
         self.exit_code = exit_code;
+        self.wall_seconds = wall_seconds;
+        self.frame_seconds = self.seconds.iter().sum();
         self.interrupted_by = interrupted_by;
         let mut s = self.seconds.clone();
         s.sort_by(f64::total_cmp);

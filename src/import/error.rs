@@ -61,6 +61,10 @@ pub enum ImportError {
     #[error("{file}: {what}: '{path}' (URI '{uri}') does not exist")]
     MissingFile { file: String, what: String, uri: String, path: String },
 
+    /// What the file declares needs more memory than the budget ([`crate::budget`]) has left.
+    #[error("{file}: {what} {detail}")]
+    OverBudget { file: String, what: String, detail: crate::budget::OverBudget },
+
     /// The file has no scene to load, or the requested scene index does not exist.
     #[error("{file}: {}", match requested {
         Some(i) => format!("scene {i} requested but the file has {available} scene(s)"),
@@ -86,6 +90,7 @@ impl ImportError {
             | ImportError::InvalidAccessor { file, .. }
             | ImportError::InvalidMesh { file, .. }
             | ImportError::Image { file, .. }
+            | ImportError::OverBudget { file, .. }
             | ImportError::NoScene { file, .. } => file,
         }
     }

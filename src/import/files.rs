@@ -17,11 +17,13 @@ use std::path::{Component, Path, PathBuf};
 use super::ImportError;
 
 /// The folders a scene may read from (canonical paths).
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub(crate) struct FilePolicy {
     /// The scene's folder; `None` for a scene loaded from memory without one.
     root: Option<PathBuf>,
     allowed: Vec<PathBuf>,
+    /// The files read so far (resolved), in the order first read.
+    read: std::sync::Mutex<Vec<PathBuf>>,
 }
 
 impl FilePolicy {
@@ -31,7 +33,13 @@ impl FilePolicy {
         Self {
             root: base_dir.and_then(|d| d.canonicalize().ok()),
             allowed: allow.iter().filter_map(|d| d.canonicalize().ok()).collect(),
+            read: Default::default(),
         }
+    }
+
+    /// The files [`FilePolicy::read`] has read, each once, resolved (symbolic links followed).
+    pub(crate) fn files_read(&self) -> Vec<PathBuf> {
+        self.read.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
     fn inside(&self, path: &Path, with_root: bool) -> bool {
@@ -85,7 +93,12 @@ impl FilePolicy {
         if !meta.is_file() {
             return Err(refuse("it is not a regular file (a folder, device, FIFO or socket)".into()));
         }
-        std::fs::read(&resolved).map_err(|e| refuse(format!("cannot be read ({})", e.kind())))
+        let bytes = std::fs::read(&resolved).map_err(|e| refuse(format!("cannot be read ({})", e.kind())))?;
+        let mut read = self.read.lock().unwrap_or_else(|e| e.into_inner());
+        if !read.contains(&resolved) {
+            read.push(resolved);
+        }
+        Ok(bytes)
     }
 }
 

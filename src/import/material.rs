@@ -259,7 +259,20 @@ impl Importer<'_> {
             }
             gltf::image::Source::Uri { uri, .. } => self.files.read(uri, self.file, &format!("image {index}"))?,
         };
-        let decoded = image::load_from_memory(&encoded).map_err(|e| image_error(Box::new(e)))?;
+        // The size is read from the header and checked against the budget before decoding: kept,
+        // 16 bytes per texel (linear RGBA f32) and a third of that for the mip pyramid, 22 in all;
+        // while decoding, at most 16 more for the decoder's image and 16 for its conversion.
+        let reader = || image::ImageReader::new(std::io::Cursor::new(&encoded)).with_guessed_format();
+        let (width, height) = reader().map_err(|e| image_error(Box::new(e)))?.into_dimensions().map_err(|e| image_error(Box::new(e)))?;
+        let texels = u64::from(width) * u64::from(height);
+        let over = |detail| ImportError::OverBudget { file: self.file.to_string(), what: format!("image {index} ({width}×{height})"), detail };
+        self.budget.check(texels.saturating_mul(TEXEL_PEAK_BYTES)).map_err(over)?;
+        let mut decoder = reader().map_err(|e| image_error(Box::new(e)))?;
+        let mut limits = image::Limits::default();
+        limits.max_alloc = Some(self.budget.left());
+        decoder.limits(limits);
+        let decoded = decoder.decode().map_err(|e| image_error(Box::new(e)))?;
+        self.budget.charge(texels * TEXEL_KEPT_BYTES).map_err(over)?;
         let texture = Arc::new(match space {
             ColorSpace::Srgb => decode_srgb(&decoded),
             ColorSpace::Linear => decode_linear(&decoded),
@@ -270,6 +283,11 @@ impl Importer<'_> {
         Ok(texture)
     }
 }
+
+/// Bytes a decoded texture keeps per texel of its image (level 0 and the mip pyramid), and the most
+/// it takes per texel while being decoded; what the memory budget is charged and checked with.
+pub const TEXEL_KEPT_BYTES: u64 = 22;
+pub const TEXEL_PEAK_BYTES: u64 = 16 + 16 + TEXEL_KEPT_BYTES;
 
 fn wrap(mode: WrappingMode) -> Wrap {
     match mode {

@@ -31,6 +31,7 @@ pub mod files;
 mod extensions;
 mod lights;
 mod material;
+pub use material::{TEXEL_KEPT_BYTES, TEXEL_PEAK_BYTES};
 mod mesh;
 mod quantization;
 mod report;
@@ -62,6 +63,9 @@ pub struct LoadOptions {
     pub scene: Option<usize>,
     /// Folders besides the scene's own that its URIs may read from (see [`files`]).
     pub allow_paths: Vec<PathBuf>,
+    /// The memory budget in bytes for what the file declares ([`crate::budget`]); `None`: the
+    /// default, [`crate::budget::default_limit`].
+    pub max_memory: Option<u64>,
 }
 
 /// An imported scene.
@@ -110,7 +114,11 @@ pub fn load_gltf(path: &Path, options: &LoadOptions) -> Result<LoadedScene, Impo
         Some(parent) if !parent.as_os_str().is_empty() => parent,
         _ => Path::new("."),
     };
-    load_gltf_slice(&bytes, Some(base_dir), &file, options)
+    let mut scene = load_gltf_slice(&bytes, Some(base_dir), &file, options)?;
+    if let Ok(me) = path.canonicalize() {
+        scene.report.files_read.insert(0, me);
+    }
+    Ok(scene)
 }
 
 /// Loads a glTF from memory (a GLB, or a glTF whose buffers are embedded). `base_dir` resolves
@@ -123,10 +131,12 @@ pub fn load_gltf_slice(
     options: &LoadOptions,
 ) -> Result<LoadedScene, ImportError> {
     let files = files::FilePolicy::new(base_dir, &options.allow_paths);
-    match catch_quietly(|| import(bytes, &files, name, options)) {
-        Ok(result) => result,
-        Err(message) => Err(ImportError::Panicked { file: name.to_string(), message }),
-    }
+    let mut scene = match catch_quietly(|| import(bytes, &files, name, options)) {
+        Ok(result) => result?,
+        Err(message) => return Err(ImportError::Panicked { file: name.to_string(), message }),
+    };
+    scene.report.files_read = files.files_read();
+    Ok(scene)
 }
 
 thread_local! {
@@ -204,6 +214,7 @@ fn import(
         mesh_cache: HashMap::new(),
         material_cache: HashMap::new(),
         texture_cache: HashMap::new(),
+        budget: crate::budget::MemoryBudget::with_limit(options.max_memory),
     };
     importer.report.unimplemented_extensions = extensions::unimplemented(&extensions_used);
     importer.report.extensions_used = extensions_used;
@@ -298,6 +309,8 @@ pub(crate) struct Importer<'a> {
     pub(crate) material_cache: HashMap<Option<usize>, Material>,
     /// image index → decoded linear texture.
     pub(crate) texture_cache: HashMap<(usize, material::ColorSpace), Arc<Texture>>,
+    /// What the decoded textures have taken of the memory budget.
+    pub(crate) budget: crate::budget::MemoryBudget,
 }
 
 impl Importer<'_> {

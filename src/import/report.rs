@@ -83,6 +83,9 @@ pub struct ImportReport {
     pub animations: Vec<AnimationInfo>,
     /// World-space bounds (min, max) of every mesh instance's vertices, metres; `None`: no geometry.
     pub bounds: Option<(DVec3, DVec3)>,
+    /// Every file the import read (the scene file first, then its buffers and images), resolved with
+    /// symbolic links followed: outputs must never overwrite one of them.
+    pub files_read: Vec<std::path::PathBuf>,
     /// Features the file uses, e.g. "KHR_lights_punctual", "textures", "vertex colors",
     /// "sparse accessors", "skins", "morph targets", "negative scale".
     pub features: BTreeSet<String>,

@@ -1,13 +1,18 @@
 //! Writing files so that a reader finds either the old file or the whole new one, never a part of it.
 //!
 //! Every file raylit writes goes through here: the contents go to a hidden temporary file beside the
-//! target (`.NAME.PID.tmp`, in the same folder so that the rename stays on one file system), the file
+//! target (`.NAME.HOST-PID.tmp`, HOST a hash of the machine's name, in the same folder so that the
+//! rename stays on one file system), the file
 //! is synced to disk, renamed over the target, and the folder is synced so that the rename itself is
 //! durable (on unix; elsewhere the platform offers no folder sync). On any failure before the rename
 //! the temporary file is removed and the target is left as it was.
 //!
+//! A process killed before its rename (SIGKILL, a power cut) leaves its temporary file behind;
+//! [`remove_stale`] removes those of processes of this machine that are gone.
+//!
 //! [`write`] and [`write_with`] write one file; [`Staged`] writes several and renames them only once
-//! all of them have been written (a bake's EXRs, previews and manifest: all or nothing).
+//! all of them have been written (a bake's EXRs, previews and manifest: all or nothing; a commit that
+//! fails halfway puts back the files it was replacing).
 //!
 //! ```
 //! # let dir = std::env::temp_dir().join(format!("raylit-atomic-doc-{}", std::process::id()));
@@ -102,19 +107,51 @@ impl Staged {
     }
 
     /// Renames every temporary file over its target, in the order they were written, then syncs
-    /// their folders. Returns the targets. If a rename fails, the targets already renamed are
-    /// removed (so a failed commit leaves no new file behind) and so are the temporary files left.
+    /// their folders. Returns the targets. A target that already exists is first moved aside
+    /// (`.NAME.HOST-PID.old`) and removed only once every rename has worked. If a rename fails, the
+    /// commit is undone: the targets renamed so far are removed and the files they replaced are put
+    /// back, and the temporary files left are removed; the folder is as it was before.
     pub fn commit(mut self) -> Result<Vec<PathBuf>, CommitError> {
         let files = std::mem::take(&mut self.files);
+        // (target, the previous file moved aside) for each rename done.
+        let mut done: Vec<(&Path, Option<PathBuf>)> = Vec::with_capacity(files.len());
         for (i, (temp, target)) in files.iter().enumerate() {
-            if let Err(source) = std::fs::rename(temp, target) {
-                for (_, done) in &files[..i] {
-                    let _ = std::fs::remove_file(done);
+            let step = (|| {
+                let previous = match std::fs::symlink_metadata(target) {
+                    Ok(m) if m.is_file() => {
+                        let aside = temp.with_extension("old");
+                        std::fs::rename(target, &aside)?;
+                        Some(aside)
+                    }
+                    _ => None,
+                };
+                if let Err(e) = std::fs::rename(temp, target) {
+                    if let Some(aside) = &previous {
+                        let _ = std::fs::rename(aside, target);
+                    }
+                    return Err(e);
                 }
-                for (rest, _) in &files[i..] {
-                    let _ = std::fs::remove_file(rest);
+                Ok(previous)
+            })();
+            match step {
+                Ok(previous) => done.push((target, previous)),
+                Err(source) => {
+                    for (renamed, previous) in done.iter().rev() {
+                        let _ = std::fs::remove_file(renamed);
+                        if let Some(aside) = previous {
+                            let _ = std::fs::rename(aside, renamed);
+                        }
+                    }
+                    for (rest, _) in &files[i..] {
+                        let _ = std::fs::remove_file(rest);
+                    }
+                    return Err(CommitError { path: target.clone(), source });
                 }
-                return Err(CommitError { path: target.clone(), source });
+            }
+        }
+        for (_, previous) in &done {
+            if let Some(aside) = previous {
+                let _ = std::fs::remove_file(aside);
             }
         }
         let mut folders: Vec<&Path> = files.iter().map(|(_, target)| folder(target)).collect();
@@ -156,14 +193,14 @@ fn sync_folder(dir: &Path) -> io::Result<()> {
     Ok(())
 }
 
-/// `.NAME.PID.tmp` beside `path`. A name that would make it longer than [`MAX_NAME_BYTES`] keeps
-/// its start and gets a hash of the whole name in place of the rest, so that distinct targets keep
-/// distinct temporary files.
+/// `.NAME.HOST-PID.tmp` beside `path`. A name that would make it longer than [`MAX_NAME_BYTES`]
+/// keeps its start and gets a hash of the whole name in place of the rest, so that distinct targets
+/// keep distinct temporary files.
 pub fn temp_path(path: &Path) -> io::Result<PathBuf> {
     let name = path
         .file_name()
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, format!("{}: not a file name", path.display())))?;
-    let suffix = format!(".{}.tmp", std::process::id());
+    let suffix = format!(".{}.tmp", owner_tag(std::process::id()));
     let mut temp = OsString::from(".");
     if 1 + name_bytes(name) + suffix.len() <= MAX_NAME_BYTES {
         temp.push(name);
@@ -180,6 +217,85 @@ pub fn temp_path(path: &Path) -> io::Result<PathBuf> {
     }
     temp.push(suffix);
     Ok(path.with_file_name(temp))
+}
+
+/// `HOST-PID`: which process of which machine owns a temporary file. HOST is 8 hex digits of a hash
+/// of the machine's name, so that folders shared by a farm's machines tell their processes apart.
+fn owner_tag(pid: u32) -> String {
+    format!("{:08x}-{pid}", host_hash())
+}
+
+fn host_hash() -> u32 {
+    let h = fnv1a(host_name().as_bytes());
+    (h ^ (h >> 32)) as u32
+}
+
+#[cfg(unix)]
+fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is writable for its whole length; gethostname writes at most that much.
+    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    if r != 0 {
+        return String::new();
+    }
+    let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).into_owned()
+}
+
+#[cfg(not(unix))]
+fn host_name() -> String {
+    std::env::var("COMPUTERNAME").unwrap_or_default()
+}
+
+/// The owner (HOST hash, PID) of a temporary file's name, `None` for a name not made by [`temp_path`].
+fn temp_owner(name: &str) -> Option<(u32, u32)> {
+    let rest = name.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let (_, tag) = rest.rsplit_once('.')?;
+    let (host, pid) = tag.split_once('-')?;
+    if host.len() != 8 || pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some((u32::from_str_radix(host, 16).ok()?, pid.parse().ok()?))
+}
+
+/// Whether process `pid` of this machine exists. Where that cannot be told, it is taken to exist.
+fn process_exists(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else { return true };
+        // SAFETY: signal 0 only checks that the process exists and may be signalled.
+        if unsafe { libc::kill(pid, 0) } == 0 {
+            return true;
+        }
+        io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes from `dir` the temporary files of processes of this machine that no longer run (killed
+/// before their rename); returns their names. Files of other machines (a shared folder), of running
+/// processes, of this process, and every name [`temp_path`] would not make are left alone. A folder
+/// that cannot be read yields nothing.
+pub fn remove_stale(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let (host, me) = (host_hash(), std::process::id());
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some((h, pid)) = name.to_str().and_then(temp_owner) else { continue };
+        if h != host || pid == me || process_exists(pid) || !e.file_type().is_ok_and(|t| t.is_file()) {
+            continue;
+        }
+        if std::fs::remove_file(e.path()).is_ok() {
+            removed.push(e.path());
+        }
+    }
+    removed.sort();
+    removed
 }
 
 #[cfg(unix)]
@@ -274,7 +390,7 @@ mod tests {
         for t in [&ta, &tb] {
             let name = t.file_name().unwrap().to_str().unwrap();
             assert!(name.len() <= MAX_NAME_BYTES, "{} bytes", name.len());
-            assert!(name.starts_with(".nnnn") && name.ends_with(&format!(".{}.tmp", std::process::id())), "{name}");
+            assert!(name.starts_with(".nnnn") && name.ends_with(&format!(".{}.tmp", owner_tag(std::process::id()))), "{name}");
             assert_eq!(t.parent(), Some(dir.as_path()));
         }
         assert_ne!(ta, tb);
@@ -292,7 +408,8 @@ mod tests {
         assert_eq!(names(&dir), [a, b]);
         // Short names are kept whole.
         let short = temp_path(Path::new("out/x.png")).unwrap();
-        assert_eq!(short, Path::new(&format!("out/.x.png.{}.tmp", std::process::id())));
+        assert_eq!(short, Path::new(&format!("out/.x.png.{}.tmp", owner_tag(std::process::id()))));
+        assert_eq!(temp_owner(short.file_name().unwrap().to_str().unwrap()), Some((host_hash(), std::process::id())));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -335,6 +452,75 @@ mod tests {
         let err = staged.commit().unwrap_err();
         assert_eq!(err.path, blocked);
         assert_eq!(names(&dir), ["b"], "a removed again, c's temporary file removed");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_failed_commit_puts_back_the_files_it_was_replacing() {
+        let dir = scratch("restore");
+        let targets = [dir.join("a"), dir.join("b"), dir.join("c")];
+        for t in &targets {
+            std::fs::write(t, b"previous").unwrap();
+        }
+        let mut staged = Staged::new();
+        for t in &targets {
+            staged.write(t, |w| w.write_all(b"new")).unwrap();
+        }
+        // c's temporary file disappears before the commit: a and b are renamed, then c fails.
+        std::fs::remove_file(&staged.files[2].0).unwrap();
+        let err = staged.commit().unwrap_err();
+        assert_eq!(err.path, targets[2]);
+        assert_eq!(names(&dir), ["a", "b", "c"], "no temporary or set-aside file is left");
+        for t in &targets {
+            assert_eq!(std::fs::read(t).unwrap(), b"previous", "{}", t.display());
+        }
+        // And a commit that works replaces them all, leaving nothing aside.
+        let mut staged = Staged::new();
+        for t in &targets {
+            staged.write(t, |w| w.write_all(b"new")).unwrap();
+        }
+        staged.commit().unwrap();
+        assert_eq!(names(&dir), ["a", "b", "c"]);
+        for t in &targets {
+            assert_eq!(std::fs::read(t).unwrap(), b"new");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn stale_temporary_files_of_gone_processes_of_this_machine_are_removed_and_nothing_else() {
+        let dir = scratch("stale");
+        // A process that has exited (its PID is free until the system hands it out again, which
+        // takes a wrap of the PID space) and one that is running.
+        let mut gone = std::process::Command::new("true").spawn().unwrap();
+        gone.wait().unwrap();
+        let mut running = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+        let other_host = format!("{:08x}", host_hash().wrapping_add(1));
+        let files = [
+            (format!(".frame_0001.png.{}.tmp", owner_tag(gone.id())), true),
+            (format!(".bake.exr.{}.tmp", owner_tag(gone.id())), true),
+            (format!(".frame_0002.png.{}.tmp", owner_tag(running.id())), false),
+            (format!(".frame_0003.png.{}.tmp", owner_tag(std::process::id())), false),
+            (format!(".frame_0004.png.{other_host}-{}.tmp", gone.id()), false),
+            (".notes.tmp".to_string(), false),
+            (format!("frame_0005.png.{}.tmp", owner_tag(gone.id())), false),
+            (format!(".frame_0006.png.{}.tmp", gone.id()), false),
+            ("frame_0001.png".to_string(), false),
+        ];
+        for (name, _) in &files {
+            std::fs::write(dir.join(name), b"x").unwrap();
+        }
+        let removed = remove_stale(&dir);
+        running.kill().unwrap();
+        running.wait().unwrap();
+        let mut want: Vec<PathBuf> = files.iter().filter(|f| f.1).map(|f| dir.join(&f.0)).collect();
+        want.sort();
+        assert_eq!(removed, want);
+        let mut kept: Vec<String> = files.iter().filter(|f| !f.1).map(|f| f.0.clone()).collect();
+        kept.sort();
+        assert_eq!(names(&dir), kept);
+        assert!(remove_stale(&dir.join("missing")).is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

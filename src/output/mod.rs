@@ -19,6 +19,20 @@ pub mod tonemap;
 
 use tonemap::ToneMap;
 
+/// The file of `inputs` (resolved paths, as [`crate::import::ImportReport::files_read`] lists them)
+/// that writing `target` would replace, if any. `target` need not exist: its folder is resolved
+/// and its name compared, so `out/../tex.png` and a symbolic link to an input are caught.
+pub fn overwrites_input<'a>(target: &Path, inputs: &'a [PathBuf]) -> Option<&'a Path> {
+    if inputs.is_empty() {
+        return None;
+    }
+    let resolved = target.canonicalize().ok().or_else(|| {
+        let dir = target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        Some(dir.canonicalize().ok()?.join(target.file_name()?))
+    })?;
+    inputs.iter().find(|i| **i == resolved).map(PathBuf::as_path)
+}
+
 /// A linear value as an 8-bit sRGB code (shorthand for [`srgb::encode8`]).
 pub use srgb::encode8 as srgb8;
 

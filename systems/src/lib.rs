@@ -37,7 +37,7 @@ pub mod testing;
 pub use accel::build_bvh::{BuildPreset, BvhCache, DEFAULT_REFIT_REBUILD_RATIO};
 pub use reference::{render_reference, ReferenceFilm, ReferenceFrame, ReferenceOptions};
 pub use render::film::{Film, FrameOutput};
-pub use render::schedule::{render_frame, render_frame_with, RenderError};
+pub use render::schedule::{render_frame, render_frame_with, RenderError, MAX_PIXELS};
 pub use scene::components::*;
 pub use settings::{FeatureSkips, RenderSettings, ShadowOffset, ShadowOrder, TracePath};
 pub use shade::analyse_scene::SceneFeatures;

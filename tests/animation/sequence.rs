@@ -278,3 +278,36 @@ fn info_lists_the_animations_with_index_and_duration() {
         "{text}"
     );
 }
+
+#[test]
+fn skip_existing_renders_again_what_is_not_a_whole_frame_and_removes_stale_temporary_files() {
+    let (reference, dir) = (scratch("whole-ref"), scratch("whole"));
+    assert!(render(&reference, "0..4", &[]).status.success());
+    let full = contents(&reference);
+    for (name, bytes) in &full {
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+    // Frame 1 cut in half (a copy cut short), frame 2 empty, frame 3 a whole PNG of another size.
+    let f1 = &full.iter().find(|f| f.0 == "frame_0001.png").unwrap().1;
+    std::fs::write(dir.join("frame_0001.png"), &f1[..f1.len() / 2]).unwrap();
+    std::fs::write(dir.join("frame_0002.png"), b"").unwrap();
+    image::RgbImage::new(20, 40).save(dir.join("frame_0003.png")).unwrap();
+    // The temporary file of a raylit of this machine killed before its rename: `true`'s PID, gone.
+    // Its name is the one raylit would give it (checked against one made by the library below).
+    let mut gone = Command::new("true").spawn().unwrap();
+    gone.wait().unwrap();
+    let tag = raylit::output::atomic::temp_path(Path::new("frame_0004.png")).unwrap();
+    let tag = tag.to_str().unwrap().strip_prefix(".frame_0004.png.").unwrap().strip_suffix(".tmp").unwrap();
+    let (host, _pid) = tag.split_once('-').unwrap();
+    let stale = format!(".frame_0004.png.{host}-{}.tmp", gone.id());
+    std::fs::write(dir.join(&stale), b"half a frame").unwrap();
+
+    let out = render(&dir, "0..4", &["--skip-existing"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let status = |f: u64| lines.iter().find(|l| l["frame"] == f).map(|l| l["status"].as_str().unwrap().to_string());
+    let got: Vec<_> = (0..5).map(|f| status(f).unwrap()).collect();
+    assert_eq!(got, ["skipped", "written", "written", "written", "skipped"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains(&stale), "the stale file's removal is reported");
+    assert!(contents(&dir) == full, "the frames are those of an uninterrupted run, and nothing else is in the folder");
+}

@@ -82,6 +82,9 @@ fn four_shards_write_what_one_process_writes() {
         let frames: Vec<u64> = s["frames"].as_array().unwrap().iter().map(|f| f.as_u64().unwrap()).collect();
         assert_eq!(s["written"], s["frames"]);
         assert!(s["peak_memory_bytes"].as_u64().unwrap() > 1 << 20);
+        // The wall time holds the load and every frame.
+        let (load, frames_s, wall) = (s["load_seconds"].as_f64().unwrap(), s["frame_seconds"].as_f64().unwrap(), s["wall_seconds"].as_f64().unwrap());
+        assert!(load > 0.0 && frames_s > 0.0 && load + frames_s <= wall, "load {load}, frames {frames_s}, wall {wall}");
         seen.extend(frames);
         std::fs::remove_file(&sum).unwrap();
     }

@@ -326,6 +326,20 @@ fn four_shards_write_the_bytes_of_one_process() {
         assert_eq!(frame_list(&s["written"]), frames, "summary {i}: written");
         assert_eq!((s["exit_code"].as_u64(), s["interrupted_by"].is_null()), (Some(0), true), "summary {i}");
         medians.push(s["seconds_per_frame"]["median"].as_f64().unwrap());
+        // The task renders on the CPUs Slurm gave it (the script's `cpus N`), not on every CPU of
+        // the node: raylit's `started` line says how many worker threads it started.
+        let log = task_log(&logs, &job, i);
+        let cpus: usize = log
+            .split(", cpus ")
+            .nth(1)
+            .and_then(|r| r.split(',').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("task {i}: no 'cpus N' in the log:\n{log}"));
+        let started: Value = log
+            .lines()
+            .find_map(|l| serde_json::from_str::<Value>(l).ok().filter(|v| v["status"] == "started"))
+            .unwrap_or_else(|| panic!("task {i}: no started line:\n{log}"));
+        assert_eq!(started["threads"].as_u64(), Some(cpus as u64), "task {i}: worker threads\n{log}");
     }
     assert_frames(&listing(&out), &want, SMALL.list.clone(), "4-shard array");
 

@@ -3,6 +3,7 @@
 //! binary: `cargo test --test import [NAME]`.
 
 mod assets;
+mod budget;
 mod extensions;
 mod file_access;
 mod glb;

@@ -388,3 +388,89 @@ fn a_scene_reads_outside_its_folder_only_with_allow_path() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.is_file());
 }
+
+#[test]
+fn sigterm_cancels_a_bake_with_143_and_leaves_the_previous_bake_as_it_was() {
+    let dir = temp_dir("bake-sigterm");
+    let out = dir.join("baked");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("manifest.json"), b"the previous bake").unwrap();
+    // A bake far longer than the wait below: 2048² texels, 16 samples each, 16 AO rays per sample.
+    let scene = write_textured_quad(&dir, "quad.bin");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_raylit"))
+        .args(["bake", &scene, "--resolution", "2048", "--supersample", "4", "--ao", "16", "-o"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    assert!(child.try_wait().unwrap().is_none(), "the bake ended before the signal");
+    // SAFETY: kill with a valid signal on our own child.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted by SIGTERM"), "{}", stderr(&o));
+    let names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, ["manifest.json"], "nothing new, nothing temporary");
+    assert_eq!(std::fs::read(out.join("manifest.json")).unwrap(), b"the previous bake");
+}
+
+/// A textured quad in `dir`: `quad.gltf` reading `buffer` (its geometry) and `tex.png`; its UVs are
+/// also its lightmap UVs (`TEXCOORD_1`).
+fn write_textured_quad(dir: &Path, buffer: &str) -> String {
+    let positions: [f32; 12] = [-1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 1.0, 1.0, 0.0, -1.0, 1.0, 0.0];
+    let uvs: [f32; 8] = [0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+    let mut bin: Vec<u8> = positions.iter().chain(&uvs).flat_map(|f| f.to_le_bytes()).collect();
+    bin.extend([0u16, 1, 2, 0, 2, 3].iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join(buffer), &bin).unwrap();
+    image::RgbImage::from_pixel(4, 4, image::Rgb([200, 50, 50])).save(dir.join("tex.png")).unwrap();
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0,1]}}],
+        "nodes":[{{"mesh":0}},{{"camera":0,"translation":[0,0,3]}}],
+        "cameras":[{{"type":"perspective","perspective":{{"yfov":0.8,"znear":0.1}}}}],
+        "images":[{{"uri":"tex.png"}}],"textures":[{{"source":0}}],
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0}}}}}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1,"TEXCOORD_1":1}},"indices":2,"material":0}}]}}],
+        "buffers":[{{"uri":"{buffer}","byteLength":{}}}],
+        "bufferViews":[{{"buffer":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":32}},{{"buffer":0,"byteOffset":80,"byteLength":12}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-1,-1,0],"max":[1,1,0]}},
+          {{"bufferView":1,"componentType":5126,"count":4,"type":"VEC2"}},{{"bufferView":2,"componentType":5123,"count":6,"type":"SCALAR"}}]}}"#,
+        bin.len()
+    );
+    let path = dir.join("quad.gltf");
+    std::fs::write(&path, json).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn an_output_that_would_overwrite_an_input_of_the_scene_is_refused() {
+    let d = temp_dir("inputs");
+    let scene = write_textured_quad(&d, "manifest.json");
+    let texture = std::fs::read(d.join("tex.png")).unwrap();
+    // A still written over the texture, through `..` and through a symbolic link.
+    std::os::unix::fs::symlink(d.join("tex.png"), d.join("link.png")).unwrap();
+    std::fs::create_dir_all(d.join("sub")).unwrap();
+    for out in [d.join("sub/../tex.png"), d.join("link.png")] {
+        let o = raylit(&["render", &scene, "-o", out.to_str().unwrap(), "--width", "8", "--height", "8"]);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", out.display(), stderr(&o));
+        assert!(stderr(&o).contains("tex.png: the output would overwrite this input of the scene"), "{}", stderr(&o));
+    }
+    // A frame list whose frame 1 is the texture: `tex#.png` over a scene reading `tex1.png`.
+    std::fs::copy(d.join("tex.png"), d.join("tex1.png")).unwrap();
+    let scene1 = d.join("quad1.gltf");
+    std::fs::write(&scene1, std::fs::read_to_string(&scene).unwrap().replace("\"tex.png\"", "\"tex1.png\"")).unwrap();
+    let pattern = d.join("tex#.png");
+    let o = raylit(&["render", scene1.to_str().unwrap(), "--frames", "0..2", "-o", pattern.to_str().unwrap(), "--width", "8", "--height", "8"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("tex1.png: the output would overwrite"), "{}", stderr(&o));
+    assert!(!d.join("tex0.png").exists(), "refused before any frame is rendered");
+    // The bake into the scene's own folder: its manifest.json is the scene's buffer here.
+    let o = raylit(&["bake", &scene, "-o", d.to_str().unwrap(), "--resolution", "8"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("manifest.json: the bake would overwrite this input of the scene"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(d.join("tex.png")).unwrap(), texture, "the texture is untouched");
+    assert!(raylit(&["info", &scene]).status.success(), "the buffer is untouched: the scene still loads");
+    let left: Vec<String> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.ends_with(".tmp") || n.ends_with(".exr")).collect();
+    assert!(left.is_empty(), "{left:?}");
+}

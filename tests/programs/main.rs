@@ -11,6 +11,7 @@ mod cli;
 mod exposure;
 mod farm;
 mod kubernetes;
+mod memory;
 mod openjd;
 mod parallel;
 mod povray;

@@ -793,6 +793,9 @@ pub fn render_reference(world: &mut World, settings: &RenderSettings, options: &
     if width == 0 || height == 0 {
         return Err(RenderError::EmptyImage.into());
     }
+    if u64::from(width) * u64::from(height) > crate::render::schedule::MAX_PIXELS {
+        return Err(RenderError::TooLarge.into());
+    }
     update_transforms(world, &mut |_| {});
     let (camera, world_from_camera) = frame_camera(world, settings)?;
     let origin = world_from_camera.translation;

@@ -119,6 +119,9 @@ pub fn prepare_frame(
     if settings.width == 0 || settings.height == 0 {
         return Err(RenderError::EmptyImage);
     }
+    if u64::from(settings.width) * u64::from(settings.height) > super::schedule::MAX_PIXELS {
+        return Err(RenderError::TooLarge);
+    }
     update_transforms(world, after_transforms);
     let view = resolve_view(world, settings)?;
     cache.preset = settings.build_preset;

@@ -31,13 +31,19 @@ pub enum RenderError {
     NotACamera,
     /// Width or height is zero.
     EmptyImage,
+    /// Width × height is more than [`MAX_PIXELS`].
+    TooLarge,
 }
+
+/// The most pixels a frame may have (pixel indices are 32-bit).
+pub const MAX_PIXELS: u64 = u32::MAX as u64;
 
 impl std::fmt::Display for RenderError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             RenderError::NotACamera => write!(f, "the chosen camera entity has no Camera component"),
             RenderError::EmptyImage => write!(f, "the image has zero width or height"),
+            RenderError::TooLarge => write!(f, "the image has more than {MAX_PIXELS} pixels"),
         }
     }
 }

@@ -1,0 +1,124 @@
+//! The memory budget (`raylit::budget`): an image whose header declares more texels than the budget
+//! holds is refused before it is decoded, naming the file, the image and the size; one image used
+//! by several textures is decoded once and charged once.
+
+use std::path::{Path, PathBuf};
+
+use raylit::import::{load_gltf, ImportError, LoadOptions};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("raylit-budget-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// CRC-32 (ISO-HDLC, the PNG chunk checksum), bit by bit.
+fn crc32(bytes: &[u8]) -> u32 {
+    !bytes.iter().fold(!0u32, |mut c, &b| {
+        c ^= u32::from(b);
+        for _ in 0..8 {
+            c = if c & 1 == 1 { (c >> 1) ^ 0xedb8_8320 } else { c >> 1 };
+        }
+        c
+    })
+}
+
+/// A `width` × `height` grey PNG of 8-bit RGBA, encoded by the `image` crate.
+fn png(width: u32, height: u32) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    image::RgbaImage::from_pixel(width, height, image::Rgba([128, 128, 128, 255]))
+        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .unwrap();
+    bytes
+}
+
+/// `png` with the header's size changed to `width` × `height` (checksum fixed): a small file that
+/// declares a huge image.
+fn lying_png(mut bytes: Vec<u8>, width: u32, height: u32) -> Vec<u8> {
+    // Signature (8), IHDR length (4), "IHDR" (4), width (4), height (4), ... its CRC at 29.
+    bytes[16..20].copy_from_slice(&width.to_be_bytes());
+    bytes[20..24].copy_from_slice(&height.to_be_bytes());
+    let crc = crc32(&bytes[12..29]);
+    bytes[29..33].copy_from_slice(&crc.to_be_bytes());
+    bytes
+}
+
+/// A quad with UVs whose material uses `image.png` as base colour and as emissive texture (two
+/// textures, one image: read sRGB both times).
+fn textured_scene(dir: &Path, image: &[u8]) -> PathBuf {
+    let positions: [f32; 12] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0];
+    let uvs: [f32; 8] = [0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+    let indices: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let mut bin: Vec<u8> = positions.iter().chain(&uvs).flat_map(|f| f.to_le_bytes()).collect();
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("quad.bin"), &bin).unwrap();
+    std::fs::write(dir.join("image.png"), image).unwrap();
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "quad.bin", "byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 48},
+            {"buffer": 0, "byteOffset": 48, "byteLength": 32},
+            {"buffer": 0, "byteOffset": 80, "byteLength": 12}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}
+        ],
+        "images": [{"uri": "image.png"}],
+        "textures": [{"source": 0}, {"source": 0}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "emissiveTexture": {"index": 1}, "emissiveFactor": [1, 1, 1]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 0}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0
+    });
+    let path = dir.join("scene.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    path
+}
+
+fn load(path: &Path, max_memory: Option<u64>) -> Result<raylit::import::LoadedScene, ImportError> {
+    load_gltf(path, &LoadOptions { max_memory, ..Default::default() })
+}
+
+#[test]
+fn an_image_declaring_more_texels_than_the_budget_is_refused_before_decoding() {
+    let dir = scratch("lying");
+    // 1 kB on disk, 100000 × 100000 declared: 10^10 texels, 220 GB as linear RGBA f32 with mips.
+    let bytes = lying_png(png(4, 4), 100_000, 100_000);
+    assert!(bytes.len() < 1024);
+    let scene = textured_scene(&dir, &bytes);
+    let budget = 8u64 << 30;
+    match load(&scene, Some(budget)) {
+        Err(e @ ImportError::OverBudget { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("scene.gltf") && m.contains("image 0 (100000×100000)") && m.contains("--max-memory"), "{m}");
+            assert!(m.contains("8.0 GiB"), "the budget is named: {m}");
+        }
+        Err(e) => panic!("not refused for its size: {e}"),
+        Ok(_) => panic!("loaded"),
+    }
+    // Under the default budget (half of this machine's memory) as well: 540 GB at the peak.
+    assert!(matches!(load(&scene, None), Err(ImportError::OverBudget { .. })));
+}
+
+#[test]
+fn the_budget_is_charged_once_per_image_and_refuses_what_does_not_fit() {
+    let dir = scratch("charge");
+    let scene = textured_scene(&dir, &png(64, 64));
+    // 64 × 64 texels: 22 B each kept (level 0 and mips), 54 B at the peak of decoding.
+    let peak = 64 * 64 * raylit::import::TEXEL_PEAK_BYTES;
+    assert_eq!(raylit::import::TEXEL_PEAK_BYTES, 54);
+    let s = load(&scene, Some(peak)).expect("fits exactly");
+    assert_eq!(s.report.textures, 1, "one image, two textures: decoded once");
+    match load(&scene, Some(peak - 1)) {
+        Err(ImportError::OverBudget { what, detail, .. }) => {
+            assert_eq!(what, "image 0 (64×64)");
+            assert_eq!((detail.requested, detail.limit), (peak, peak - 1));
+        }
+        other => panic!("{:?}", other.map(drop)),
+    }
+}
