@@ -416,8 +416,11 @@ fn a_node_fault_requeues_the_running_tasks_and_they_finish_the_range() {
     // The requeued tasks wait for a begin time two minutes away: make them eligible now.
     let mut made_eligible = 0;
     c.wait(&job, &logs, |rows| {
-        if rows.iter().any(|r| r.get(2).map(String::as_str) == Some("BeginTime")) {
-            c.run("scontrol", &["update", &format!("jobid={job}"), "StartTime=now"]);
+        for id in rows.iter().filter(|r| r.get(2).map(String::as_str) == Some("BeginTime")).map(|r| &r[0]) {
+            // The task may start between squeue and scontrol: "no longer pending" is that race.
+            let out = c.command("scontrol").args(["update", &format!("jobid={id}"), "StartTime=now"]).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(out.status.success() || err.contains("no longer pending"), "scontrol update jobid={id} StartTime=now: {}\n{err}", out.status);
             made_eligible += 1;
         }
     });
