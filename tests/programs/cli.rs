@@ -119,9 +119,10 @@ fn usage_errors_exit_with_code_2() {
         let o = raylit(args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
     }
-    let o = raylit(&["render", "-o", "/tmp/raylit-test.bmp"]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("unsupported image format"));
+    // An output format raylit does not write is a usage error, found before the scene is loaded.
+    let o = raylit(&["render", "no-such-scene.gltf", "-o", "/tmp/raylit-test.bmp"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("raylit-test.bmp: unknown image format") && !stderr(&o).contains("no-such-scene"), "{}", stderr(&o));
 }
 
 #[test]
