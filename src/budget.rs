@@ -2,9 +2,14 @@
 //! sizes are checked against it before anything is allocated, so that a small file claiming a huge
 //! image (or a flag asking for a huge frame) is an error that names what asked, not an abort.
 //!
-//! What is budgeted today: decoded textures (their dimensions are read from the image header, before
-//! decoding; the decoder's own allocation limit is set from what is left), and the frame a render
-//! asks for (`width × height` × [`FRAME_BYTES_PER_PIXEL`], checked before the scene is loaded). Not yet: accessor and key counts, node and instance counts.
+//! What is budgeted: buffer files (their size before they are read), the decoded size of
+//! compressed buffer views, sparse accessors without a buffer view (their count), decoded textures
+//! (dimensions read from the image header, before decoding; the decoder's own allocation limit is
+//! set from what is left), and the frame a render asks for (`width × height` ×
+//! [`FRAME_BYTES_PER_PIXEL`], checked before the scene is loaded). Meshes, animations and the
+//! scene graph are built from data inside those buffers or the JSON, so their memory grows with the
+//! file's size (a few hundred bytes per triangle at most), not with a count the file only declares;
+//! it is not charged.
 //!
 //! ```
 //! use raylit::budget::{parse_size, MemoryBudget};

@@ -12,6 +12,8 @@ use gltf::json::validation::USize64;
 use gltf::json::Index;
 use serde::Deserialize;
 
+use crate::budget::MemoryBudget;
+
 use super::ImportError;
 
 /// The name of the extension.
@@ -73,6 +75,7 @@ pub(crate) fn load(
     files: &super::files::FilePolicy,
     blob: Option<Vec<u8>>,
     file: &str,
+    budget: &mut MemoryBudget,
 ) -> Result<(gltf::Document, Vec<Data>), ImportError> {
     let invalid = |view: usize, problem: String| ImportError::Meshopt { file: file.to_string(), view, problem };
     let mut compressed = Vec::with_capacity(document.views().len());
@@ -86,7 +89,7 @@ pub(crate) fn load(
     }
     if compressed.iter().all(Option::is_none) {
         let mut blob = blob;
-        let buffers = document.buffers().map(|b| buffer_data(&b, files, &mut blob, file)).collect::<Result<_, _>>()?;
+        let buffers = document.buffers().map(|b| buffer_data(&b, files, &mut blob, file, budget)).collect::<Result<_, _>>()?;
         return Ok((document, buffers));
     }
 
@@ -98,7 +101,7 @@ pub(crate) fn load(
             buffers.push(Data(Vec::new()));
             continue;
         }
-        buffers.push(buffer_data(&buffer, files, &mut blob, file)?);
+        buffers.push(buffer_data(&buffer, files, &mut blob, file, budget)?);
     }
 
     let mut root = document.into_json();
@@ -107,6 +110,12 @@ pub(crate) fn load(
     for (index, c) in compressed.iter().enumerate() {
         let Some(c) = c else { continue };
         let view = &root.buffer_views[index];
+        // The decoded size is declared by the file: budgeted before the decoder allocates it.
+        budget.charge(c.count.saturating_mul(c.byte_stride) as u64).map_err(|detail| ImportError::OverBudget {
+            file: file.to_string(),
+            what: format!("bufferView {index} (EXT_meshopt_compression, {} × {} bytes)", c.count, c.byte_stride),
+            detail,
+        })?;
         let bytes = decode(c, view.byte_length.0, view.byte_stride.map(|s| s.0), &root.buffers, &buffers)
             .map_err(|problem| invalid(index, problem))?;
         while !decoded.len().is_multiple_of(4) {
@@ -130,12 +139,20 @@ pub(crate) fn load(
 
 /// The bytes of `buffer`: the GLB's binary chunk, or what its URI names under the file policy;
 /// at least the buffer's declared length, padded to a multiple of 4 as the gltf crate pads.
-fn buffer_data(buffer: &gltf::Buffer<'_>, files: &super::files::FilePolicy, blob: &mut Option<Vec<u8>>, file: &str) -> Result<Data, ImportError> {
+fn buffer_data(
+    buffer: &gltf::Buffer<'_>,
+    files: &super::files::FilePolicy,
+    blob: &mut Option<Vec<u8>>,
+    file: &str,
+    budget: &mut MemoryBudget,
+) -> Result<Data, ImportError> {
     let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
+    let what = format!("buffer {}", buffer.index());
     let mut data = match buffer.source() {
         gltf::buffer::Source::Bin => blob.take().ok_or_else(|| gltf_error(gltf::Error::MissingBlob))?,
-        gltf::buffer::Source::Uri(uri) => files.read(uri, file, &format!("buffer {}", buffer.index()))?,
+        gltf::buffer::Source::Uri(uri) => files.read(uri, file, &what, budget)?,
     };
+    budget.charge(data.len() as u64).map_err(|detail| ImportError::OverBudget { file: file.to_string(), what, detail })?;
     if data.len() < buffer.length() {
         return Err(gltf_error(gltf::Error::BufferLength { buffer: buffer.index(), expected: buffer.length(), actual: data.len() }));
     }

@@ -47,7 +47,8 @@ impl FilePolicy {
     }
 
     /// The bytes `uri` names, for `what` ("buffer 2", "image 0") of scene `file`, under the policy.
-    pub(crate) fn read(&self, uri: &str, file: &str, what: &str) -> Result<Vec<u8>, ImportError> {
+    /// The file's size is checked against `budget` before it is read (the caller charges what it keeps).
+    pub(crate) fn read(&self, uri: &str, file: &str, what: &str, budget: &crate::budget::MemoryBudget) -> Result<Vec<u8>, ImportError> {
         let refuse = |reason: String| ImportError::UriRefused { file: file.to_string(), what: what.to_string(), uri: printable(uri), reason };
         if uri.starts_with("data:") {
             return gltf::buffer::Data::from_source(gltf::buffer::Source::Uri(uri), None)
@@ -93,6 +94,9 @@ impl FilePolicy {
         if !meta.is_file() {
             return Err(refuse("it is not a regular file (a folder, device, FIFO or socket)".into()));
         }
+        budget
+            .check(meta.len())
+            .map_err(|detail| ImportError::OverBudget { file: file.to_string(), what: format!("{what} (URI '{}', {} bytes)", printable(uri), meta.len()), detail })?;
         let bytes = std::fs::read(&resolved).map_err(|e| refuse(format!("cannot be read ({})", e.kind())))?;
         let mut read = self.read.lock().unwrap_or_else(|e| e.into_inner());
         if !read.contains(&resolved) {

@@ -257,7 +257,7 @@ impl Importer<'_> {
                     .ok_or_else(|| image_error(format!("bufferView {} is out of its buffer", view.index()).into()))?;
                 bytes.to_vec()
             }
-            gltf::image::Source::Uri { uri, .. } => self.files.read(uri, self.file, &format!("image {index}"))?,
+            gltf::image::Source::Uri { uri, .. } => self.files.read(uri, self.file, &format!("image {index}"), &self.budget)?,
         };
         // The size is read from the header and checked against the budget before decoding: kept,
         // 16 bytes per texel (linear RGBA f32) and a third of that for the mip pyramid, 22 in all;

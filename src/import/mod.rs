@@ -170,12 +170,28 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 
 /// Parses the document and loads its buffers (decoding compressed views), the first steps of an
 /// import. Run it inside [`catch_quietly`].
-fn read_document(bytes: &[u8], files: &files::FilePolicy, file: &str) -> Result<GltfData, ImportError> {
+fn read_document(bytes: &[u8], files: &files::FilePolicy, file: &str, budget: &mut crate::budget::MemoryBudget) -> Result<GltfData, ImportError> {
     let document::Parsed { document, blob, pointer_channels } = document::parse(bytes, file)?;
     check_version(&document, file)?;
-    let (document, buffers) = buffers::load(document, files, blob, file)?;
+    let (document, buffers) = buffers::load(document, files, blob, file, budget)?;
+    budget_sparse_accessors(&document, file, budget)?;
     check_node_loops(&document, file)?;
     Ok(GltfData { file: file.to_string(), document, buffers, pointer_channels })
+}
+
+/// A sparse accessor without a bufferView is all zeros but for its sparse values: its `count`
+/// elements are materialised when read, from a few bytes of file. Each is charged to the budget at
+/// 4 bytes per component (decoded as f32), before anything reads it.
+fn budget_sparse_accessors(document: &gltf::Document, file: &str, budget: &mut crate::budget::MemoryBudget) -> Result<(), ImportError> {
+    for a in document.accessors().filter(|a| a.view().is_none()) {
+        let bytes = (a.count() as u64).saturating_mul(a.dimensions().multiplicity() as u64 * 4);
+        budget.charge(bytes).map_err(|detail| ImportError::OverBudget {
+            file: file.to_string(),
+            what: format!("accessor {} (sparse, {} elements)", a.index(), a.count()),
+            detail,
+        })?;
+    }
+    Ok(())
 }
 
 /// Whether [`load_animations`] has anything to read: the file has animations, skins or morph targets.
@@ -192,7 +208,8 @@ fn import(
     file: &str,
     options: &LoadOptions,
 ) -> Result<LoadedScene, ImportError> {
-    let data = read_document(bytes, files, file)?;
+    let mut budget = crate::budget::MemoryBudget::with_limit(options.max_memory);
+    let data = read_document(bytes, files, file, &mut budget)?;
     let document = &data.document;
     let scene = match options.scene {
         Some(index) => document.scenes().nth(index),
@@ -214,7 +231,7 @@ fn import(
         mesh_cache: HashMap::new(),
         material_cache: HashMap::new(),
         texture_cache: HashMap::new(),
-        budget: crate::budget::MemoryBudget::with_limit(options.max_memory),
+        budget,
     };
     importer.report.unimplemented_extensions = extensions::unimplemented(&extensions_used);
     importer.report.extensions_used = extensions_used;

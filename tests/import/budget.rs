@@ -110,14 +110,61 @@ fn the_budget_is_charged_once_per_image_and_refuses_what_does_not_fit() {
     let dir = scratch("charge");
     let scene = textured_scene(&dir, &png(64, 64));
     // 64 × 64 texels: 22 B each kept (level 0 and mips), 54 B at the peak of decoding.
-    let peak = 64 * 64 * raylit::import::TEXEL_PEAK_BYTES;
+    // The buffer (quad.bin, 92 bytes) is charged first.
+    let peak = 92 + 64 * 64 * raylit::import::TEXEL_PEAK_BYTES;
     assert_eq!(raylit::import::TEXEL_PEAK_BYTES, 54);
     let s = load(&scene, Some(peak)).expect("fits exactly");
     assert_eq!(s.report.textures, 1, "one image, two textures: decoded once");
     match load(&scene, Some(peak - 1)) {
         Err(ImportError::OverBudget { what, detail, .. }) => {
             assert_eq!(what, "image 0 (64×64)");
-            assert_eq!((detail.requested, detail.limit), (peak, peak - 1));
+            assert_eq!((detail.requested, detail.used, detail.limit), (peak - 92, 92, peak - 1));
+        }
+        other => panic!("{:?}", other.map(drop)),
+    }
+}
+
+#[test]
+fn a_sparse_accessor_declaring_more_elements_than_the_budget_is_refused_before_reading() {
+    let dir = scratch("sparse");
+    // One sparse value at index 0 of an accessor of 2^30 VEC3 elements: 12 GiB of zeros from 16
+    // bytes of buffer.
+    let bin: Vec<u8> = 0u32.to_le_bytes().into_iter().chain([1.0f32, 2.0, 3.0].iter().flat_map(|f| f.to_le_bytes())).collect();
+    std::fs::write(dir.join("sparse.bin"), &bin).unwrap();
+    let count = 1u64 << 30;
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "sparse.bin", "byteLength": 16}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 4}, {"buffer": 0, "byteOffset": 4, "byteLength": 12}],
+        "accessors": [{
+            "componentType": 5126, "count": count, "type": "VEC3", "min": [0, 0, 0], "max": [1, 2, 3],
+            "sparse": {"count": 1, "indices": {"bufferView": 0, "componentType": 5125}, "values": {"bufferView": 1}}
+        }],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0
+    });
+    let path = dir.join("sparse.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    match load(&path, Some(8 << 30)) {
+        Err(e @ ImportError::OverBudget { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("sparse.gltf: accessor 0 (sparse, 1073741824 elements) needs 12.0 GiB"), "{m}");
+        }
+        other => panic!("{:?}", other.map(drop)),
+    }
+}
+
+#[test]
+fn a_buffer_file_larger_than_the_budget_is_not_read() {
+    let dir = scratch("big-buffer");
+    let scene = textured_scene(&dir, &png(4, 4));
+    // quad.bin is 92 bytes: a budget of 64 refuses it before reading, naming the buffer and its URI.
+    match load(&scene, Some(64)) {
+        Err(ImportError::OverBudget { what, detail, .. }) => {
+            assert_eq!(what, "buffer 0 (URI 'quad.bin', 92 bytes)");
+            assert_eq!((detail.requested, detail.limit), (92, 64));
         }
         other => panic!("{:?}", other.map(drop)),
     }
