@@ -303,7 +303,7 @@ fn split_glb(bytes: &[u8]) -> Option<(Vec<u8>, Option<Vec<u8>>)> {
 
 fn join_glb(json: &[u8], bin: Option<&[u8]>) -> Vec<u8> {
     let pad = |v: &mut Vec<u8>, with: u8| {
-        while v.len() % 4 != 0 {
+        while !v.len().is_multiple_of(4) {
             v.push(with);
         }
     };
