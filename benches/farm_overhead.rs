@@ -98,6 +98,16 @@ struct Run {
     frames: f64,
     /// The slowest process's own wall time (from its start to its summary).
     slowest: f64,
+    /// Submission to the first process's start, and the last process's end to the last `squeue`
+    /// that still listed the job (the scheduler's share); 0 for one process.
+    dispatch: f64,
+    tail: f64,
+    /// First start to last end: the time some raylit process was running.
+    busy: f64,
+}
+
+fn unix_now() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64()
 }
 
 fn summary(path: &Path) -> Value {
@@ -125,11 +135,12 @@ fn one_process(o: &Options, out: &Path) -> Run {
     assert!(r.status.success(), "one process: {}\n{}", r.status, String::from_utf8_lossy(&r.stderr));
     let s = summary(&sum);
     std::fs::remove_file(&sum).unwrap();
-    Run { wall, load: seconds(&s, "load_seconds"), frames: seconds(&s, "frame_seconds"), slowest: seconds(&s, "wall_seconds") }
+    let own = seconds(&s, "wall_seconds");
+    Run { wall, load: seconds(&s, "load_seconds"), frames: seconds(&s, "frame_seconds"), slowest: own, dispatch: 0.0, tail: 0.0, busy: own }
 }
 
 fn array(c: &Cluster, o: &Options, out: &Path, logs: &Path) -> Run {
-    let start = Instant::now();
+    let (start, submitted) = (Instant::now(), unix_now());
     let r = c
         .command(script("submit.sh"))
         .env("RAYLIT_LOGDIR", logs)
@@ -150,15 +161,19 @@ fn array(c: &Cluster, o: &Options, out: &Path, logs: &Path) -> Run {
         assert!(start.elapsed() < Duration::from_secs(3600), "array {job} still queued after an hour");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let wall = start.elapsed().as_secs_f64();
-    let mut run = Run { wall, load: 0.0, frames: 0.0, slowest: 0.0 };
+    let (wall, finished) = (start.elapsed().as_secs_f64(), unix_now());
+    let mut run = Run { wall, load: 0.0, frames: 0.0, slowest: 0.0, dispatch: 0.0, tail: 0.0, busy: 0.0 };
+    let (mut first, mut last) = (f64::INFINITY, 0.0f64);
     for i in 0..o.shards {
         let s = summary(&logs.join(format!("summary-{i}.json")));
         assert_eq!(s["exit_code"], 0, "task {i} failed: {s}");
         run.load += seconds(&s, "load_seconds");
         run.frames += seconds(&s, "frame_seconds");
         run.slowest = run.slowest.max(seconds(&s, "wall_seconds"));
+        first = first.min(seconds(&s, "started_unix"));
+        last = last.max(seconds(&s, "ended_unix"));
     }
+    (run.dispatch, run.tail, run.busy) = (first - submitted, finished - last, last - first);
     run
 }
 
@@ -230,7 +245,9 @@ fn main() {
     println!("{:<34} {:>12.3} {:>12.3}", "scene loads, s (summed)", m(&ones, |r| r.load), m(&arrays, |r| r.load));
     println!("{:<34} {:>12.3} {:>12.3}", "frames, s (summed over processes)", m(&ones, |r| r.frames), m(&arrays, |r| r.frames));
     println!("{:<34} {:>12.3} {:>12.3}", "slowest process's own wall, s", m(&ones, |r| r.slowest), m(&arrays, |r| r.slowest));
-    println!("{:<34} {:>12.3} {:>12.3}", "wall outside raylit, s", m(&ones, |r| r.wall - r.slowest), m(&arrays, |r| r.wall - r.slowest));
+    println!("{:<34} {:>12.3} {:>12.3}", "submit to first task's start, s", m(&ones, |r| r.dispatch), m(&arrays, |r| r.dispatch));
+    println!("{:<34} {:>12.3} {:>12.3}", "first start to last end, s", m(&ones, |r| r.busy), m(&arrays, |r| r.busy));
+    println!("{:<34} {:>12.3} {:>12.3}", "last end to job gone, s", m(&ones, |r| r.tail), m(&arrays, |r| r.tail));
     println!("array / one process, wall per frame: {:.3}", farm_wall / one_wall);
     drop(cluster);
     let _ = std::fs::remove_dir_all(&dir);

@@ -27,6 +27,10 @@ pub struct Summary {
     pub frame_seconds: f64,
     /// Seconds from the start of `render` to the summary.
     pub wall_seconds: f64,
+    /// When `render` started and when the summary was written, in seconds since the Unix epoch
+    /// (a farm's tasks on one timeline).
+    pub started_unix: f64,
+    pub ended_unix: f64,
     pub peak_memory_bytes: Option<u64>,
     #[serde(skip)]
     seconds: Vec<f64>,
@@ -80,6 +84,8 @@ impl Summary {
     pub fn write(mut self, path: &Path, exit_code: u8, interrupted_by: Option<&'static str>, wall_seconds: f64) -> Result<(), String> {
         self.exit_code = exit_code;
         self.wall_seconds = wall_seconds;
+        self.ended_unix = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
+        self.started_unix = self.ended_unix - wall_seconds;
         self.frame_seconds = self.seconds.iter().sum();
         self.interrupted_by = interrupted_by;
         let mut s = self.seconds.clone();
