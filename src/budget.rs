@@ -22,7 +22,7 @@
 
 /// Bytes a rendered frame takes per pixel at most, whatever the samples per pixel: the film, each
 /// pixel's first hit and shadow mask, the tiles' results before they are resolved, and the encoded
-/// image. `tests/cli/memory.rs` measures it (peak resident memory at two frame sizes).
+/// image. `tests/programs/memory.rs` measures it (peak resident memory at two frame sizes).
 pub const FRAME_BYTES_PER_PIXEL: u64 = 96;
 
 /// Share of physical memory the default budget is.
@@ -132,6 +132,14 @@ pub fn parse_size(text: &str) -> Result<u64, String> {
         return Err(format!("'{text}' is not a size of at least 1 byte"));
     }
     Ok(bytes as u64)
+}
+
+/// The process's peak resident memory (`VmHWM` of /proc/self/status), where the system reports it.
+pub fn peak_resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// `bytes` for people: `1.5 GiB`, `300.0 MiB`, `12 B`.

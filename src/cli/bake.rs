@@ -21,7 +21,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
     };
     let scene_path = args.scene.scene.clone();
     let scene = load_scene(scene_path.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
-    for w in scene.report.extension_warnings() {
+    for w in scene.report.load_warnings() {
         eprintln!("warning: {w}");
     }
     let settings = BakeSettings {

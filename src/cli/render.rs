@@ -13,7 +13,7 @@ use raylit::output::{write_film_with, ImageFormat, ViewSettings};
 use raylit::scene::{choose_camera, load_scene};
 use raylit::glam::Vec3;
 use raylit::import::{LoadedScene, DEFAULT_LIGHT_NAME};
-use raylit::{BvhCache, Falloff, Name, PointLight, RenderSettings, Transform};
+use raylit::{BvhCache, Camera, Falloff, Name, PointLight, RenderSettings, Transform};
 
 use super::interrupt::Interrupt;
 use super::progress::FrameProgress;
@@ -86,7 +86,7 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
     let options = args.scene.load_options();
     let path = args.scene.scene.as_deref();
     let mut scene = load_scene(path, &options).map_err(CliError::failure)?;
-    for w in scene.report.extension_warnings() {
+    for w in scene.report.load_warnings() {
         eprintln!("raylit: warning: {w}");
     }
     let animations = load_animations(&mut scene).map_err(CliError::failure)?;
@@ -102,6 +102,7 @@ fn run_with(args: &RenderArgs, interrupt: &Interrupt, summary: &mut Option<Summa
         Some(c) => Some(choose_camera(&scene, c).map_err(CliError::usage)?),
         None => None,
     };
+    check_camera(&scene, camera, path)?;
     let settings = RenderSettings {
         width: args.width,
         height: args.height,
@@ -200,6 +201,21 @@ fn check_output(path: &Path) -> Result<(), CliError> {
         eprintln!("raylit: removed {}, left by a raylit process of this machine that ended before renaming it", stale.display());
     }
     Ok(())
+}
+
+/// A camera that can show nothing (see [`raylit::Camera::problem`]) is an error before the first
+/// frame, naming the file and the camera; without `--camera` the one checked is the one rendered
+/// through (the first camera entity).
+fn check_camera(scene: &LoadedScene, chosen: Option<hecs::Entity>, path: Option<&Path>) -> Result<(), CliError> {
+    let mut query = scene.world.query::<(hecs::Entity, &Camera)>();
+    let found = match chosen {
+        Some(e) => scene.world.get::<&Camera>(e).ok().map(|c| (e, *c)),
+        None => query.iter().next().map(|(e, c)| (e, *c)),
+    };
+    let Some((entity, why)) = found.and_then(|(e, c)| c.problem().map(|why| (e, why))) else { return Ok(()) };
+    let (index, name) = scene.cameras.iter().enumerate().find(|(_, (e, _))| *e == entity).map_or((0, ""), |(i, (_, n))| (i, n.as_str()));
+    let file = path.map_or_else(|| "the default scene".to_string(), |p| p.display().to_string());
+    Err(CliError::failure(format!("{file}: camera {index} '{}': {why}", raylit::import::files::printable(name))))
 }
 
 /// One image at t = 0 (the first frame of the chosen animation, the rest pose when there is none).

@@ -95,19 +95,11 @@ impl Summary {
             let median = if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) };
             MinMedianMax { min: s[0], median, max: s[n - 1] }
         });
-        self.peak_memory_bytes = peak_memory_bytes();
+        self.peak_memory_bytes = raylit::budget::peak_resident_bytes();
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
         let json = serde_json::to_vec_pretty(&self).map_err(|e| e.to_string())?;
         raylit::output::atomic::write(path, &json).map_err(|e| format!("{}: {e}", path.display()))
     }
-}
-
-/// The process's peak resident memory (`VmHWM` of /proc/self/status), where the system reports it.
-fn peak_memory_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
-    Some(kib * 1024)
 }

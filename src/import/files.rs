@@ -144,7 +144,7 @@ fn percent_decode(s: &str) -> Result<String, String> {
 }
 
 /// `s` with control characters escaped, for messages printed to a terminal.
-pub(crate) fn printable(s: &str) -> String {
+pub fn printable(s: &str) -> String {
     s.chars().flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] }).collect()
 }
 

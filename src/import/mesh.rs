@@ -108,12 +108,14 @@ impl Importer<'_> {
                 .into_iter()
                 .map(Vec3::from)
                 .collect();
-            let unit: Option<Vec<Vec3>> = raw.iter().map(|n| n.try_normalize()).collect();
-            match unit {
-                Some(unit) => normals = unit,
-                None => self.warn(format!(
-                    "mesh '{name}' primitive {p}: zero-length or non-finite NORMAL; normals dropped (flat shading)"
-                )),
+            // Normalised in place: collecting into an `Option<Vec<_>>` cannot size the vector up
+            // front, and its doubling left up to half of it unused.
+            let mut unit = raw;
+            if unit.iter().all(|n| n.try_normalize().is_some()) {
+                unit.iter_mut().for_each(|n| *n = n.normalize());
+                normals = unit;
+            } else {
+                self.warn(format!("mesh '{name}' primitive {p}: zero-length or non-finite NORMAL; normals dropped (flat shading)"));
             }
         }
 
@@ -176,6 +178,7 @@ impl Importer<'_> {
             source,
         })?;
         self.report.dropped_triangles += data.drop_degenerate_triangles();
+        data.shrink_to_fit();
         Ok(Some(data))
     }
 }

@@ -418,6 +418,9 @@ impl Importer<'_> {
                 let (component, kind) = lights::camera(&camera);
                 builder.add(component);
                 let name = camera.name().filter(|n| !n.is_empty()).unwrap_or(&node_name).to_string();
+                if let Some(why) = component.problem() {
+                    self.warn(format!("camera {} '{}' (node {index}): {why}; rendering through it is an error", camera.index(), files::printable(&name)));
+                }
                 cameras.push((
                     index,
                     hecs::Entity::DANGLING,
@@ -485,6 +488,9 @@ impl Importer<'_> {
         self.report.cameras = cameras.iter().map(|c| c.3.clone()).collect();
         self.report.meshes = meshes_used.len();
         self.report.bounds = bounds;
+        if let Some(warning) = self.report.scale_warning() {
+            self.warn(warning);
+        }
         Ok(LoadedScene {
             world,
             report: self.report,

@@ -27,6 +27,43 @@ impl ImportReport {
     }
 }
 
+/// Scene sizes (metres) outside which the single-precision ray-triangle test fails. Its products
+/// reach the cube of the scene's size (the distance to a vertex times two edges): beyond about 7e12 m
+/// they pass `f32::MAX` and triangles vanish; below about 2e-13 m they fall under
+/// `f32::MIN_POSITIVE` and edges fray, and below 1e-15 m triangles vanish. Measured on a triangle
+/// scaled by powers of ten (`tests/programs/cli.rs`): identical images from 1e-13 to 1e12, nothing
+/// at 1e13 and at 1e-16. Both limits keep a margin of at least 7 below the failure.
+pub const LARGEST_EXTENT: f64 = 1e12;
+pub const SMALLEST_EXTENT: f64 = 1e-12;
+
+impl ImportReport {
+    /// The warnings `render` and `bake` print once after loading: [`Self::extension_warnings`] and
+    /// [`Self::scale_warning`] (the other warnings are for `raylit info`).
+    pub fn load_warnings(&self) -> impl Iterator<Item = String> + '_ {
+        self.extension_warnings().chain(self.scale_warning())
+    }
+
+    /// A warning when the scene's geometry is so large or so small (see [`LARGEST_EXTENT`]) that
+    /// single-precision ray tests give wrong images; `None` for every scene of sensible size.
+    pub fn scale_warning(&self) -> Option<String> {
+        let (lo, hi) = self.bounds?;
+        let extent = (hi - lo).max_element();
+        if extent > LARGEST_EXTENT {
+            Some(format!(
+                "the scene's geometry spans {extent:.3e} m: beyond {LARGEST_EXTENT:e} m single-precision ray tests \
+                 overflow and surfaces go missing; scale the scene down"
+            ))
+        } else if extent > 0.0 && extent < SMALLEST_EXTENT {
+            Some(format!(
+                "the scene's geometry spans only {extent:.3e} m: below {SMALLEST_EXTENT:e} m single-precision ray tests \
+                 underflow and surfaces go missing; scale the scene up"
+            ))
+        } else {
+            None
+        }
+    }
+}
+
 impl LightCounts {
     pub fn total(&self) -> usize {
         self.point + self.spot + self.directional

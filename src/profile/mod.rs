@@ -591,6 +591,7 @@ pub struct ProfileReport {
     pub hits_identical: bool,
     pub shadows_identical: bool,
     pub skipped: SkipReport,
+    pub memory: MemoryReport,
     #[serde(skip)]
     pub heatmaps: Vec<(String, Vec<u32>)>,
 }
@@ -739,6 +740,7 @@ fn profile_here(world: &mut World, settings: &RenderSettings, options: &ProfileO
             specular_skipped: k.specular_skipped,
             not_near_instance: k.not_near_instance,
         },
+        memory: MemoryReport::of(&frame_rays.cache.memory(), settings),
         heatmaps,
     };
     Ok((report, frame_rays))
@@ -786,6 +788,66 @@ impl ProfileReport {
             written.push(path);
         }
         Ok(written)
+    }
+}
+
+/// Memory the frame's scene holds, per distinct triangle (see [`raylit_systems::MemoryUse`]), and the
+/// frame's own buffers.
+#[derive(Clone, Debug, Serialize)]
+pub struct MemoryReport {
+    /// Distinct triangles (instances of one mesh count once).
+    pub triangles: usize,
+    pub mesh_data_bytes: usize,
+    pub binary_tree_bytes: usize,
+    pub wide_node_bytes: usize,
+    pub triangle_block_bytes: usize,
+    pub top_level_bytes: usize,
+    /// Mesh data and every tree, per triangle.
+    pub scene_bytes_per_triangle: f64,
+    /// The film (one RGBA f32 per pixel) and the other per-frame buffers a render allocates, as the
+    /// memory budget reckons them ([`crate::budget::FRAME_BYTES_PER_PIXEL`] per pixel).
+    pub frame_buffer_bytes: u64,
+    /// The process's peak resident memory when the report was made (this includes the profiler's
+    /// own copies of every ray), or null where the system does not report it.
+    pub peak_resident_bytes: Option<u64>,
+}
+
+impl MemoryReport {
+    fn of(m: &raylit_systems::MemoryUse, settings: &RenderSettings) -> Self {
+        let pixels = u64::from(settings.width) * u64::from(settings.height);
+        Self {
+            triangles: m.triangles,
+            mesh_data_bytes: m.mesh_data,
+            binary_tree_bytes: m.binary_trees,
+            wide_node_bytes: m.wide_nodes,
+            triangle_block_bytes: m.triangle_blocks,
+            top_level_bytes: m.top_level,
+            scene_bytes_per_triangle: m.per_triangle(m.total()),
+            frame_buffer_bytes: pixels * crate::budget::FRAME_BYTES_PER_PIXEL,
+            peak_resident_bytes: crate::budget::peak_resident_bytes(),
+        }
+    }
+}
+
+impl std::fmt::Display for MemoryReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let per = |b: usize| if self.triangles == 0 { 0.0 } else { b as f64 / self.triangles as f64 };
+        write!(
+            f,
+            "memory per triangle ({} distinct): {:.1} B = mesh data {:.1} + binary trees {:.1} + wide nodes {:.1} + triangle blocks {:.1} + top level {:.1}; frame buffers {}",
+            self.triangles,
+            self.scene_bytes_per_triangle,
+            per(self.mesh_data_bytes),
+            per(self.binary_tree_bytes),
+            per(self.wide_node_bytes),
+            per(self.triangle_block_bytes),
+            per(self.top_level_bytes),
+            crate::budget::human(self.frame_buffer_bytes),
+        )?;
+        if let Some(peak) = self.peak_resident_bytes {
+            write!(f, "; peak resident {}", crate::budget::human(peak))?;
+        }
+        Ok(())
     }
 }
 
@@ -850,6 +912,7 @@ impl std::fmt::Display for ProfileReport {
             "shadow rays saved by shading: facing away {}, out of range {}, zero contribution {}, no direct term {}, not near the instance {} (specular evaluations skipped: {})",
             k.facing_away, k.out_of_range, k.zero_contribution, k.no_direct_term, k.not_near_instance, k.specular_skipped
         )?;
+        writeln!(f, "{}", self.memory)?;
         write!(
             f,
             "images identical: {}, hits identical: {}, shadows identical: {}",
@@ -875,6 +938,22 @@ mod tests {
             assert!(json[path]["shadow_mrays_per_s"].as_f64().unwrap() > 0.0);
         }
         assert_eq!(json["images_identical"], serde_json::Value::Bool(true));
+        // Memory: the distinct meshes' triangles, counted from the world; every triangle sits in a
+        // four-wide leaf block of 3 vertices × 4 lanes × 3 floats (at least 36 bytes a triangle).
+        let mut seen = std::collections::HashSet::new();
+        let triangles: usize = world
+            .query::<&raylit_systems::Mesh>()
+            .iter()
+            .filter(|m| seen.insert(std::sync::Arc::as_ptr(&m.0)))
+            .map(|m| m.0.triangle_count())
+            .sum();
+        let m = &report.memory;
+        assert_eq!(m.triangles, triangles);
+        assert!(m.triangle_block_bytes >= 36 * triangles, "{m:?}");
+        assert!(m.mesh_data_bytes > 12 * triangles, "three u32 indices a triangle, and the vertices: {m:?}");
+        let sum = m.mesh_data_bytes + m.binary_tree_bytes + m.wide_node_bytes + m.triangle_block_bytes + m.top_level_bytes;
+        assert!((m.scene_bytes_per_triangle - sum as f64 / triangles as f64).abs() < 1e-9);
+        assert_eq!(json["memory"]["triangles"], triangles);
         let dir = std::env::temp_dir().join(format!("raylit-profile-test-{}", std::process::id()));
         let written = report.write_heatmaps(&dir).unwrap();
         assert_eq!(written.len(), 2);

@@ -34,7 +34,7 @@ pub mod stats;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 
-pub use accel::build_bvh::{BuildPreset, BvhCache, DEFAULT_REFIT_REBUILD_RATIO};
+pub use accel::build_bvh::{BuildPreset, BvhCache, MemoryUse, DEFAULT_REFIT_REBUILD_RATIO};
 pub use reference::{render_reference, ReferenceFilm, ReferenceFrame, ReferenceOptions};
 pub use render::film::{Film, FrameOutput};
 pub use render::schedule::{render_frame, render_frame_with, RenderError, MAX_PIXELS};

@@ -238,6 +238,82 @@ fn write_triangle_gltf(dir: &Path, name: &str, root_extra: &str) -> String {
 }
 
 #[test]
+fn a_camera_that_can_show_nothing_is_an_error_naming_the_file_and_the_camera() {
+    let d = temp_dir("degenerate-camera");
+    let good = r#""cameras":[{"type":"perspective","perspective":{"yfov":0.8,"znear":0.1}}]"#;
+    let cases = [
+        ("wide", r#""cameras":[{"name":"fisheye","type":"perspective","perspective":{"yfov":3.5,"znear":0.1}}]"#, "yfov 3.5 rad is not between 0 and π"),
+        ("planes", r#""cameras":[{"name":"shut","type":"perspective","perspective":{"yfov":0.8,"znear":0.1,"zfar":0.05}}]"#, "zfar 0.05 is not beyond znear 0.1"),
+        ("flat", r#""cameras":[{"name":"slit","type":"orthographic","orthographic":{"xmag":0,"ymag":1,"znear":0,"zfar":10}}]"#, "xmag 0, ymag 1 is zero"),
+    ];
+    for (name, camera, why) in cases {
+        let scene = write_triangle_gltf(&d, name, "");
+        let json = std::fs::read_to_string(&scene).unwrap();
+        assert!(json.contains(good));
+        std::fs::write(&scene, json.replace(good, camera)).unwrap();
+        let png = d.join(format!("{name}.png"));
+        let o = raylit(&["render", &scene, "-o", png.to_str().unwrap(), "--width", "8", "--height", "8"]);
+        assert_eq!(o.status.code(), Some(1), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(&scene) && stderr(&o).contains("camera 0 '") && stderr(&o).contains(why), "{name}: {}", stderr(&o));
+        assert!(!png.exists(), "{name}: nothing written");
+        let o = raylit(&["info", &scene]);
+        assert!(o.status.success(), "{name}: info describes the file: {}", stderr(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).contains(why), "{name}: info warns: {}", String::from_utf8_lossy(&o.stdout));
+    }
+}
+
+/// The one-triangle scene of [`write_triangle_gltf`] with every length (vertices, camera position,
+/// near plane) multiplied by `scale`.
+fn write_scaled_triangle(dir: &Path, name: &str, scale: f32) -> String {
+    let v = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]].map(|p| p.map(|c| c * scale));
+    let bin: Vec<u8> = v.iter().flatten().flat_map(|c| c.to_le_bytes()).collect();
+    std::fs::write(dir.join(format!("{name}.bin")), &bin).unwrap();
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0,1]}}],
+        "nodes":[{{"mesh":0}},{{"camera":0,"translation":[{c:e},{c:e},{z:e}]}}],
+        "cameras":[{{"type":"perspective","perspective":{{"yfov":0.8,"znear":{n:e}}}}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}],
+        "buffers":[{{"uri":"{name}.bin","byteLength":36}}],"bufferViews":[{{"buffer":0,"byteLength":36}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[{scale:e},{scale:e},0]}}]}}"#,
+        c = 0.3 * scale,
+        z = 2.0 * scale,
+        n = 0.1 * scale,
+    );
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, json).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn a_scene_too_large_or_too_small_for_single_precision_is_warned_about_and_sensible_sizes_render_alike() {
+    let d = temp_dir("scale");
+    let render = |name: &str, scale: f32| {
+        let scene = write_scaled_triangle(&d, name, scale);
+        let png = d.join(format!("{name}.png"));
+        let o = raylit(&["render", &scene, "-o", png.to_str().unwrap(), "--width", "32", "--height", "32"]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        (image::open(&png).unwrap().to_rgb8(), stderr(&o))
+    };
+    let (unit, quiet) = render("unit", 1.0);
+    assert!(!quiet.contains("single-precision"), "{quiet}");
+    let covered = unit.pixels().filter(|p| p.0 != unit.get_pixel(0, 0).0).count();
+    assert!(covered > 100, "the triangle covers part of the image ({covered} pixels)");
+    // Inside the limits the image is the unit scene's, give or take pixels on the edges (at 1e11 m
+    // a triangle's |e1 × e2|² passes f32::MAX: the geometric normal must come from scaled edges).
+    for (name, scale) in [("large", 1e11f32), ("small", 1e-11)] {
+        let (image, warned) = render(name, scale);
+        assert!(!warned.contains("single-precision"), "{name}: {warned}");
+        let differ = image.pixels().zip(unit.pixels()).filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 2)).count();
+        assert!(differ <= 8, "{name}: {differ} of 1024 pixels differ from the unit scene");
+    }
+    for (name, scale, what) in [("huge", 1e14f32, "scale the scene down"), ("tiny", 1e-14, "scale the scene up")] {
+        let (_, warned) = render(name, scale);
+        assert_eq!(warned.matches("single-precision").count(), 1, "{name}: {warned}");
+        assert!(warned.contains(what), "{name}: {warned}");
+    }
+}
+
+#[test]
 fn render_and_bake_warn_once_about_an_extension_raylit_does_not_implement() {
     let d = temp_dir("extensions");
     let scene = write_triangle_gltf(&d, "clearcoat", r#""extensionsUsed":["KHR_materials_clearcoat"],"#);

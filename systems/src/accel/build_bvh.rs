@@ -107,11 +107,16 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
         .collect();
     let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, preset.params(), &mut Duration::default());
     let (nodes, order, _) = flatten_bvh2(&bvh);
+    // What is no longer needed goes before the next copy is made: the builder's tree (about 70 bytes
+    // a triangle) and its input (48) would otherwise be alive while the wide tree is collapsed.
+    drop(bvh);
     let triangles: Vec<[Vec3; 3]> = order.iter().map(|&i| {
         let t = &tris[i as usize];
         [t.v0.into(), t.v1.into(), t.v2.into()]
     }).collect();
+    drop(tris);
     let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
+    drop((order, ids));
     Blas { origin, ..Blas::new(nodes, &triangles, triangle_ids) }
 }
 
@@ -213,9 +218,70 @@ impl Default for BvhCache {
     }
 }
 
+/// Heap bytes held by the scene the last frame traced: every distinct mesh and tree counted once
+/// (instances share them), from the arrays' capacities. Meshes that deform are counted as the
+/// frame's posed copy.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MemoryUse {
+    /// Distinct triangles: the sum over distinct meshes.
+    pub triangles: usize,
+    /// Vertex attributes and indices of the distinct meshes.
+    pub mesh_data: usize,
+    /// The binary trees (nodes and leaf triangle ids) kept for refits and the reference walk.
+    pub binary_trees: usize,
+    /// The wide trees' nodes and lane triangle ids.
+    pub wide_nodes: usize,
+    /// The wide trees' leaf blocks: the triangles' vertices, four triangles to a block.
+    pub triangle_blocks: usize,
+    /// The top level: instances, materials, the top-level tree.
+    pub top_level: usize,
+}
+
+impl MemoryUse {
+    pub fn total(&self) -> usize {
+        self.mesh_data + self.trees()
+    }
+
+    /// Everything the acceleration structures hold (binary, wide, blocks, top level).
+    pub fn trees(&self) -> usize {
+        self.binary_trees + self.wide_nodes + self.triangle_blocks + self.top_level
+    }
+
+    /// `bytes` per distinct triangle (0 without triangles).
+    pub fn per_triangle(&self, bytes: usize) -> f64 {
+        if self.triangles == 0 { 0.0 } else { bytes as f64 / self.triangles as f64 }
+    }
+}
+
 impl BvhCache {
     pub fn new(preset: BuildPreset) -> Self {
         Self { preset, ..Default::default() }
+    }
+
+    /// What the scene of the last frame holds in memory (see [`MemoryUse`]).
+    pub fn memory(&self) -> MemoryUse {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        let scene = &self.scene;
+        let mut use_ = MemoryUse {
+            top_level: bytes(&scene.instances) + bytes(&scene.materials) + bytes(&scene.tlas) + bytes(&scene.tlas_instances),
+            ..MemoryUse::default()
+        };
+        let (mut meshes, mut trees) = (std::collections::HashSet::new(), std::collections::HashSet::new());
+        for instance in &scene.instances {
+            if meshes.insert(Arc::as_ptr(&instance.mesh)) {
+                use_.triangles += instance.mesh.triangle_count();
+                use_.mesh_data += instance.mesh.heap_bytes();
+            }
+            if trees.insert(Arc::as_ptr(&instance.blas)) {
+                let b = &instance.blas;
+                use_.binary_trees += bytes(&b.nodes) + bytes(&b.triangle_ids);
+                use_.wide_nodes += bytes(&b.wide.nodes) + bytes(&b.wide.ids);
+                use_.triangle_blocks += bytes(&b.wide.blocks);
+            }
+        }
+        use_
     }
 
     /// SAH cost of a deforming entity's BLAS now and when it was last built (see [`sah_cost`]).

@@ -298,6 +298,11 @@ impl WideBvh {
                 None => w.root = r,
             }
         }
+        // Leaves whose sizes are not multiples of M take more blocks than the reservation, and
+        // growing doubled it: give back the unused part (a large block's shrink is a remap).
+        w.nodes.shrink_to_fit();
+        w.blocks.shrink_to_fit();
+        w.ids.shrink_to_fit();
         w
     }
 

@@ -66,6 +66,9 @@ pub fn world_bounds(world: &World) -> Option<(DVec3, DVec3)> {
 /// it runs after [`update_transforms`].
 pub fn frame_camera(world: &World, settings: &RenderSettings) -> Result<(Camera, DAffine3), RenderError> {
     let found = find_camera(world, settings.camera).map_err(|_| RenderError::NotACamera)?;
+    if let Some(why) = found.as_ref().and_then(|(camera, _)| camera.problem()) {
+        return Err(RenderError::DegenerateCamera(why));
+    }
     Ok(match found {
         Some(c) => c,
         None => {

@@ -33,6 +33,8 @@ pub enum RenderError {
     EmptyImage,
     /// Width × height is more than [`MAX_PIXELS`].
     TooLarge,
+    /// The frame's camera can show nothing sensible (see [`crate::Camera::problem`]); the reason.
+    DegenerateCamera(String),
 }
 
 /// The most pixels a frame may have (pixel indices are 32-bit).
@@ -44,6 +46,7 @@ impl std::fmt::Display for RenderError {
             RenderError::NotACamera => write!(f, "the chosen camera entity has no Camera component"),
             RenderError::EmptyImage => write!(f, "the image has zero width or height"),
             RenderError::TooLarge => write!(f, "the image has more than {MAX_PIXELS} pixels"),
+            RenderError::DegenerateCamera(why) => write!(f, "the camera cannot be rendered through: {why}"),
         }
     }
 }

@@ -132,6 +132,25 @@ impl MeshData {
         self.indices.len() / 3
     }
 
+    /// Gives back what the arrays reserved beyond their lengths.
+    pub fn shrink_to_fit(&mut self) {
+        self.positions.shrink_to_fit();
+        self.normals.shrink_to_fit();
+        self.uv0.shrink_to_fit();
+        self.uv1.shrink_to_fit();
+        self.colors.shrink_to_fit();
+        self.tangents.shrink_to_fit();
+        self.indices.shrink_to_fit();
+    }
+
+    /// Bytes of heap the mesh's arrays hold (their capacities).
+    pub fn heap_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        bytes(&self.positions) + bytes(&self.normals) + bytes(&self.uv0) + bytes(&self.uv1) + bytes(&self.colors) + bytes(&self.tangents) + bytes(&self.indices)
+    }
+
     /// The three vertex indices of triangle `t`.
     #[inline]
     pub fn triangle(&self, t: usize) -> [u32; 3] {
@@ -523,6 +542,37 @@ pub struct Camera {
     pub zfar: Option<f32>,
 }
 
+impl Camera {
+    /// Why this camera can show nothing sensible, or `None`: a field of view outside (0, π), a zero
+    /// or non-finite orthographic extent, a negative or non-finite near plane, or a far plane not
+    /// beyond the near one. (glTF 2.0 requires yfov, xmag, ymag and znear to be non-zero and zfar
+    /// greater than znear; a yfov of π or more has no image plane.)
+    pub fn problem(&self) -> Option<String> {
+        match self.projection {
+            Projection::Perspective { yfov, aspect_ratio } => {
+                if !(yfov > 0.0 && yfov < std::f32::consts::PI) {
+                    return Some(format!("yfov {yfov} rad is not between 0 and π"));
+                }
+                if let Some(a) = aspect_ratio.filter(|a| !(a.is_finite() && *a > 0.0)) {
+                    return Some(format!("aspect ratio {a} is not a positive number"));
+                }
+            }
+            Projection::Orthographic { xmag, ymag } => {
+                if !(xmag.is_finite() && xmag != 0.0 && ymag.is_finite() && ymag != 0.0) {
+                    return Some(format!("orthographic extent xmag {xmag}, ymag {ymag} is zero or not finite"));
+                }
+            }
+        }
+        if !(self.znear >= 0.0 && self.znear.is_finite()) {
+            return Some(format!("znear {} is negative or not finite", self.znear));
+        }
+        match self.zfar {
+            Some(far) if !(far > self.znear) => Some(format!("zfar {far} is not beyond znear {}: nothing lies between them", self.znear)),
+            _ => None,
+        }
+    }
+}
+
 impl Default for Camera {
     fn default() -> Self {
         Self {
@@ -536,3 +586,32 @@ impl Default for Camera {
 /// A human-readable name (glTF node name), used in reports and bake manifests.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Name(pub String);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn perspective(yfov: f32) -> Camera {
+        Camera { projection: Projection::Perspective { yfov, aspect_ratio: None }, ..Camera::default() }
+    }
+
+    #[test]
+    fn a_camera_that_can_show_nothing_says_why() {
+        assert_eq!(Camera::default().problem(), None);
+        assert_eq!(perspective(3.1).problem(), None, "just under π is wide but has an image plane");
+        for yfov in [0.0, -0.5, std::f32::consts::PI, 4.0, f32::INFINITY, f32::NAN] {
+            assert!(perspective(yfov).problem().is_some_and(|w| w.contains("yfov")), "yfov {yfov}");
+        }
+        let ortho = |xmag, ymag| Camera { projection: Projection::Orthographic { xmag, ymag }, znear: 0.0, zfar: Some(10.0) };
+        assert_eq!(ortho(-2.0, 1.0).problem(), None, "a negative extent mirrors the image, which glTF allows");
+        assert!(ortho(0.0, 1.0).problem().is_some_and(|w| w.contains("xmag 0")));
+        assert!(ortho(1.0, f32::NAN).problem().is_some());
+        let planes = |znear, zfar| Camera { znear, zfar, ..Camera::default() };
+        assert_eq!(planes(0.0, None).problem(), None);
+        assert!(planes(1.0, Some(1.0)).problem().is_some_and(|w| w.contains("zfar 1 is not beyond znear 1")));
+        assert!(planes(0.1, Some(f32::NAN)).problem().is_some());
+        assert!(planes(-0.1, None).problem().is_some_and(|w| w.contains("znear")));
+        let squashed = Camera { projection: Projection::Perspective { yfov: 1.0, aspect_ratio: Some(0.0) }, ..Camera::default() };
+        assert!(squashed.problem().is_some_and(|w| w.contains("aspect ratio")));
+    }
+}

@@ -68,14 +68,17 @@ pub fn uv_footprint(inst: &Instance, triangle: u32, surface_width: f32) -> [f32;
     let idx = mesh.triangle(triangle as usize).map(|i| i as usize);
     let [p0, p1, p2] = idx.map(|i| inst.local_position(i as u32));
     let m = inst.render_from_local.matrix3;
-    let world_area = Vec3::from(m * glam::Vec3A::from(p1 - p0)).cross(Vec3::from(m * glam::Vec3A::from(p2 - p0))).length();
+    // The world area is `scaled / k²` (see `scaled_cross`): its square root is `√scaled / k`, which
+    // stays finite for triangles of any size.
+    let (cross, k) = crate::shade::surface::scaled_cross(Vec3::from(m * glam::Vec3A::from(p1 - p0)), Vec3::from(m * glam::Vec3A::from(p2 - p0)));
+    let scaled_area = cross.length();
     let per_set = |uv: &Vec<Vec2>| -> f32 {
-        if uv.is_empty() || !(world_area > 0.0) {
+        if uv.is_empty() || !(scaled_area > 0.0) {
             return 0.0;
         }
         let [a, b, c] = idx.map(|i| uv[i]);
         let uv_area = (b - a).perp_dot(c - a).abs();
-        let f = surface_width * (uv_area / world_area).sqrt();
+        let f = surface_width * k * (uv_area / scaled_area).sqrt();
         if f.is_finite() {
             f
         } else {

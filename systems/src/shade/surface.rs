@@ -6,6 +6,20 @@ use glam::{Vec2, Vec3, Vec4};
 use crate::accel::bvh::Instance;
 use crate::accel::ray::gamma;
 
+/// `a × b` scaled by `k²`, and `k`: a power of two that brings the larger coordinate of `a` and `b`
+/// into [1, 2), so the product and its squared length neither overflow (edges beyond about 4e9 m
+/// make `|a × b|²` pass `f32::MAX`) nor underflow (edges below about 1e-10 m). A power of two scales
+/// exactly (unless a coordinate is so much smaller than the largest that it underflows): where the
+/// plain product is finite, the scaled one is the same bits times `k²`, and its normalised
+/// direction is the same bits.
+#[inline]
+pub fn scaled_cross(a: Vec3, b: Vec3) -> (Vec3, f32) {
+    let m = a.abs().max_element().max(b.abs().max_element());
+    let exponent = (m.to_bits() >> 23) & 0xff;
+    let k = if exponent == 0xff || m == 0.0 { 1.0 } else { f32::from_bits(254u32.saturating_sub(exponent).max(1) << 23) };
+    ((a * k).cross(b * k), k)
+}
+
 /// A point on a surface, in render space.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfacePoint {
@@ -83,7 +97,7 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     let p_error = Vec3::from((gamma(3) + 1.0) * (abs_m * glam::Vec3A::from(local_error)))
         + gamma(3) * (Vec3::from(abs_m * glam::Vec3A::from(local.abs())) + Vec3::from(m.translation.abs()));
 
-    let n_local = (p1 - p0).cross(p2 - p0);
+    let n_local = scaled_cross(p1 - p0, p2 - p0).0;
     let mut ng = (inst.render_from_local_normal * n_local).normalize_or_zero();
     if ng == Vec3::ZERO {
         ng = toward.normalize_or(Vec3::Z);
@@ -228,6 +242,22 @@ mod tests {
     use hecs::World;
 
     use super::*;
+
+    #[test]
+    fn scaled_cross_keeps_the_direction_bits_and_survives_any_size() {
+        let (a, b) = (Vec3::new(0.3, -1.7, 2.2), Vec3::new(-0.9, 0.4, 1.1));
+        let plain = a.cross(b).normalize();
+        for scale in [1.0f32, 1e-6, 1e6, 3.0] {
+            let (c, k) = scaled_cross(a * scale, b * scale);
+            assert!(k.log2().fract() == 0.0, "k = {k} is a power of two");
+            assert_eq!(c.normalize(), (a * scale).cross(b * scale).normalize(), "scale {scale}: same bits as the plain product");
+        }
+        for scale in [1e15f32, 1e-15, 1e30, 1e-30] {
+            let (c, _) = scaled_cross(a * scale, b * scale);
+            assert!((c.normalize() - plain).length() < 1e-5, "scale {scale}: {c}");
+        }
+        assert_eq!(scaled_cross(Vec3::ZERO, Vec3::ZERO).0, Vec3::ZERO);
+    }
     use crate::accel::build_bvh::{build_bvh, BvhCache};
     use crate::scene::components::{Mesh, MeshData, WorldTransform};
     use crate::testing::rng::Rng;
