@@ -173,8 +173,8 @@ fn degenerate_scenes_render_finite_images() {
     report("NaN material and light values", &s.render());
     let mut s = sphere_on_plane();
     s.world.get::<&mut Camera>(s.camera).unwrap().projection = Projection::Perspective { yfov: f32::NAN, aspect_ratio: None };
-    let out = s.render();
-    report("NaN field of view", &out);
-    assert_eq!(out.stats.primary_hits, 0);
+    // A camera that can show nothing is an error that says why, not a black frame.
+    let err = render_frame(&mut s.world, &mut BvhCache::default(), &s.settings).unwrap_err();
+    assert!(matches!(&err, RenderError::DegenerateCamera(why) if why.contains("yfov NaN")), "{err}");
     assert_eq!(total, 0);
 }
