@@ -72,10 +72,19 @@ pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Pat
 
     let mut blob: Vec<u8> = Vec::new();
     let buffer_index = doc.get("buffers").and_then(Value::as_array).map_or(0, Vec::len);
+    // Nodes using each mesh, counted once (a count per node would make the edit quadratic in the
+    // instances); a node given its own copy no longer uses the original.
+    let mut users: HashMap<u64, usize> = HashMap::new();
+    for n in doc["nodes"].as_array().into_iter().flatten() {
+        if let Some(mesh) = n["mesh"].as_u64() {
+            *users.entry(mesh).or_default() += 1;
+        }
+    }
     for node in nodes {
         let mesh = doc["nodes"][node]["mesh"].as_u64().unwrap_or(0) as usize;
-        let users = doc["nodes"].as_array().map_or(0, |n| n.iter().filter(|n| n["mesh"].as_u64() == Some(mesh as u64)).count());
-        let target_mesh = if users > 1 {
+        let shared = users.get_mut(&(mesh as u64)).filter(|u| **u > 1);
+        let target_mesh = if let Some(users) = shared {
+            *users -= 1;
             let copy = doc["meshes"][mesh].clone();
             let meshes = doc["meshes"].as_array_mut().expect("checked: meshes is an array");
             meshes.push(copy);

@@ -13,7 +13,9 @@
 //!   fixed_seed -- --nocapture` (runs until the time is up, whatever the iteration count).
 //!
 //! An allocation the memory budget does not cover, or a stack overflow, aborts the process instead
-//! of failing one input: the seed and iteration printed last (with `--nocapture`) name it.
+//! of failing one input: the progress line printed each minute bounds the iteration, and the same
+//! seed with `RAYLIT_FUZZ_ITERATIONS` set replays the inputs up to it (the mutations depend on the
+//! seed alone).
 
 mod mutate;
 
@@ -108,7 +110,14 @@ fn fuzz(seed: u64, iterations: u64, seconds: Option<u64>) -> Vec<PathBuf> {
     let mut rng = mutate::Rng::new(seed);
     let mut failures = Vec::new();
     let (mut i, mut loaded) = (0u64, 0u64);
+    let (begun, mut reported) = (Instant::now(), Instant::now());
     while deadline.map_or(i < iterations, |d| Instant::now() < d) {
+        // A line a minute: an abort (which no `catch_unwind` sees) is then bounded to the last
+        // minute's iterations, and `RAYLIT_FUZZ_ITERATIONS` with the same seed replays up to it.
+        if reported.elapsed() >= Duration::from_secs(60) {
+            eprintln!("fuzz: seed {seed}: {i} inputs in {:.0} s, {loaded} loaded, {} failures", begun.elapsed().as_secs_f64(), failures.len());
+            reported = Instant::now();
+        }
         let (path, original) = if rng.below(4) == 0 { rng.pick(&corpus) } else { *rng.pick(&loadable) };
         let input = mutate::mutate(original, &mut rng);
         let dir = path.parent().unwrap();

@@ -509,6 +509,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
     }
     cache.counters.skipped_instances = skipped;
     cache.counters.invalid_meshes = invalid;
+    cache.scene.partial_shadows = materials.iter().any(Material::lets_shadow_rays_through);
     cache.scene.materials = materials;
     if key == cache.key && !cache.scene.tlas.is_empty() {
         cache.last_build_time = start.elapsed();
@@ -523,6 +524,7 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
         let bvh = obvhs::bvh2::builder::build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
         flatten_bvh2(&bvh)
     };
+    cache.scene.blas_stack = instances.iter().map(|i| i.blas.wide.stack_size()).max().unwrap_or(0);
     cache.scene.instances = instances;
     cache.scene.tlas = tlas;
     cache.scene.tlas_instances = order;

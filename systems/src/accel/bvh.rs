@@ -201,6 +201,14 @@ impl Instance {
 pub struct SceneBvh {
     pub instances: Vec<Instance>,
     pub materials: Vec<Material>,
+    /// Some material lets shadow rays through (`Material::lets_shadow_rays_through`), found when
+    /// `materials` is set: every shadow stream asks, and asking the materials each time made a
+    /// bake of many instances quadratic.
+    pub partial_shadows: bool,
+    /// The deepest stack an instance's tree needs (`WideBvh::stack_size`), found when `instances`
+    /// is set. Packet walks start with stacks this deep (and grow them for a deeper tree); finding
+    /// it at each walk's start cost a pass over every instance per shadow stream.
+    pub blas_stack: usize,
     pub tlas: Vec<BvhNode>,
     /// Instance index of each top-level leaf slot, in BVH order.
     pub tlas_instances: Vec<u32>,

@@ -92,7 +92,7 @@ fn pass_coverage(scene: &SceneBvh, material: &Material, ray: &Ray, hit: &Hit) ->
 
 /// Whether any material lets shadow rays through (then [`shadow_transmittance`] is needed).
 pub fn scene_has_partial_shadows(scene: &SceneBvh) -> bool {
-    scene.materials.iter().any(Material::lets_shadow_rays_through)
+    scene.partial_shadows
 }
 
 /// The share of light a shadow ray carries past every surface between its origin and `t_max`

@@ -67,7 +67,8 @@ pub struct Traversal<const K: usize> {
 
 impl<const K: usize> Traversal<K> {
     pub fn new(scene: &SceneBvh, tuning: super::Tuning) -> Self {
-        let blas_stack = scene.instances.iter().map(|i| i.blas.wide.stack_size()).max().unwrap_or(0);
+        // At least the root's entry: the stacks grow when a tree needs more.
+        let blas_stack = scene.blas_stack.max(2);
         Self {
             stats: PacketStats { lanes: K as u32, ..Default::default() },
             totals: TraversalCounts64::default(),
