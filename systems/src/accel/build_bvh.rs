@@ -176,7 +176,8 @@ pub struct BuildCounters {
     /// BLAS of deforming entities rebuilt because refitting had degraded them (also in `blas_builds`).
     pub blas_degraded_rebuilds: u64,
     pub frames: u64,
-    /// Instances left out because their transform is singular or not finite.
+    /// Instances left out because their transform is singular or not finite, or their box is not
+    /// finite (a deformed mesh gone to NaN or infinity).
     pub skipped_instances: u64,
     /// Instances left out this frame because their mesh fails [`MeshData::validate`] or has no
     /// triangle that can be hit.
@@ -504,8 +505,17 @@ pub fn build_bvh(world: &World, world_origin: DVec3, cache: &mut BvhCache) {
             skipped += 1;
             continue;
         };
-        key.push((entity, Arc::as_ptr(&mesh) as usize, render_from_local.to_cols_array()));
-        placed.push(Instance { entity, mesh, blas, render_from_local, local_from_render, render_from_local_normal: normal, material });
+        let instance = Instance { entity, mesh, blas, render_from_local, local_from_render, render_from_local_normal: normal, material };
+        // A box that is not finite (a deformed mesh whose vertices went to NaN or infinity, a
+        // transform that overflows f32) would make the top-level builder panic: such an instance
+        // is left out of the frame, as an instance with a non-finite transform is.
+        let bounds = instance_bounds(&instance);
+        if !(bounds.min.is_finite() && bounds.max.is_finite()) {
+            skipped += 1;
+            continue;
+        }
+        key.push((entity, Arc::as_ptr(&instance.mesh) as usize, render_from_local.to_cols_array()));
+        placed.push(instance);
     }
     cache.counters.skipped_instances = skipped;
     cache.counters.invalid_meshes = invalid;
