@@ -474,8 +474,10 @@ pub fn sample_texture_f64(b: &TextureBinding, uvs: [DVec2; 2], uv_footprint: [f6
                 let (x0, y0) = (fx.floor(), fy.floor());
                 let (tx, ty) = (fx - x0, fy - y0);
                 let (x0, y0) = (x0 as i64, y0 as i64);
-                let top = texel(x0, y0).lerp(texel(x0 + 1, y0), tx);
-                let bottom = texel(x0, y0 + 1).lerp(texel(x0 + 1, y0 + 1), tx);
+                // Saturating, as the fast path's lookup: a UV of 1e30 turns into i64::MAX.
+                let (x1, y1) = (x0.saturating_add(1), y0.saturating_add(1));
+                let top = texel(x0, y0).lerp(texel(x1, y0), tx);
+                let bottom = texel(x0, y1).lerp(texel(x1, y1), tx);
                 top.lerp(bottom, ty)
             }
         }

@@ -178,8 +178,9 @@ impl Texture {
                 let (x0, y0) = (fx.floor(), fy.floor());
                 let (tx, ty) = ((fx - x0) as f32, (fy - y0) as f32);
                 let (x0, y0) = (x0 as i64, y0 as i64);
-                let xs = [wrap_index(x0, width, wrap_s), wrap_index(x0 + 1, width, wrap_s)];
-                let ys = [wrap_index(y0, height, wrap_t), wrap_index(y0 + 1, height, wrap_t)];
+                // Saturating: a UV of 1e30 turns into i64::MAX (every texel is as good there).
+                let xs = [wrap_index(x0, width, wrap_s), wrap_index(x0.saturating_add(1), width, wrap_s)];
+                let ys = [wrap_index(y0, height, wrap_t), wrap_index(y0.saturating_add(1), height, wrap_t)];
                 let top = texel(xs[0], ys[0]).lerp(texel(xs[1], ys[0]), tx);
                 let bottom = texel(xs[0], ys[1]).lerp(texel(xs[1], ys[1]), tx);
                 top.lerp(bottom, ty)
