@@ -53,7 +53,7 @@ pub fn instance_bounds(world: &World) -> Vec<(String, Option<SourcePrimitive>, D
 }
 
 /// Appends `bytes` to `bin` (4-byte aligned) as a buffer view; returns its index.
-fn view(bin: &mut Vec<u8>, views: &mut Vec<Value>, bytes: &[u8], target: u32) -> usize {
+pub(crate) fn view(bin: &mut Vec<u8>, views: &mut Vec<Value>, bytes: &[u8], target: u32) -> usize {
     while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
@@ -62,7 +62,7 @@ fn view(bin: &mut Vec<u8>, views: &mut Vec<Value>, bytes: &[u8], target: u32) ->
     views.len() - 1
 }
 
-fn vec3_bytes(v: &[Vec3]) -> Vec<u8> {
+pub(crate) fn vec3_bytes(v: &[Vec3]) -> Vec<u8> {
     v.iter().flat_map(|p| p.to_array()).flat_map(f32::to_le_bytes).collect()
 }
 
@@ -254,7 +254,7 @@ pub fn posed_glb(world: &World) -> Vec<u8> {
 }
 
 /// A GLB container: header, JSON chunk (space-padded), BIN chunk (glTF 2.0 §4.4).
-fn glb(doc: &Value, bin: &[u8]) -> Vec<u8> {
+pub(crate) fn glb(doc: &Value, bin: &[u8]) -> Vec<u8> {
     let mut json = serde_json::to_vec(doc).expect("a Value always serialises");
     while !json.len().is_multiple_of(4) {
         json.push(b' ');

@@ -1,5 +1,8 @@
-//! A copy of the source glTF whose baked primitives carry the per-vertex bake as `COLOR_0` (linear
-//! float RGB, values may exceed 1), edited as JSON so everything else in the file is kept.
+//! A copy of the source glTF whose baked primitives carry the per-vertex bake as the application
+//! attribute `_BAKED_LIGHT` (linear float RGB, values may exceed 1; glTF 2.0 §3.7.2.1: application
+//! attributes start with an underscore), and also as `COLOR_0` when asked (viewers multiply `COLOR_0`
+//! into the base colour, so it replaces any vertex colours of the file). The file is edited as JSON,
+//! so everything else in it is kept.
 //!
 //! Which primitive an entity came from: its [`SourcePrimitive`] component when it has one; otherwise by
 //! name, following the importer's conventions: the entity's (or its parent's) `Name` is the glTF node
@@ -18,6 +21,9 @@ use serde_json::{json, Value};
 use crate::output::atomic;
 use super::*;
 
+/// The attribute the per-vertex bake is written as.
+pub const BAKED_LIGHT: &str = "_BAKED_LIGHT";
+
 /// What [`write_vertex_colors_gltf`] did.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct VertexGltfReport {
@@ -28,13 +34,14 @@ pub struct VertexGltfReport {
 }
 
 /// Writes a copy of `source` (a `.gltf`) to `out` with the vertex-baked entities of `bake` as
-/// `COLOR_0` (see the module doc). Written to a temporary name, then renamed.
-pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path) -> Result<VertexGltfReport, BakeError> {
+/// `_BAKED_LIGHT` (and `COLOR_0` with `color_0`; see the module doc). Written to a temporary name,
+/// then renamed.
+pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path, color_0: bool) -> Result<VertexGltfReport, BakeError> {
     let out_dir = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let (bytes, report) = vertex_colors_gltf(source, bake, &out_dir)?;
+    let (bytes, report) = vertex_colors_gltf(source, bake, &out_dir, color_0)?;
     atomic::write(out, &bytes).map_err(|source| BakeError::Io { path: out.to_path_buf(), source })?;
     Ok(report)
 }
@@ -43,7 +50,7 @@ pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path) ->
 type PrimitiveColors<'a> = (usize, &'a [Vec3], &'a str);
 
 /// The edited glTF JSON, for a file that will live in `out_dir`.
-pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Path) -> Result<(Vec<u8>, VertexGltfReport), BakeError> {
+pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Path, color_0: bool) -> Result<(Vec<u8>, VertexGltfReport), BakeError> {
     let fail = |message: String| BakeError::Gltf { path: source.to_path_buf(), message };
     let bytes = std::fs::read(source).map_err(|e| BakeError::Io { path: source.to_path_buf(), source: e })?;
     if bytes.starts_with(b"glTF") {
@@ -111,7 +118,11 @@ pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Pat
                 "bufferView": view, "componentType": 5126, "count": colors.len(), "type": "VEC3",
                 "name": format!("raylit baked light: {name}")
             }));
-            doc["meshes"][target_mesh]["primitives"][primitive]["attributes"]["COLOR_0"] = json!(accessor);
+            let attributes = &mut doc["meshes"][target_mesh]["primitives"][primitive]["attributes"];
+            attributes[BAKED_LIGHT] = json!(accessor);
+            if color_0 {
+                attributes["COLOR_0"] = json!(accessor);
+            }
             report.written.push(name.to_string());
         }
     }

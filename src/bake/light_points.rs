@@ -5,7 +5,7 @@
 //! unblocked contribution in stream order.
 //!
 //! Per point, with the reflectances `r` of the module doc of [`super`]:
-//! `out = l_a · r_a + k_e` (or `k_e` plus `samples` AO rays of `l_a · r_a / samples` each), then
+//! `out = l_a · r_a + k_e` (`l_a = 0` unless [`BakeSettings::ambient`]; or `k_e` plus `samples` AO rays of `l_a · r_a / samples` each), then
 //! `+= l_j · r_d · (n·l_j)` for every light whose shadow ray is unblocked. For
 //! [`BakeKind::Irradiance`], `r_d = r_a = 1` and `k_e = 0`.
 
@@ -39,6 +39,8 @@ pub(crate) struct Context<'a> {
     pub ao: Option<AmbientOcclusion>,
     pub leak_rays: u32,
     pub shadow_terminator: bool,
+    /// The ambient light added to every point (zero unless [`BakeSettings::ambient`]).
+    pub ambient: Vec3,
 }
 
 impl<'a> Context<'a> {
@@ -53,6 +55,7 @@ impl<'a> Context<'a> {
             ao: s.ambient_occlusion,
             leak_rays: s.leak_rays,
             shadow_terminator: s.shadow_terminator,
+            ambient: if s.ambient { p.lights.ambient } else { Vec3::ZERO },
         }
     }
 }
@@ -88,7 +91,7 @@ impl Context<'_> {
                 }
             };
             let p = Point { s, ..*p };
-            let ambient = self.lights.ambient * r.ambient;
+            let ambient = self.ambient * r.ambient;
             match self.ao {
                 None => out[i] = ambient + r.emitted,
                 Some(ao) => {

@@ -15,7 +15,7 @@ use super::ao::sample_seed;
 use super::dilate::{dilate, fill_unresolved};
 use super::leak::inside_geometry;
 use super::light_points::{Context, Point};
-use super::raster::UvRaster;
+use super::raster::{uv1_corners, UvRaster};
 use super::scene::Target;
 use super::*;
 
@@ -66,16 +66,24 @@ pub(crate) fn resolution_for(inst: &Instance, resolution: Resolution) -> u32 {
 }
 
 impl LightmapPlan {
+    /// A map over the mesh's `TEXCOORD_1`, sized by `settings.resolution`.
     pub fn new(target: Target, inst: &Instance, settings: &BakeSettings) -> Self {
         let size = resolution_for(inst, settings.resolution);
-        let raster = UvRaster::new(&inst.mesh, size, settings.tile_size);
-        let texels_per_uv_area = size as f64 * size as f64;
-        let texel_metres = (0..inst.mesh.triangle_count())
-            .map(|t| {
-                let uv = uv_area(inst, t) * texels_per_uv_area;
-                if uv > 0.0 { (world_area(inst, t) / uv).sqrt() as f32 } else { 0.0 }
+        Self::over(target, inst, settings, uv1_corners(&inst.mesh, size), size, size)
+    }
+
+    /// A `width × height` map over the triangles `corners` places in texel coordinates (one entry per
+    /// mesh triangle, as [`UvRaster::from_corners`] takes them).
+    pub fn over(target: Target, inst: &Instance, settings: &BakeSettings, corners: Vec<[DVec2; 3]>, width: u32, height: u32) -> Self {
+        let texel_metres = corners
+            .iter()
+            .enumerate()
+            .map(|(t, p)| {
+                let texels = ((p[1] - p[0]).perp_dot(p[2] - p[0]) * 0.5).abs();
+                if texels > 0.0 && texels.is_finite() { (world_area(inst, t) / texels).sqrt() as f32 } else { 0.0 }
             })
             .collect();
+        let raster = UvRaster::from_corners(&corners, width, height, settings.tile_size);
         Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels }
     }
 
@@ -96,7 +104,7 @@ impl LightmapPlan {
         let w = x1 - x0;
         let count = (w * (y1 - y0)) as usize;
         let bin = &self.raster.bins[job.index];
-        let (n, size) = (self.n, self.raster.size);
+        let (n, width) = (self.n, self.raster.width);
         let per_texel = (n * n) as u64;
         let entity_bits = self.target.entity.to_bits().get();
         let mut states = vec![TEXEL_EMPTY; count];
@@ -118,7 +126,7 @@ impl LightmapPlan {
         for (x, y) in texels {
             {
                 let local = ((y - y0) * w + (x - x0)) as usize;
-                let first_sample = (y as u64 * size as u64 + x as u64) * per_texel;
+                let first_sample = (y as u64 * width as u64 + x as u64) * per_texel;
                 let mut landed = false;
                 for j in 0..n {
                     for i in 0..n {
@@ -173,8 +181,8 @@ impl LightmapPlan {
     }
 
     pub fn finish(self, results: Vec<JobResult>, settings: &BakeSettings) -> BakedEntity {
-        let size = self.raster.size;
-        let mut texels = vec![Vec3::ZERO; (size * size) as usize];
+        let (width, height) = (self.raster.width, self.raster.height);
+        let mut texels = vec![Vec3::ZERO; (width * height) as usize];
         let mut mask = vec![TEXEL_EMPTY; texels.len()];
         let mut stats = BakeStats::default();
         for r in results {
@@ -182,16 +190,16 @@ impl LightmapPlan {
             let w = (x1 - x0) as usize;
             for (i, (v, s)) in r.values.iter().zip(&r.states).enumerate() {
                 let (x, y) = (x0 as usize + i % w, y0 as usize + i / w);
-                texels[y * size as usize + x] = *v;
-                mask[y * size as usize + x] = *s;
+                texels[y * width as usize + x] = *v;
+                mask[y * width as usize + x] = *s;
             }
             stats += r.stats;
         }
         let count = |m: &[u8], s: u8| m.iter().filter(|&&v| v == s).count() as u64;
         stats.conservative_texels = count(&mask, TEXEL_CONSERVATIVE);
-        stats.filled_texels = fill_unresolved(size, size, &mut texels, &mut mask);
+        stats.filled_texels = fill_unresolved(width, height, &mut texels, &mut mask);
         stats.unresolved_texels = count(&mask, TEXEL_UNRESOLVED);
-        stats.dilated_texels = dilate(size, size, &mut texels, &mut mask, settings.dilation);
+        stats.dilated_texels = dilate(width, height, &mut texels, &mut mask, settings.dilation);
         stats.texels = mask.iter().filter(|&&m| m != TEXEL_EMPTY && m != TEXEL_DILATED).count() as u64;
         let t = self.target;
         BakedEntity {
@@ -200,7 +208,7 @@ impl LightmapPlan {
             node_name: t.node_name,
             mesh_name: t.mesh_name,
             source: t.source,
-            result: Baked::Lightmap(Lightmap { width: size, height: size, texels, mask }),
+            result: Baked::Lightmap(Lightmap { width, height, texels, mask }),
             stats,
         }
     }

@@ -10,7 +10,7 @@
 //!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
 //!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays)
 //!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ BakeOutput
-//!   ─▶ (optional) EXR / PNG / manifest / glTF with COLOR_0 (output, gltf_colors)
+//!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb)
 //! ```
 //!
 //! What a texel holds, per RGB channel, with `V_j` the visibility of light `j` (the renderer's shadow
@@ -56,6 +56,8 @@
 //! ```
 
 mod ao;
+mod atlas;
+mod atlas_glb;
 mod dilate;
 mod gltf_colors;
 mod leak;
@@ -78,8 +80,9 @@ use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError, ShadowOrder, Tra
 
 use crate::import::SourcePrimitive;
 
-pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport};
-pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, WriteOptions};
+pub use atlas::{AtlasLayout, AtlasPlacement, AtlasSettings, Unwrap};
+pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport, BAKED_LIGHT};
+pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, ManifestPage, WriteOptions};
 pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
 
 /// How large each entity's lightmap is.
@@ -137,6 +140,13 @@ pub struct BakeSettings {
     pub dilation: u32,
     pub kind: BakeKind,
     pub ambient_occlusion: Option<AmbientOcclusion>,
+    /// Pack every lightmap into shared atlas pages, over UVs generated where a mesh has no usable
+    /// `TEXCOORD_1` ([`AtlasSettings`]); `resolution` is then not used. `None`: one map per entity over
+    /// its `TEXCOORD_1`.
+    pub atlas: Option<AtlasSettings>,
+    /// Add the scene's ambient light (`l_a`, scaled by ambient occlusion when that is on) to the baked
+    /// values. Off by default: an engine adds its own ambient at run time.
+    pub ambient: bool,
     /// Entities to bake; `None`: every entity with a [`raylit_systems::Mesh`]. The whole scene still
     /// casts shadows.
     pub entities: Option<Vec<Entity>>,
@@ -167,6 +177,8 @@ impl Default for BakeSettings {
             dilation: 2,
             kind: BakeKind::Irradiance,
             ambient_occlusion: None,
+            atlas: None,
+            ambient: false,
             entities: None,
             mode: BakeMode::Lightmap,
             falloff: Falloff::InverseSquare,
@@ -238,6 +250,8 @@ pub enum Baked {
     /// One linear RGB value per vertex of the mesh (`MeshData::positions` order); 0 for vertices no
     /// triangle uses.
     Vertex(Vec<Vec3>),
+    /// A rectangle of an atlas page ([`BakeOutput::pages`]) and the lightmap UVs that address it.
+    Atlas(AtlasPlacement),
 }
 
 /// Counters of a bake (per entity, or summed).
@@ -327,6 +341,8 @@ impl std::fmt::Display for BakeWarning {
 pub struct BakeOutput {
     pub kind: BakeKind,
     pub entities: Vec<BakedEntity>,
+    /// Atlas pages (with [`BakeSettings::atlas`]; empty otherwise), in the layout of a [`Lightmap`].
+    pub pages: Vec<Lightmap>,
     pub warnings: Vec<BakeWarning>,
     /// Summed over entities, with `seconds` the wall time of the whole bake.
     pub stats: BakeStats,
@@ -350,6 +366,9 @@ pub enum BakeError {
     /// Lightmap UVs are missing or invalid and the mode does not allow per-vertex fallback.
     #[error("invalid lightmap UVs: {}", .0.iter().map(|r| r.to_string()).collect::<Vec<_>>().join("; "))]
     InvalidLightmapUvs(Vec<UvReport>),
+    /// Lightmap UVs could not be generated or packed.
+    #[error("lightmap atlas: {0}")]
+    Unwrap(String),
     /// A file could not be written or read.
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
@@ -397,7 +416,7 @@ pub fn bake_with_cache(
     check_settings(settings)?;
     let prepared = scene::prepare(world, settings, cache)?;
     let mut warnings = prepared.warnings.clone();
-    let plans = plan(&prepared, settings, &mut warnings)?;
+    let (plans, atlas) = plan(&prepared, settings, &mut warnings)?;
     let jobs: Vec<Job> = plans.iter().enumerate().flat_map(|(i, p)| p.jobs(i, settings)).collect();
     let samples_total: u64 = jobs.iter().map(|j| j.samples).sum();
     let mut report = BakeProgress { samples_done: 0, samples_total, entities: plans.len() };
@@ -423,19 +442,36 @@ pub fn bake_with_cache(
     }
     let mut entities = Vec::with_capacity(plans.len());
     let mut total = BakeStats::default();
-    for (plan, results) in plans.into_iter().zip(per_plan) {
-        let baked = plan.finish(results, settings);
+    let mut pages = Vec::new();
+    let mut slots = Vec::new();
+    if let Some(a) = atlas {
+        let blank = Lightmap {
+            width: a.width,
+            height: a.height,
+            texels: vec![Vec3::ZERO; (a.width * a.height) as usize],
+            mask: vec![TEXEL_EMPTY; (a.width * a.height) as usize],
+        };
+        pages = vec![blank; a.pages as usize];
+        slots = a.slots.into_iter().map(Some).collect();
+    }
+    for (i, (plan, results)) in plans.into_iter().zip(per_plan).enumerate() {
+        let mut baked = plan.finish(results, settings);
         if baked.stats.unresolved_texels > 0 {
             warnings.push(BakeWarning::UnresolvedTexels { name: baked.name.clone(), count: baked.stats.unresolved_texels });
+        }
+        if let (Some(slot), Baked::Lightmap(map)) = (slots.get_mut(i).and_then(Option::take), &baked.result) {
+            atlas::blit(&mut pages[slot.placement.page as usize], map, slot.x0, slot.y0);
+            baked.result = Baked::Atlas(slot.placement);
         }
         total += baked.stats;
         entities.push(baked);
     }
     total.seconds = start.elapsed().as_secs_f64();
-    Ok(BakeOutput { kind: settings.kind, entities, warnings, stats: total })
+    Ok(BakeOutput { kind: settings.kind, entities, pages, warnings, stats: total })
 }
 
-fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
+/// Checks `s` as [`bake`] does before any work (a front end can call it before loading a scene).
+pub fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
     let bad = |m: &str| Err(BakeError::InvalidSettings(m.to_string()));
     match s.resolution {
         Resolution::Fixed(n) if n == 0 || n > MAX_RESOLUTION => {
@@ -450,6 +486,17 @@ fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
             }
         }
         _ => {}
+    }
+    if let Some(a) = &s.atlas {
+        if a.page_size < 16 || a.page_size > MAX_RESOLUTION {
+            return bad(&format!("atlas page size must be 16..={MAX_RESOLUTION}"));
+        }
+        if a.padding > 64 || 2 * a.padding >= a.page_size {
+            return bad("atlas padding must be at most 64 texels and less than half the page");
+        }
+        if a.texels_per_metre.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
+            return bad("atlas texel density must be a positive number");
+        }
     }
     if s.supersample == 0 || s.supersample > 16 {
         return bad("supersample must be 1..=16");
@@ -523,8 +570,17 @@ impl Plan {
     }
 }
 
-/// Chooses lightmap or vertex baking per target, validating UVs.
-fn plan(prepared: &scene::Prepared, settings: &BakeSettings, warnings: &mut Vec<BakeWarning>) -> Result<Vec<Plan>, BakeError> {
+/// Chooses lightmap or vertex baking per target, validating UVs; with an atlas, unwraps and packs.
+fn plan(
+    prepared: &scene::Prepared,
+    settings: &BakeSettings,
+    warnings: &mut Vec<BakeWarning>,
+) -> Result<(Vec<Plan>, Option<atlas::Planned>), BakeError> {
+    if let (Some(a), false) = (&settings.atlas, settings.mode == BakeMode::Vertex) {
+        let mut planned = atlas::plan(prepared, &prepared.targets, settings, a, warnings)?;
+        let plans = std::mem::take(&mut planned.plans).into_iter().map(Plan::Lightmap).collect();
+        return Ok((plans, Some(planned)));
+    }
     let mut plans = Vec::new();
     let mut invalid = Vec::new();
     for target in &prepared.targets {
@@ -551,5 +607,5 @@ fn plan(prepared: &scene::Prepared, settings: &BakeSettings, warnings: &mut Vec<
     if !invalid.is_empty() {
         return Err(BakeError::InvalidLightmapUvs(invalid));
     }
-    Ok(plans)
+    Ok((plans, None))
 }

@@ -1,6 +1,6 @@
-//! Writing a bake to a folder: one linear f32 RGBA EXR per lightmap (alpha = 1 on valid texels),
-//! optional sRGB PNG previews, per-vertex colours (a glTF copy with `COLOR_0`, or raw f32 RGB files),
-//! and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
+//! Writing a bake to a folder: one linear f32 RGBA EXR per lightmap or atlas page (alpha = 1 on valid
+//! texels), optional sRGB PNG previews, for an atlas a self-contained GLB that shows it, per-vertex
+//! colours (a glTF copy with `_BAKED_LIGHT`, or raw f32 RGB files), and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
 //! have been written ([`Staged`]); on any failure the temporary files (and files already renamed) are
 //! removed, so a failed or cancelled bake leaves no new file behind.
 
@@ -25,17 +25,19 @@ pub struct WriteOptions {
     pub png_previews: bool,
     pub preview_exposure: f32,
     /// The glTF the world was imported from: vertex-baked entities are written into
-    /// `<stem>.baked.gltf`, a copy of it with `COLOR_0` (see [`write_vertex_colors_gltf`]). `None`:
+    /// `<stem>.baked.gltf`, a copy of it with `_BAKED_LIGHT` (see [`write_vertex_colors_gltf`]). `None`:
     /// each vertex-baked entity gets `<name>.colors.bin` (little-endian f32 RGB per vertex).
     pub source_gltf: Option<PathBuf>,
     /// Files the bake must not replace: the scene's inputs ([`crate::import::ImportReport::files_read`]).
     /// A bake that would write one of them fails with [`BakeError::OverwritesInput`] and writes nothing.
     pub inputs: Vec<PathBuf>,
+    /// Vertex bakes: also write the light as `COLOR_0` in the glTF copy (it is always `_BAKED_LIGHT`).
+    pub vertex_color_0: bool,
 }
 
 impl Default for WriteOptions {
     fn default() -> Self {
-        Self { png_previews: true, preview_exposure: 1.0, source_gltf: None, inputs: Vec::new() }
+        Self { png_previews: true, preview_exposure: 1.0, source_gltf: None, inputs: Vec::new(), vertex_color_0: false }
     }
 }
 
@@ -56,6 +58,11 @@ pub struct ManifestEntry {
     pub resolution: Option<[u32; 2]>,
     /// `"TEXCOORD_1"` for lightmaps.
     pub uv_set: Option<&'static str>,
+    /// Atlas entries: the page (index into [`Manifest::pages`]), the instance's rectangle on it in page
+    /// coordinates, and whether its lightmap UVs were generated (else: its `TEXCOORD_1`, repacked).
+    pub page: Option<u32>,
+    pub rect: Option<[[f32; 2]; 2]>,
+    pub uvs_generated: Option<bool>,
     pub vertices: Option<usize>,
     pub stats: BakeStats,
 }
@@ -68,9 +75,21 @@ pub struct Manifest {
     /// EXR channel layout and the meaning of alpha.
     pub layout: &'static str,
     pub entries: Vec<ManifestEntry>,
+    /// Atlas pages, in page order (empty without an atlas).
+    pub pages: Vec<ManifestPage>,
+    /// The self-contained glTF copy of an atlas bake (see the module doc of `atlas_glb`).
+    pub gltf: Option<String>,
     pub warnings: Vec<String>,
     /// Totals (seconds: wall time of the bake).
     pub stats: BakeStats,
+}
+
+/// One atlas page in `manifest.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ManifestPage {
+    pub file: String,
+    pub preview: Option<String>,
+    pub resolution: [u32; 2],
 }
 
 /// What [`bake_to_dir`] did.
@@ -140,6 +159,9 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
             preview: None,
             resolution: None,
             uv_set: None,
+            page: None,
+            rect: None,
+            uvs_generated: None,
             vertices: None,
             stats: e.stats,
         };
@@ -153,6 +175,17 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
                     let name = format!("{stem}.png");
                     stage(dir, &name, staged, |w| write_png(map, options.preview_exposure, w))?;
                     entry.preview = Some(name);
+                }
+            }
+            Baked::Atlas(p) => {
+                entry.mode = "atlas";
+                entry.file = page_file(p.page, "exr");
+                entry.uv_set = Some("TEXCOORD_1");
+                entry.page = Some(p.page);
+                entry.rect = Some([p.rect_min.to_array(), p.rect_max.to_array()]);
+                entry.uvs_generated = Some(p.layout.generated);
+                if let Some(map) = output.pages.get(p.page as usize) {
+                    entry.resolution = Some([map.width, map.height]);
                 }
             }
             Baked::Vertex(colors) => {
@@ -171,9 +204,32 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         }
         entries.push(entry);
     }
+    let mut pages = Vec::new();
+    let mut page_png = Vec::new();
+    for (k, map) in output.pages.iter().enumerate() {
+        let file = page_file(k as u32, "exr");
+        stage(dir, &file, staged, |w| write_exr(map, w))?;
+        let mut png = Vec::new();
+        encode_png(map, options.preview_exposure, &mut std::io::Cursor::new(&mut png)).map_err(|source| BakeError::Image { path: dir.join(&file), source })?;
+        let preview = options.png_previews.then(|| page_file(k as u32, "png"));
+        if let Some(name) = &preview {
+            stage(dir, name, staged, |w| w.write_all(&png).map_err(ImageOrIo::Io))?;
+        }
+        pages.push(ManifestPage { file, preview, resolution: [map.width, map.height] });
+        page_png.push(png);
+    }
+    let mut atlas_gltf = None;
+    if !pages.is_empty() {
+        let stem = options.source_gltf.as_ref().and_then(|s| s.file_stem()).map(|s| s.to_string_lossy().into_owned());
+        let name = format!("{}.baked.glb", sanitize(stem.as_deref().unwrap_or("scene")));
+        let files: Vec<String> = pages.iter().map(|p| p.file.clone()).collect();
+        let bytes = super::atlas_glb::atlas_glb(output, &page_png, &files);
+        stage(dir, &name, staged, |w| w.write_all(&bytes).map_err(ImageOrIo::Io))?;
+        atlas_gltf = Some(name);
+    }
     let mut warnings: Vec<String> = output.warnings.iter().map(|w| w.to_string()).collect();
     if let (true, Some(src), Some(name)) = (any_vertex, &options.source_gltf, &gltf_name) {
-        let (bytes, report) = vertex_colors_gltf(src, output, dir)?;
+        let (bytes, report) = vertex_colors_gltf(src, output, dir, options.vertex_color_0)?;
         for (who, why) in &report.skipped {
             warnings.push(format!("'{who}': vertex colours not written to {name}: {why}"));
         }
@@ -184,6 +240,8 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         kind: output.kind,
         layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
         entries,
+        pages,
+        gltf: atlas_gltf,
         warnings,
         stats: output.stats,
     };
@@ -229,10 +287,20 @@ fn write_exr(map: &Lightmap, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
 }
 
 fn write_png(map: &Lightmap, exposure: f32, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
+    encode_png(map, exposure, w).map_err(ImageOrIo::Image)
+}
+
+/// `srgb(clamp(exposure · value, 0, 1))`, 8-bit RGB PNG.
+fn encode_png<W: Write + std::io::Seek>(map: &Lightmap, exposure: f32, w: &mut W) -> Result<(), image::ImageError> {
     let encode = |v: f32| srgb::encode8(v * exposure);
     let data: Vec<u8> = map.texels.iter().flat_map(|t| [encode(t.x), encode(t.y), encode(t.z)]).collect();
     let img = image::RgbImage::from_raw(map.width, map.height, data).expect("width × height × 3 values");
-    img.write_to(w, image::ImageFormat::Png).map_err(ImageOrIo::Image)
+    img.write_to(w, image::ImageFormat::Png)
+}
+
+/// File name of atlas page `k`.
+fn page_file(k: u32, extension: &str) -> String {
+    format!("lightmap-{k}.{extension}")
 }
 
 /// A file-name-safe version of `name` (letters, digits, `-`, `_`, `.`; others become `_`).

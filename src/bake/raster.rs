@@ -29,7 +29,8 @@ pub(crate) struct Landing {
 }
 
 pub(crate) struct UvRaster {
-    pub size: u32,
+    pub width: u32,
+    pub height: u32,
     pub tile: u32,
     pub tiles_x: u32,
     pub triangles: Vec<UvTriangle>,
@@ -37,16 +38,29 @@ pub(crate) struct UvRaster {
     pub bins: Vec<Vec<u32>>,
 }
 
+/// The lightmap triangles of `mesh` in texel coordinates of an `size × size` map (`uv1 · size`). The
+/// UVs must have passed validation (present, finite).
+pub(crate) fn uv1_corners(mesh: &MeshData, size: u32) -> Vec<[DVec2; 3]> {
+    let n = size as f64;
+    (0..mesh.triangle_count()).map(|t| mesh.triangle(t).map(|i| mesh.uv1[i as usize].as_dvec2() * n)).collect()
+}
+
 impl UvRaster {
     /// Bins the mesh's non-degenerate lightmap triangles for an `size × size` map cut into `tile`-texel
     /// tiles. The UVs must have passed validation (present, finite).
+    #[cfg(test)]
     pub fn new(mesh: &MeshData, size: u32, tile: u32) -> Self {
-        let tiles_x = size.div_ceil(tile);
+        Self::from_corners(&uv1_corners(mesh, size), size, size, tile)
+    }
+
+    /// Bins triangles given in texel coordinates (`corners[t]` for mesh triangle `t`) for a
+    /// `width × height` map cut into `tile`-texel tiles; zero-area and non-finite triangles get no texels.
+    pub fn from_corners(corners: &[[DVec2; 3]], width: u32, height: u32, tile: u32) -> Self {
+        let tiles_x = width.div_ceil(tile);
+        let tiles_y = height.div_ceil(tile);
         let mut triangles = Vec::new();
-        let mut bins = vec![Vec::new(); (tiles_x * tiles_x) as usize];
-        let n = size as f64;
-        for t in 0..mesh.triangle_count() {
-            let p = mesh.triangle(t).map(|i| mesh.uv1[i as usize].as_dvec2() * n);
+        let mut bins = vec![Vec::new(); (tiles_x * tiles_y) as usize];
+        for (t, &p) in corners.iter().enumerate() {
             let area2 = (p[1] - p[0]).perp_dot(p[2] - p[0]);
             if area2 == 0.0 || !area2.is_finite() {
                 continue;
@@ -54,23 +68,23 @@ impl UvRaster {
             let id = triangles.len() as u32;
             triangles.push(UvTriangle { index: t as u32, p, area2 });
             let (lo, hi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
-            let texel = |v: f64| (v.floor().max(0.0) as u32).min(size - 1);
-            let (tx0, ty0) = (texel(lo.x) / tile, texel(lo.y) / tile);
-            let (tx1, ty1) = (texel(hi.x) / tile, texel(hi.y) / tile);
+            let texel = |v: f64, size: u32| (v.floor().max(0.0) as u32).min(size - 1);
+            let (tx0, ty0) = (texel(lo.x, width) / tile, texel(lo.y, height) / tile);
+            let (tx1, ty1) = (texel(hi.x, width) / tile, texel(hi.y, height) / tile);
             for ty in ty0..=ty1 {
                 for tx in tx0..=tx1 {
                     bins[(ty * tiles_x + tx) as usize].push(id);
                 }
             }
         }
-        Self { size, tile, tiles_x, triangles, bins }
+        Self { width, height, tile, tiles_x, triangles, bins }
     }
 
     /// Texels `x0..x1 × y0..y1` of tile `t`.
     pub fn tile_rect(&self, t: usize) -> (u32, u32, u32, u32) {
         let (tx, ty) = (t as u32 % self.tiles_x, t as u32 / self.tiles_x);
         let (x0, y0) = (tx * self.tile, ty * self.tile);
-        (x0, y0, (x0 + self.tile).min(self.size), (y0 + self.tile).min(self.size))
+        (x0, y0, (x0 + self.tile).min(self.width), (y0 + self.tile).min(self.height))
     }
 
     /// The first triangle of `bin` containing `q` (edges included).

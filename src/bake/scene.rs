@@ -32,6 +32,8 @@ pub(crate) struct Target {
 
 pub(crate) struct Prepared<'c> {
     cache: &'c BvhCache,
+    /// World position of render space's origin.
+    pub origin: DVec3,
     pub lights: LightSet,
     pub targets: Vec<Target>,
     pub warnings: Vec<BakeWarning>,
@@ -138,7 +140,7 @@ pub(crate) fn prepare<'c>(world: &World, settings: &BakeSettings, cache: &'c mut
         let source = world.get::<&SourcePrimitive>(e).ok().map(|s| *s);
         targets.push(Target { entity: e, instance, name, node_name, mesh_name, source });
     }
-    Ok(Prepared { cache, lights, targets, warnings })
+    Ok(Prepared { cache, origin, lights, targets, warnings })
 }
 
 /// (report name, node name, mesh name) of a mesh entity.

@@ -2,7 +2,9 @@
 
 use std::ops::ControlFlow;
 
-use raylit::bake::{bake_to_dir_with_progress, AmbientOcclusion, BakeKind, BakeMode, BakeSettings, Resolution, WriteOptions};
+use raylit::bake::{
+    bake_to_dir_with_progress, AmbientOcclusion, AtlasSettings, BakeKind, BakeMode, BakeSettings, Resolution, Unwrap, WriteOptions,
+};
 use raylit::scene::load_scene;
 
 use super::interrupt::Interrupt;
@@ -14,18 +16,32 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
     let interrupt = Interrupt::install()?;
     let resolution = match (args.resolution, args.texel_density) {
         (Some(_), Some(_)) => return Err(CliError::usage("give --resolution or --texel-density, not both")),
-        (Some(n), None) => Resolution::Fixed(n),
-        (None, Some(d)) if d > 0.0 && d.is_finite() => Resolution::TexelDensity { texels_per_metre: d, max: 4096 },
+        (Some(n), None) => Some(Resolution::Fixed(n)),
+        (None, Some(d)) if d > 0.0 && d.is_finite() => Some(Resolution::TexelDensity { texels_per_metre: d, max: 4096 }),
         (None, Some(_)) => return Err(CliError::usage("--texel-density must be a positive number")),
-        (None, None) => Resolution::Fixed(256),
+        (None, None) => None,
     };
+    // Per-instance maps when a size per instance is given; an atlas otherwise.
+    let atlas = resolution.is_none().then_some(AtlasSettings {
+        page_size: args.atlas,
+        padding: args.padding,
+        texels_per_metre: args.atlas_density,
+        unwrap: if args.unwrap { Unwrap::Always } else { Unwrap::WhereMissing },
+    });
+    let probe = BakeSettings { atlas, resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
+    if let Err(e) = raylit::bake::check_settings(&probe) {
+        return Err(CliError::usage(e));
+    }
     let scene_path = args.scene.scene.clone();
     let scene = load_scene(scene_path.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     for w in scene.report.load_warnings() {
         eprintln!("warning: {w}");
     }
     let settings = BakeSettings {
-        resolution,
+        resolution: resolution.unwrap_or(Resolution::Fixed(256)),
+        atlas,
+        // Ambient occlusion scales the ambient term, so asking for it asks for the ambient too.
+        ambient: args.ambient || args.ao.is_some(),
         supersample: args.supersample,
         dilation: args.dilate,
         kind: match args.kind {
@@ -38,7 +54,13 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         shadow_terminator: !args.no_terminator_fix,
         ..Default::default()
     };
-    let options = WriteOptions { png_previews: args.previews, preview_exposure: 1.0, source_gltf: scene_path, inputs: scene.report.files_read.clone() };
+    let options = WriteOptions {
+        png_previews: args.previews,
+        preview_exposure: 1.0,
+        source_gltf: scene_path,
+        inputs: scene.report.files_read.clone(),
+        vertex_color_0: args.vertex_color,
+    };
     let mut bar = None;
     let mut progress = |p: raylit::bake::BakeProgress| {
         if p.samples_total > 0 {

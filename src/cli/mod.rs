@@ -345,14 +345,29 @@ pub enum BakeKindArg {
 pub struct BakeArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
-    /// Output folder (EXR per baked instance, PNG previews, manifest.json).
+    /// Output folder (atlas pages or per-instance maps as EXR, a GLB showing the bake, manifest.json).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
-    /// Lightmap edge in texels (default 256).
-    #[arg(long)]
+    /// Atlas page edge in texels: every instance gets a rectangle on a shared page, over lightmap UVs
+    /// generated where a mesh has no usable TEXCOORD_1 (the default way, with 1024).
+    #[arg(long, value_name = "TEXELS", default_value_t = 1024)]
+    pub atlas: u32,
+    /// Texels per metre in the atlas, on as many pages as needed (default: the highest density that
+    /// fits one page).
+    #[arg(long = "atlas-density", value_name = "D", conflicts_with_all = ["resolution", "texel_density"])]
+    pub atlas_density: Option<f32>,
+    /// Empty texels around each atlas chart.
+    #[arg(long, value_name = "TEXELS", default_value_t = 2)]
+    pub padding: u32,
+    /// Generate lightmap UVs for every mesh, even those with a usable TEXCOORD_1.
+    #[arg(long, conflicts_with_all = ["resolution", "texel_density"])]
+    pub unwrap: bool,
+    /// One N×N map per instance over its own TEXCOORD_1 instead of an atlas (instances without usable
+    /// lightmap UVs are baked per vertex).
+    #[arg(long, value_name = "N")]
     pub resolution: Option<u32>,
-    /// Texels per metre instead of a fixed resolution.
-    #[arg(long = "texel-density")]
+    /// One map per instance over its TEXCOORD_1, sized at this many texels per metre.
+    #[arg(long = "texel-density", value_name = "D")]
     pub texel_density: Option<f32>,
     /// n×n samples per texel.
     #[arg(long, default_value_t = 1)]
@@ -368,9 +383,15 @@ pub struct BakeArgs {
     /// Metres an AO ray must travel unblocked.
     #[arg(long = "ao-distance", default_value_t = 1.0)]
     pub ao_distance: f32,
-    /// Bake per-vertex colours (written into a copy of the glTF as COLOR_0).
+    /// Add the scene's ambient light to the baked values (off: an engine adds its own at run time).
+    #[arg(long)]
+    pub ambient: bool,
+    /// Bake per-vertex colours (written into a copy of the glTF as _BAKED_LIGHT).
     #[arg(long)]
     pub vertex: bool,
+    /// With --vertex: also write the light as COLOR_0, which viewers show (multiplied into the base colour).
+    #[arg(long = "vertex-color", requires = "vertex")]
+    pub vertex_color: bool,
     /// Also write PNG previews.
     #[arg(long)]
     pub previews: bool,
