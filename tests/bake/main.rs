@@ -1,7 +1,9 @@
 //! The lighting baker against closed forms, against the renderer, and its contract (dilation,
 //! cancellation, no partial output, determinism, UV validation).
 
+#[path = "../common/mod.rs"]
 mod common;
+mod atlas;
 
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -30,7 +32,7 @@ fn lightmap(out: &BakeOutput, entity: hecs::Entity) -> &Lightmap {
     let e = out.entities.iter().find(|e| e.entity == entity).expect("entity baked");
     match &e.result {
         Baked::Lightmap(m) => m,
-        Baked::Vertex(_) => panic!("expected a lightmap"),
+        _ => panic!("expected a lightmap of its own"),
     }
 }
 
@@ -128,7 +130,7 @@ fn lit_floor_scene() -> (hecs::World, hecs::Entity) {
 #[test]
 fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
     let (mut world, floor) = lit_floor_scene();
-    let s = BakeSettings { kind: BakeKind::Radiance, leak_rays: 0, ..settings(8) };
+    let s = BakeSettings { kind: BakeKind::Radiance, leak_rays: 0, ambient: true, ..settings(8) };
     let out = bake(&world, &s, &mut go).unwrap();
     let map = lightmap(&out, floor).clone();
 
@@ -199,7 +201,7 @@ fn baked_radiance_equals_the_renderers_diffuse_ambient_and_emitted_shading() {
 }
 
 #[test]
-fn umbra_texels_are_exactly_ambient() {
+fn umbra_texels_are_exactly_ambient_when_asked_and_zero_by_default() {
     let mut world = hecs::World::new();
     let floor = spawn_mesh(&mut world, common::lightmapped::floor(1.0), grey(0.5));
     // A 0.5 m square slab at height 1–1.05 under a light at height 2: its shadow on the floor is the
@@ -207,8 +209,11 @@ fn umbra_texels_are_exactly_ambient() {
     spawn_mesh(&mut world, cuboid("occluder", Vec3::new(-0.25, 1.0, -0.25), Vec3::new(0.25, 1.05, 0.25), 0.01), grey(0.5));
     spawn_point_light(&mut world, Vec3::new(0.0, 2.0, 0.0), 5.0);
     world.spawn((AmbientLight(Vec3::splat(0.25)),));
-    let out = bake(&world, &BakeSettings { supersample: 2, ..settings(32) }, &mut go).unwrap();
+    let out = bake(&world, &BakeSettings { supersample: 2, ambient: true, ..settings(32) }, &mut go).unwrap();
     let map = lightmap(&out, floor);
+    // By default the ambient is left out (an engine adds its own): the umbra is black.
+    let without = bake(&world, &BakeSettings { supersample: 2, ..settings(32) }, &mut go).unwrap();
+    let without = lightmap(&without, floor);
     let (mut umbra, mut lit) = (0, 0);
     for y in 0..32 {
         for x in 0..32 {
@@ -218,9 +223,12 @@ fn umbra_texels_are_exactly_ambient() {
             let inside = |a: f32, b: f32| a >= -0.45 && b <= 0.45;
             if inside(x0, x1) && inside(z0, z1) {
                 assert_eq!(map.get(x, y), Vec3::splat(0.25), "umbra texel ({x},{y})");
+                assert_eq!(without.get(x, y), Vec3::ZERO, "umbra texel ({x},{y}) without ambient");
                 umbra += 1;
             } else if x0.abs().min(x1.abs()) > 0.7 || z0.abs().min(z1.abs()) > 0.7 {
                 assert!(map.get(x, y).x > 0.3, "lit texel ({x},{y})");
+                let d = map.get(x, y) - without.get(x, y) - Vec3::splat(0.25);
+                assert!(d.abs().max_element() < 1e-6, "lit texel ({x},{y}): the ambient is the only difference");
                 lit += 1;
             }
         }
@@ -240,7 +248,7 @@ fn a_wall_standing_on_the_floor_leaks_no_light_or_shadow_at_the_junction() {
         }
         spawn_point_light(&mut world, Vec3::new(-0.6, 0.5, 0.0), 2.0);
         world.spawn((AmbientLight(Vec3::splat(0.125)),));
-        let s = BakeSettings { supersample: 2, entities: Some(vec![floor]), ..settings(N) };
+        let s = BakeSettings { supersample: 2, entities: Some(vec![floor]), ambient: true, ..settings(N) };
         let out = bake(&world, &s, &mut go).unwrap();
         lightmap(&out, floor).clone()
     };
@@ -373,6 +381,7 @@ fn results_do_not_depend_on_the_thread_count() {
         supersample: 2,
         dilation: 2,
         ambient_occlusion: Some(AmbientOcclusion { samples: 4, max_distance: 2.0 }),
+        ambient: true,
         kind: BakeKind::Radiance,
         ..settings(48)
     };
@@ -464,6 +473,7 @@ fn an_engine_bakes_a_scene_built_in_code_and_uploads_the_result() {
                 println!("{:>6}: {}×{} RGB32F, {valid} valid texels, {} shadow rays", e.name, m.width, m.height, e.stats.shadow_rays);
             }
             Baked::Vertex(c) => println!("{:>6}: {} vertex colours", e.name, c.len()),
+            Baked::Atlas(a) => println!("{:>6}: page {}", e.name, a.page),
         }
     }
     // The 10 m floor at 8 texels/m: 80 × 80.
@@ -508,7 +518,7 @@ fn vertex_colours_are_written_into_a_copy_of_the_gltf() {
     let out = bake(&world, &BakeSettings { mode: BakeMode::Vertex, ..settings(8) }, &mut go).unwrap();
     let target = dir.join("out").join("tri.baked.gltf");
     std::fs::create_dir_all(target.parent().unwrap()).unwrap();
-    let report = write_vertex_colors_gltf(&source, &out, &target).unwrap();
+    let report = write_vertex_colors_gltf(&source, &out, &target, true).unwrap();
     assert_eq!(report.written.len(), 2, "{report:?}");
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&target).unwrap()).unwrap();
     // Each node now has its own mesh, each with its own COLOR_0.
