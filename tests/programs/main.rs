@@ -1,4 +1,4 @@
-//! Whole programs run as child processes: the `raylit` command line as a user meets it (`cli`, and
+//! Whole programs run as child processes: the `raylit` command line as a user meets it (`cli`, `bake`, and
 //! exposure and tone mapping in `exposure`), POV-Ray as an independent reference renderer
 //! (`povray`), and the farm front ends around `raylit render` (`openjd`, `parallel`, `kubernetes`,
 //! helpers in `farm`). One test binary:
@@ -7,6 +7,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod bake;
 mod cli;
 mod exposure;
 mod farm;

@@ -1,0 +1,173 @@
+//! `raylit bake` as a new user meets it: any sample file, no flags, a folder that can be moved, and a
+//! glTF copy whose lightmap UVs address baked texels.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+use super::farm::{raylit_exe, stderr, temp_dir};
+
+/// The sample scenes of `assets/` stored as `.glb` (the glTF validator's suite left out).
+fn sample_glbs() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let mut out = Vec::new();
+    for dir in std::fs::read_dir(&root).unwrap() {
+        let dir = dir.unwrap().path();
+        if !dir.is_dir() || dir.file_name().is_some_and(|n| n == "glTF-Validator-tests") {
+            continue;
+        }
+        for f in std::fs::read_dir(&dir).unwrap() {
+            let f = f.unwrap().path();
+            if f.extension().is_some_and(|e| e == "glb") {
+                out.push(f);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The JSON chunk and the binary chunk of a GLB.
+fn split_glb(bytes: &[u8]) -> (Value, &[u8]) {
+    assert_eq!(&bytes[0..4], b"glTF");
+    let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap()) as usize;
+    assert_eq!(u32_at(8), bytes.len(), "GLB length field");
+    let json_len = u32_at(12);
+    assert_eq!(&bytes[16..20], b"JSON");
+    let doc: Value = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
+    let bin_start = 20 + json_len;
+    assert_eq!(&bytes[bin_start + 4..bin_start + 8], b"BIN\0");
+    let bin_len = u32_at(bin_start);
+    (doc, &bytes[bin_start + 8..bin_start + 8 + bin_len])
+}
+
+fn view<'a>(doc: &Value, bin: &'a [u8], view: usize) -> &'a [u8] {
+    let v = &doc["bufferViews"][view];
+    let (offset, len) = (v["byteOffset"].as_u64().unwrap_or(0) as usize, v["byteLength"].as_u64().unwrap() as usize);
+    &bin[offset..offset + len]
+}
+
+fn floats(doc: &Value, bin: &[u8], accessor: u64) -> Vec<f32> {
+    let a = &doc["accessors"][accessor as usize];
+    assert_eq!(a["componentType"], 5126);
+    view(doc, bin, a["bufferView"].as_u64().unwrap() as usize).chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
+}
+
+fn any_uri(v: &Value) -> bool {
+    match v {
+        Value::Object(m) => m.contains_key("uri") || m.values().any(any_uri),
+        Value::Array(a) => a.iter().any(any_uri),
+        _ => false,
+    }
+}
+
+/// Checks the baked folder `dir` of a scene whose copy is `copy_name`: the copy is self-contained, each
+/// of its primitives shows a page over `TEXCOORD_1`, and the texel under every triangle's centroid is
+/// valid (alpha 1) in that page's EXR. Returns the number of triangles checked.
+fn check_baked_folder(dir: &Path, copy_name: &str) -> usize {
+    let manifest: Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["gltf"], copy_name);
+    let pages: Vec<image::Rgba32FImage> = manifest["pages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| image::open(dir.join(p["file"].as_str().unwrap())).unwrap().to_rgba32f())
+        .collect();
+    assert!(!pages.is_empty());
+    let bytes = std::fs::read(dir.join(copy_name)).unwrap();
+    let (doc, bin) = split_glb(&bytes);
+    assert!(!any_uri(&doc), "the copy refers to no other file");
+    let mut triangles = 0;
+    for mesh in doc["meshes"].as_array().unwrap() {
+        for prim in mesh["primitives"].as_array().unwrap() {
+            let material = &doc["materials"][prim["material"].as_u64().unwrap() as usize];
+            let emissive = &material["emissiveTexture"];
+            assert_eq!(emissive["texCoord"], 1);
+            let texture = &doc["textures"][emissive["index"].as_u64().unwrap() as usize];
+            let image = &doc["images"][texture["source"].as_u64().unwrap() as usize];
+            assert_eq!(image["mimeType"], "image/png");
+            let png = image::load_from_memory(view(&doc, bin, image["bufferView"].as_u64().unwrap() as usize)).unwrap();
+            let page = emissive["index"].as_u64().unwrap() as usize;
+            assert_eq!((png.width(), png.height()), pages[page].dimensions(), "the embedded preview is the page");
+            let uv = floats(&doc, bin, prim["attributes"]["TEXCOORD_1"].as_u64().unwrap());
+            let idx = &doc["accessors"][prim["indices"].as_u64().unwrap() as usize];
+            assert_eq!(idx["componentType"], 5125);
+            let indices: Vec<u32> = view(&doc, bin, idx["bufferView"].as_u64().unwrap() as usize)
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            let (w, h) = pages[page].dimensions();
+            for tri in indices.chunks_exact(3) {
+                let p: Vec<(f32, f32)> = tri.iter().map(|&i| (uv[2 * i as usize], uv[2 * i as usize + 1])).collect();
+                assert!(p.iter().all(|&(u, v)| (0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)), "{p:?}");
+                let area = ((p[1].0 - p[0].0) * (p[2].1 - p[0].1) - (p[2].0 - p[0].0) * (p[1].1 - p[0].1)).abs() * 0.5;
+                // Triangles under a texel's area may hold no texel centre of their own (conservative
+                // coverage still bakes the texels they cross, which the centroid lies in).
+                if area == 0.0 {
+                    continue;
+                }
+                let (cu, cv) = ((p[0].0 + p[1].0 + p[2].0) / 3.0, (p[0].1 + p[1].1 + p[2].1) / 3.0);
+                let (x, y) = (((cu * w as f32) as u32).min(w - 1), ((cv * h as f32) as u32).min(h - 1));
+                assert_eq!(pages[page].get_pixel(x, y)[3], 1.0, "{copy_name}: texel ({x},{y}) under a triangle is baked");
+                triangles += 1;
+            }
+        }
+    }
+    triangles
+}
+
+#[test]
+fn every_sample_glb_bakes_with_no_flags_into_a_folder_that_can_be_moved() {
+    let samples = sample_glbs();
+    assert!(samples.len() >= 5, "{samples:?}");
+    for scene in samples {
+        let stem = scene.file_stem().unwrap().to_string_lossy().into_owned();
+        let d = temp_dir(&format!("bake-{stem}"));
+        let first = d.join("first");
+        let o = Command::new(raylit_exe()).arg("bake").arg(&scene).arg("-o").arg(&first).output().unwrap();
+        assert!(o.status.success(), "{}: {}", scene.display(), stderr(&o));
+        let copy = format!("{stem}.baked.glb");
+        let mut names: Vec<String> = std::fs::read_dir(&first).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        names.sort();
+        assert_eq!(names, [copy.clone(), "lightmap-0.exr".into(), "manifest.json".into()], "{}", scene.display());
+        // Moved: nothing in it points back to the scene's folder or to the old place.
+        let moved = d.join("moved");
+        std::fs::rename(&first, &moved).unwrap();
+        let triangles = check_baked_folder(&moved, &copy);
+        assert!(triangles > 0, "{}", scene.display());
+        let o = Command::new(raylit_exe()).arg("info").arg(moved.join(&copy)).output().unwrap();
+        assert!(o.status.success(), "{}: the copy loads: {}", scene.display(), stderr(&o));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+#[test]
+fn the_default_scene_bakes_into_an_atlas_and_a_copy_named_after_it() {
+    let d = temp_dir("bake-default");
+    let o = Command::new(raylit_exe()).args(["bake", "--previews", "-o"]).arg(&d).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(check_baked_folder(&d, "scene.baked.glb") > 100);
+    assert!(d.join("lightmap-0.png").is_file(), "--previews writes the page's PNG");
+    let names: Vec<String> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(!names.iter().any(|n| n.ends_with(".colors.bin")), "{names:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_atlas_flags_are_usage_errors_before_loading() {
+    let d = temp_dir("bake-flags");
+    for args in [
+        vec!["--atlas", "4"],
+        vec!["--padding", "900"],
+        vec!["--atlas-density", "0"],
+        vec!["--atlas-density", "10", "--resolution", "64"],
+        vec!["--vertex-color"],
+    ] {
+        // A scene that does not exist: a usage error must come before it is looked for.
+        let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "-o"]).arg(&d).args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("missing.glb"), "{args:?}: {}", stderr(&o));
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
