@@ -92,7 +92,7 @@ fn the_reference_renders_far_vertices_as_at_the_origin() {
 fn the_baker_bakes_far_vertices_as_at_the_origin() {
     let bake_floor = |t: f32| {
         let (s, floor) = box_over_floor(offset(t));
-        let settings = BakeSettings { resolution: Resolution::Fixed(64), dilation: 0, entities: Some(vec![floor]), ..Default::default() };
+        let settings = BakeSettings { resolution: Resolution::Fixed(64), dilation: 0, entities: Some(vec![floor]), ambient: true, ..Default::default() };
         let out = bake(&s.world, &settings, &mut |_| ControlFlow::Continue(())).unwrap();
         let Baked::Lightmap(map) = &out.entities[0].result else { panic!("expected a lightmap") };
         map.texels.clone()
