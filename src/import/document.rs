@@ -23,7 +23,9 @@ pub(crate) struct Parsed {
 /// raylit does not implement fails with [`ImportError::UnsupportedExtension`]. `KHR_animation_pointer`
 /// channels are removed (the gltf crate cannot read them). The gltf crate rejects every required
 /// extension it does not know itself (`KHR_materials_specular` among them, whichever of its features
-/// are on), so those reports are dropped from its validation: raylit's own check has run.
+/// are on), so those reports are dropped from its validation: raylit's own check has run. The parsed
+/// JSON is then pre-validated ([`super::prevalidate`]) before the crate's validation, which itself
+/// panics on some of the faults the pre-validation reports.
 pub(crate) fn parse(bytes: &[u8], file: &str) -> Result<Parsed, ImportError> {
     let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let (json, blob): (Cow<[u8]>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
@@ -43,8 +45,9 @@ pub(crate) fn parse(bytes: &[u8], file: &str) -> Result<Parsed, ImportError> {
             gltf::json::deserialize::from_value(value)
         })
     };
-    let document =
-        gltf::Document::from_json_without_validation(root.map_err(|e| gltf_error(gltf::Error::Deserialize(e)))?);
+    let root = root.map_err(|e| gltf_error(gltf::Error::Deserialize(e)))?;
+    super::prevalidate::check(&root, file)?;
+    let document = gltf::Document::from_json_without_validation(root);
     validate(&document).map_err(gltf_error)?;
     Ok(Parsed { document, blob, pointer_channels })
 }

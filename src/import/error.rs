@@ -15,7 +15,14 @@ pub enum ImportError {
     #[error("{file}: {source}")]
     Gltf { file: String, source: gltf::Error },
 
-    /// The gltf crate panicked on malformed input; the panic was caught and its message kept.
+    /// An element breaks a rule of the glTF spec that the gltf crate relies on without checking (an
+    /// index that names nothing, a camera without the projection its type names, ...); found by the
+    /// pre-validation (`import::prevalidate`) before the crate reads it. `element` is its JSON path.
+    #[error("{file}: {element}: {problem}")]
+    InvalidElement { file: String, element: String, problem: String },
+
+    /// The gltf crate panicked on malformed input that the pre-validation let through; the panic was
+    /// caught and its message kept.
     #[error("{file}: the glTF reader crashed on malformed input: {message}")]
     Panicked { file: String, message: String },
 
@@ -81,6 +88,7 @@ impl ImportError {
             | ImportError::UriRefused { file, .. }
             | ImportError::MissingFile { file, .. }
             | ImportError::Gltf { file, .. }
+            | ImportError::InvalidElement { file, .. }
             | ImportError::Panicked { file, .. }
             | ImportError::UnsupportedVersion { file, .. }
             | ImportError::UnsupportedExtension { file, .. }

@@ -13,9 +13,11 @@
 //! by every node that uses the same glTF mesh, so the BVH builder can instance it. `WorldTransform`s
 //! are not written: the transform-propagation system computes them.
 //!
-//! Malformed files give an [`ImportError`] naming the file, never a panic: accessors are checked
-//! before they are read ([`accessors`]), indices are validated, node loops are detected, and the gltf
-//! crate (which panics on a few malformed files) runs under `catch_unwind`.
+//! Malformed files give an [`ImportError`] naming the file, never a panic: what the gltf crate relies
+//! on without checking (indices into other arrays, camera types, image sources) is checked on the
+//! JSON before the crate reads it ([`prevalidate`]), accessors are checked before they are read
+//! ([`accessors`]), mesh indices are validated, node loops are detected, and the gltf crate still runs
+//! under `catch_unwind` as the last resort.
 //!
 //! glTF extensions: [`IMPLEMENTED_EXTENSIONS`] is the list of those raylit implements (`extensions.rs`);
 //! a file that requires another one is an error, one that only uses another one is reported
@@ -33,6 +35,7 @@ mod lights;
 mod material;
 pub use material::{TEXEL_KEPT_BYTES, TEXEL_PEAK_BYTES};
 mod mesh;
+mod prevalidate;
 mod quantization;
 mod report;
 mod tangents;
