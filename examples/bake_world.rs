@@ -65,7 +65,7 @@ fn main() {
     let settings = BakeSettings { atlas: Some(AtlasSettings { page_size: 256, ..Default::default() }), ..Default::default() };
     let mut last = 0;
     let out = bake(&world, &settings, &mut |p| {
-        let percent = if p.samples_total == 0 { 100 } else { p.samples_done * 100 / p.samples_total };
+        let percent = (p.samples_done * 100).checked_div(p.samples_total).unwrap_or(100);
         if percent >= last + 25 {
             eprintln!("baked {percent}%");
             last = percent;

@@ -118,6 +118,9 @@ pub(crate) struct Planned {
     pub slots: Vec<Slot>,
 }
 
+/// Largest ratio of instance sizes in one atlas (see [`plan`]).
+const MAX_SCALE_RATIO: f32 = 1e4;
+
 /// Render-space over local area of an instance, as a length ratio (1 for an unscaled mesh).
 fn world_scale(inst: &Instance) -> f32 {
     let mesh = &inst.mesh;
@@ -141,11 +144,17 @@ pub(crate) fn plan(
     warnings: &mut Vec<BakeWarning>,
 ) -> Result<Planned, BakeError> {
     let scene = prepared.scene();
-    // Meshes in first-use order, each with the targets drawing it.
+    // Meshes in first-use order, each with the targets drawing it; a mesh without surface (see
+    // `unit_positions`) is left out with a warning.
     let mut order: Vec<(Arc<MeshData>, Vec<usize>)> = Vec::new();
     let mut index: HashMap<*const MeshData, usize> = HashMap::new();
+    let mut unit: HashMap<*const MeshData, Option<UnitMesh>> = HashMap::new();
     for (k, t) in targets.iter().enumerate() {
         let mesh = &scene.instances[t.instance].mesh;
+        if unit.entry(Arc::as_ptr(mesh)).or_insert_with(|| unit_positions(mesh)).is_none() {
+            warnings.push(BakeWarning::NoSurface { name: t.name.clone() });
+            continue;
+        }
         let slot = *index.entry(Arc::as_ptr(mesh)).or_insert_with(|| {
             order.push((mesh.clone(), Vec::new()));
             order.len() - 1
@@ -159,6 +168,7 @@ pub(crate) fn plan(
     }
     let mut inputs = Vec::with_capacity(order.len());
     for (mesh, users) in &order {
+        let (positions, extent) = unit.remove(&Arc::as_ptr(mesh)).flatten().expect("meshes in `order` have a surface");
         let name = &targets[users[0]].name;
         let keep = atlas.unwrap == Unwrap::WhereMissing && {
             let report = validate_lightmap_uvs(mesh, name);
@@ -168,10 +178,17 @@ pub(crate) fn plan(
             !report.is_fatal()
         };
         inputs.push(Input {
-            positions: mesh.positions.iter().map(|p| p.to_array()).collect(),
+            positions,
             uvs: keep.then(|| mesh.uv1.iter().map(|u| u.to_array()).collect()),
-            scales: users.iter().map(|&k| world_scale(&scene.instances[targets[k].instance])).collect(),
+            scales: users.iter().map(|&k| (world_scale(&scene.instances[targets[k].instance]) as f64 * extent) as f32).collect(),
         });
+    }
+    // Scales relative to the largest (areas near 1 even in a scene of 1e30 m; the density is scaled to
+    // match). An instance far smaller than the largest would get a chart of no texel at all, which
+    // the packer cannot place: each is given at least 1/MAX_SCALE_RATIO of the largest.
+    let largest = inputs.iter().flat_map(|i| i.scales.iter().copied()).fold(0.0f32, f32::max);
+    for s in inputs.iter_mut().flat_map(|i| i.scales.iter_mut()) {
+        *s = (*s / largest).max(1.0 / MAX_SCALE_RATIO);
     }
     let meshes: Vec<uvunwrap::MeshInput> = order
         .iter()
@@ -184,10 +201,17 @@ pub(crate) fn plan(
         .collect();
     let density = match atlas.texels_per_metre {
         None => uvunwrap::Density::Auto { page_size: atlas.page_size },
-        Some(d) => uvunwrap::Density::Fixed { texels_per_unit: d, page_size: Some(atlas.page_size) },
+        Some(d) => uvunwrap::Density::Fixed { texels_per_unit: d * largest, page_size: Some(atlas.page_size) },
     };
     let options = uvunwrap::Options { density, padding: atlas.padding, ..Default::default() };
-    let result = uvunwrap::generate(&meshes, &options).map_err(|e| BakeError::Unwrap(e.to_string()))?;
+    if meshes.is_empty() {
+        return Ok(Planned { width: 0, height: 0, pages: 0, plans: Vec::new(), slots: Vec::new() });
+    }
+    // The unwrapper's errors are reported; a panic inside it (a case its checks miss) is too, rather
+    // than ending the caller's process.
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| uvunwrap::generate(&meshes, &options)))
+        .map_err(|p| BakeError::Unwrap(format!("the UV unwrapper failed: {}", panic_text(&p))))?
+        .map_err(|e| BakeError::Unwrap(e.to_string()))?;
     let (width, height) = (result.width, result.height);
     let mut plans = Vec::with_capacity(targets.len());
     let mut slots = Vec::with_capacity(targets.len());
@@ -232,6 +256,48 @@ pub(crate) fn plan(
         slots.push(slot);
     }
     Ok(Planned { width, height, pages: result.page_count, plans, slots })
+}
+
+/// Positions scaled into a unit box, and the scale (see [`unit_positions`]).
+type UnitMesh = (Vec<[f32; 3]>, f64);
+
+/// The mesh's positions centred on its triangles' bounds and divided by their largest side, and that
+/// side (the unwrapper then works on numbers near 1 whatever the scene's scale, and each instance's
+/// scale carries the size); `None` when no triangle covers a texel even with the mesh spread over the
+/// largest page (nothing to map, and the unwrapper would find no chart to pack).
+fn unit_positions(mesh: &MeshData) -> Option<UnitMesh> {
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for &i in &mesh.indices {
+        let p = mesh.positions[i as usize].as_dvec3();
+        if p.is_finite() {
+            (lo, hi) = (lo.min(p), hi.max(p));
+        }
+    }
+    let extent = (hi - lo).max_element();
+    if !(extent > 0.0 && extent.is_finite()) {
+        return None;
+    }
+    let centre = (lo + hi) * 0.5;
+    let positions: Vec<[f32; 3]> = mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let q = ((p.as_dvec3() - centre) / extent).as_vec3();
+            if q.is_finite() { q.to_array() } else { [0.0; 3] }
+        })
+        .collect();
+    // A triangle under one texel of the largest page spanned by the whole mesh is no surface to map
+    // (a needle 1e30 times longer than it is thick has no other).
+    let texel = 1.0 / super::MAX_RESOLUTION as f64;
+    let surface = mesh.indices.chunks_exact(3).any(|t| {
+        let [a, b, c] = [0, 1, 2].map(|k| glam::Vec3::from(positions[t[k] as usize]).as_dvec3());
+        (b - a).cross(c - a).length() * 0.5 >= texel * texel
+    });
+    surface.then_some((positions, extent))
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into())
 }
 
 /// World from mesh coordinates of an instance: render space is world space less `origin`, and the

@@ -319,6 +319,8 @@ pub enum BakeWarning {
     Uvs(UvReport),
     /// An entity to bake is not in the BVH (singular or non-finite transform, or no triangles).
     NotTraceable { entity: Entity, name: String },
+    /// An entity to bake into the atlas has no triangle with area: nothing to map, left out.
+    NoSurface { name: String },
     /// Covered texels whose every sample lies inside geometry and that had no valid neighbour.
     UnresolvedTexels { name: String, count: u64 },
 }
@@ -329,6 +331,7 @@ impl std::fmt::Display for BakeWarning {
             BakeWarning::FellBackToVertex(r) => write!(f, "{r}; baked per vertex instead"),
             BakeWarning::Uvs(r) => write!(f, "{r}"),
             BakeWarning::NotTraceable { name, .. } => write!(f, "'{name}' cannot be traced (singular transform or no triangles); skipped"),
+            BakeWarning::NoSurface { name } => write!(f, "'{name}' has no triangle with area: nothing to bake; skipped"),
             BakeWarning::UnresolvedTexels { name, count } => {
                 write!(f, "'{name}': {count} texels lie entirely inside geometry with no valid neighbour (left 0)")
             }

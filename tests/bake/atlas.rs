@@ -81,7 +81,7 @@ fn a_mesh_without_lightmap_uvs_is_unwrapped_and_its_texels_have_the_analytic_irr
     // A 2 m square on a 64-texel page: most of the page is the floor.
     assert!(checked > 2000, "{checked} texels checked");
     // Texels outside every chart are empty (no ambient was asked for, nothing leaks into them).
-    assert!(page.mask.iter().any(|&m| m == TEXEL_EMPTY));
+    assert!(page.mask.contains(&TEXEL_EMPTY));
 }
 
 #[test]

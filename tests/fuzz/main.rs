@@ -1,7 +1,8 @@
 //! A structure-aware fuzzer for the loader and the whole pipeline, on stable Rust. Each input is a
 //! glTF or GLB of `assets/` with a few mutations ([`mutate`]); it is loaded (under a 1 GiB memory
 //! budget and the file-access policy, resolving URIs in the asset's own folder), its animations
-//! read, a small frame rendered at two times, its pose written as a GLB and its `info` text made.
+//! read, a small frame rendered at two times, its pose written as a GLB, its `info` text made, and
+//! (up to 2000 triangles) the posed scene baked into a 64-texel atlas and written.
 //! Errors are the expected outcome; a panic, or an input that takes longer than [`HANG`], is a
 //! failure: the input is written to `target/fuzz-failures/` and the test fails naming it. Copy such
 //! a file into `tests/fuzz/regressions/` once fixed: `regressions_load_without_a_crash` replays
@@ -74,8 +75,21 @@ fn run(bytes: &[u8], dir: &Path, name: &str) -> bool {
     }
     raylit::pose::pose_world(&mut scene.world, &animations, clip, duration);
     let _ = raylit::pose::posed_glb(&scene.world);
+    // The posed scene baked into a small atlas (UVs generated or repacked), where it is small enough
+    // for the run to stay quick.
+    let triangles: usize = scene.world.query::<&raylit::Mesh>().iter().map(|m| m.0.triangle_count()).sum();
+    if triangles <= MAX_BAKED_TRIANGLES {
+        let atlas = raylit::bake::AtlasSettings { page_size: 64, ..Default::default() };
+        let settings = raylit::bake::BakeSettings { atlas: Some(atlas), leak_rays: 0, ..Default::default() };
+        if let Ok(out) = raylit::bake::bake(&scene.world, &settings, &mut |_| std::ops::ControlFlow::Continue(())) {
+            let _ = raylit::bake::write_bake(&out, &std::env::temp_dir().join(format!("raylit-fuzz-bake-{}", std::process::id())), &Default::default());
+        }
+    }
     true
 }
+
+/// Scenes with more triangles than this are not baked.
+const MAX_BAKED_TRIANGLES: usize = 2000;
 
 /// Runs `iterations` mutated inputs (or until `seconds` are up) from `seed`; the failures' files.
 fn fuzz(seed: u64, iterations: u64, seconds: Option<u64>) -> Vec<PathBuf> {
