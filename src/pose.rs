@@ -224,22 +224,7 @@ pub fn posed_glb(world: &World) -> Vec<u8> {
         node["extensions"] = json!({"KHR_lights_punctual": {"light": lights.len() - 1}});
         nodes.push(node);
     }
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    let mut doc = json!({
-        "asset": {"version": "2.0", "generator": concat!("raylit ", env!("CARGO_PKG_VERSION"), " pose")},
-        "scene": 0,
-        "scenes": [{"nodes": (0..nodes.len()).collect::<Vec<_>>()}],
-        "nodes": nodes,
-        "meshes": meshes,
-        "materials": materials,
-        "accessors": accessors,
-    });
-    if !bin.is_empty() {
-        doc["bufferViews"] = json!(views);
-        doc["buffers"] = json!([{"byteLength": bin.len()}]);
-    }
+    let mut doc = document("pose", Parts { nodes, meshes, materials, accessors, views }, &mut bin);
     if !cameras.is_empty() {
         doc["cameras"] = json!(cameras);
     }
@@ -251,6 +236,37 @@ pub fn posed_glb(world: &World) -> Vec<u8> {
         doc["extensionsUsed"] = json!(used_extensions);
     }
     glb(&doc, &bin)
+}
+
+/// The arrays of a one-buffer glTF document being written.
+pub(crate) struct Parts {
+    pub nodes: Vec<Value>,
+    pub meshes: Vec<Value>,
+    pub materials: Vec<Value>,
+    pub accessors: Vec<Value>,
+    pub views: Vec<Value>,
+}
+
+/// A glTF document of one scene holding every node of `parts`, over the binary chunk `bin` (padded
+/// here to 4 bytes); `what` ends the generator string.
+pub(crate) fn document(what: &str, parts: Parts, bin: &mut Vec<u8>) -> Value {
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let mut doc = json!({
+        "asset": {"version": "2.0", "generator": format!("raylit {} {what}", env!("CARGO_PKG_VERSION"))},
+        "scene": 0,
+        "scenes": [{"nodes": (0..parts.nodes.len()).collect::<Vec<_>>()}],
+        "nodes": parts.nodes,
+        "meshes": parts.meshes,
+        "materials": parts.materials,
+        "accessors": parts.accessors,
+    });
+    if !bin.is_empty() {
+        doc["bufferViews"] = json!(parts.views);
+        doc["buffers"] = json!([{"byteLength": bin.len()}]);
+    }
+    doc
 }
 
 /// A GLB container: header, JSON chunk (space-padded), BIN chunk (glTF 2.0 §4.4).

@@ -263,8 +263,7 @@ type UnitMesh = (Vec<[f32; 3]>, f64);
 
 /// The mesh's positions centred on its triangles' bounds and divided by their largest side, and that
 /// side (the unwrapper then works on numbers near 1 whatever the scene's scale, and each instance's
-/// scale carries the size); `None` when no triangle covers a texel even with the mesh spread over the
-/// largest page (nothing to map, and the unwrapper would find no chart to pack).
+/// scale carries the size); `None` when the unwrapper would give no triangle a chart (see the body).
 fn unit_positions(mesh: &MeshData) -> Option<UnitMesh> {
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for &i in &mesh.indices {
@@ -286,12 +285,24 @@ fn unit_positions(mesh: &MeshData) -> Option<UnitMesh> {
             if q.is_finite() { q.to_array() } else { [0.0; 3] }
         })
         .collect();
-    // A triangle under one texel of the largest page spanned by the whole mesh is no surface to map
-    // (a needle 1e30 times longer than it is thick has no other).
-    let texel = 1.0 / super::MAX_RESOLUTION as f64;
+    // The unwrapper gives no chart to a triangle whose corners share a position or whose altitude is
+    // at most 1e-6 of the diagonal of all the positions it is given (thinner cannot be told apart in
+    // f32 UVs); a mesh of only such triangles has nothing to map (and its packer then fails). The
+    // same test here, with a factor of 2 of margin.
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for p in &positions {
+        let p = glam::Vec3::from(*p).as_dvec3();
+        (lo, hi) = (lo.min(p), hi.max(p));
+    }
+    let min_altitude = 2e-6 * (hi - lo).length();
     let surface = mesh.indices.chunks_exact(3).any(|t| {
-        let [a, b, c] = [0, 1, 2].map(|k| glam::Vec3::from(positions[t[k] as usize]).as_dvec3());
-        (b - a).cross(c - a).length() * 0.5 >= texel * texel
+        let [a, b, c] = [0, 1, 2].map(|k| positions[t[k] as usize]);
+        if a == b || b == c || a == c {
+            return false;
+        }
+        let [a, b, c] = [a, b, c].map(|p| glam::Vec3::from(p).as_dvec3());
+        let longest = (b - a).length().max((c - b).length()).max((a - c).length());
+        (b - a).cross(c - a).length() / longest > min_altitude
     });
     surface.then_some((positions, extent))
 }

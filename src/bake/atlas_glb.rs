@@ -10,7 +10,7 @@
 
 use serde_json::{json, Value};
 
-use crate::pose::{glb, vec3_bytes, view};
+use crate::pose::{document, glb, vec3_bytes, view, Parts};
 
 use super::{AtlasPlacement, Baked, BakeOutput};
 
@@ -64,26 +64,11 @@ pub(crate) fn atlas_glb(output: &BakeOutput, page_png: &[Vec<u8>], page_exr: &[S
         }
         nodes.push(node);
     }
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    let mut doc = json!({
-        "asset": {"version": "2.0", "generator": concat!("raylit ", env!("CARGO_PKG_VERSION"), " bake")},
-        "scene": 0,
-        "scenes": [{"nodes": (0..nodes.len()).collect::<Vec<_>>()}],
-        "nodes": nodes,
-        "meshes": meshes,
-        "materials": materials,
-        "accessors": accessors,
-        "images": images,
-        "textures": textures,
-        // Linear filtering, clamped: a lightmap's padding is dilated, its page edge is not a repeat.
-        "samplers": [{"magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071}],
-    });
-    if !bin.is_empty() {
-        doc["bufferViews"] = json!(views);
-        doc["buffers"] = json!([{"byteLength": bin.len()}]);
-    }
+    let mut doc = document("bake", Parts { nodes, meshes, materials, accessors, views }, &mut bin);
+    doc["images"] = json!(images);
+    doc["textures"] = json!(textures);
+    // Linear filtering, clamped: a lightmap's padding is dilated, its page edge is not a repeat.
+    doc["samplers"] = json!([{"magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071}]);
     glb(&doc, &bin)
 }
 

@@ -207,12 +207,9 @@ fn check_output(path: &Path) -> Result<(), CliError> {
 /// frame, naming the file and the camera; without `--camera` the one checked is the one rendered
 /// through (the first camera entity).
 fn check_camera(scene: &LoadedScene, chosen: Option<hecs::Entity>, path: Option<&Path>) -> Result<(), CliError> {
-    let mut query = scene.world.query::<(hecs::Entity, &Camera)>();
-    let found = match chosen {
-        Some(e) => scene.world.get::<&Camera>(e).ok().map(|c| (e, *c)),
-        None => query.iter().next().map(|(e, c)| (e, *c)),
-    };
-    let Some((entity, why)) = found.and_then(|(e, c)| c.problem().map(|why| (e, why))) else { return Ok(()) };
+    let entity = raylit::render::view::camera_entity(&scene.world, chosen).ok().flatten();
+    let problem = entity.and_then(|e| scene.world.get::<&Camera>(e).ok().and_then(|c| c.problem()).map(|why| (e, why)));
+    let Some((entity, why)) = problem else { return Ok(()) };
     let (index, name) = scene.cameras.iter().enumerate().find(|(_, (e, _))| *e == entity).map_or((0, ""), |(i, (_, n))| (i, n.as_str()));
     let file = path.map_or_else(|| "the default scene".to_string(), |p| p.display().to_string());
     Err(CliError::failure(format!("{file}: camera {index} '{}': {why}", raylit::import::files::printable(name))))

@@ -8,7 +8,7 @@ use raylit_systems::glam::{DVec2, Vec2, Vec3};
 use raylit_systems::*;
 
 use super::common::lightmapped::*;
-use super::go;
+use super::{bits, go};
 
 fn atlas(page_size: u32) -> BakeSettings {
     BakeSettings { atlas: Some(AtlasSettings { page_size, ..Default::default() }), ..Default::default() }
@@ -164,7 +164,6 @@ fn atlas_bakes_do_not_depend_on_the_thread_count() {
     let (one, two) = (run(1), run(2));
     assert_eq!(one.pages.len(), two.pages.len());
     for (a, b) in one.pages.iter().zip(&two.pages) {
-        let bits = |m: &Lightmap| m.texels.iter().flat_map(|t| t.to_array().map(f32::to_bits)).collect::<Vec<_>>();
         assert_eq!(bits(a), bits(b));
         assert_eq!(a.mask, b.mask);
     }

@@ -20,6 +20,11 @@ use raylit_systems::scene::{gather_lights, propagate_transforms};
 use raylit_systems::shade::{shade_hits, surface};
 use raylit_systems::stats::{SkipCounters, TraversalCounts64};
 
+/// The texels' bit patterns, for comparisons that must be exact.
+fn bits(m: &Lightmap) -> Vec<u32> {
+    m.texels.iter().flat_map(|t| t.to_array().map(f32::to_bits)).collect()
+}
+
 fn go(_: BakeProgress) -> ControlFlow<()> {
     ControlFlow::Continue(())
 }
@@ -393,7 +398,6 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(one.entities.len(), two.entities.len());
     for (a, b) in one.entities.iter().zip(&two.entities) {
         let (Baked::Lightmap(a), Baked::Lightmap(b)) = (&a.result, &b.result) else { panic!() };
-        let bits = |m: &Lightmap| m.texels.iter().flat_map(|t| t.to_array().map(f32::to_bits)).collect::<Vec<_>>();
         assert_eq!(bits(a), bits(b));
         assert_eq!(a.mask, b.mask);
     }

@@ -261,9 +261,7 @@ impl BvhCache {
 
     /// What the scene of the last frame holds in memory (see [`MemoryUse`]).
     pub fn memory(&self) -> MemoryUse {
-        fn bytes<T>(v: &Vec<T>) -> usize {
-            v.capacity() * std::mem::size_of::<T>()
-        }
+        use crate::scene::components::vec_heap_bytes as bytes;
         let scene = &self.scene;
         let mut use_ = MemoryUse {
             top_level: bytes(&scene.instances) + bytes(&scene.materials) + bytes(&scene.tlas) + bytes(&scene.tlas_instances),

@@ -72,13 +72,21 @@ pub enum CameraChoiceError {
 /// The camera to render through: `chosen` when given, else the first entity with a [`Camera`] (in query
 /// order), else `None` (the caller frames one automatically, see [`auto_frame`]).
 pub fn find_camera(world: &World, chosen: Option<Entity>) -> Result<Option<(Camera, DAffine3)>, CameraChoiceError> {
+    Ok(camera_entity(world, chosen)?.map(|e| {
+        let cam = *world.get::<&Camera>(e).expect("camera_entity returns a camera");
+        (cam, world.get::<&WorldTransform>(e).map(|w| w.0).unwrap_or(DAffine3::IDENTITY))
+    }))
+}
+
+/// The camera entity [`find_camera`] uses: `chosen`, which must have a [`Camera`], or else the first
+/// camera in the World's query order (`None` when there is none).
+pub fn camera_entity(world: &World, chosen: Option<Entity>) -> Result<Option<Entity>, CameraChoiceError> {
     if let Some(e) = chosen {
-        let cam = world.get::<&Camera>(e).map_err(|_| CameraChoiceError::NotACamera)?;
-        let w = world.get::<&WorldTransform>(e).map(|w| w.0).unwrap_or(DAffine3::IDENTITY);
-        return Ok(Some((*cam, w)));
+        world.get::<&Camera>(e).map_err(|_| CameraChoiceError::NotACamera)?;
+        return Ok(Some(e));
     }
-    let mut q = world.query::<(&Camera, Option<&WorldTransform>)>();
-    let first = q.iter().next().map(|(c, w)| (*c, w.map(|w| w.0).unwrap_or(DAffine3::IDENTITY)));
+    let mut q = world.query::<(Entity, &Camera)>();
+    let first = q.iter().next().map(|(e, _)| e);
     Ok(first)
 }
 

@@ -103,6 +103,11 @@ pub struct MeshData {
     pub indices: Vec<u32>,
 }
 
+/// Bytes of heap a `Vec` holds (its capacity, not its length).
+pub fn vec_heap_bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}
+
 /// Why a mesh cannot be traced.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum MeshError {
@@ -145,9 +150,7 @@ impl MeshData {
 
     /// Bytes of heap the mesh's arrays hold (their capacities).
     pub fn heap_bytes(&self) -> usize {
-        fn bytes<T>(v: &Vec<T>) -> usize {
-            v.capacity() * std::mem::size_of::<T>()
-        }
+        use self::vec_heap_bytes as bytes;
         bytes(&self.positions) + bytes(&self.normals) + bytes(&self.uv0) + bytes(&self.uv1) + bytes(&self.colors) + bytes(&self.tangents) + bytes(&self.indices)
     }
 
