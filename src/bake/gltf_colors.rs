@@ -9,8 +9,9 @@
 //! name, which must be unique in the file, and `MeshData::name` is the glTF mesh name, suffixed `/p`
 //! for primitive `p` when the mesh has several. Entities that cannot be matched are listed in the
 //! report and left out. A mesh used by several nodes is duplicated for each baked node (each instance
-//! has its own light). The colours live in one new embedded buffer (base64 data URI); relative URIs of
-//! the source are rewritten so they still resolve from the output's folder. `.glb` is not supported.
+//! has its own light). The colours live in one new embedded buffer (base64 data URI), and the buffers
+//! and images the source reads from files are embedded too, so the copy needs no other file.
+//! `.glb` is not supported.
 
 use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
@@ -31,6 +32,9 @@ pub struct VertexGltfReport {
     pub written: Vec<String>,
     /// Entities left out, with the reason.
     pub skipped: Vec<(String, String)>,
+    /// Buffers and images not embedded (their URIs rewritten to resolve from the output's folder
+    /// instead), with the reason.
+    pub not_embedded: Vec<(String, String)>,
 }
 
 /// Writes a copy of `source` (a `.gltf`) to `out` with the vertex-baked entities of `bake` as
@@ -130,7 +134,7 @@ pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Pat
         let uri = format!("data:application/octet-stream;base64,{}", base64(&blob));
         push(&mut doc, "buffers", json!({ "byteLength": blob.len(), "uri": uri, "name": "raylit baked vertex colours" }));
     }
-    rebase_uris(&mut doc, source, out_dir);
+    embed_uris(&mut doc, source, out_dir, &mut report);
     let out = serde_json::to_vec_pretty(&doc).map_err(|e| BakeError::Json { path: source.to_path_buf(), source: e })?;
     Ok((out, report))
 }
@@ -180,23 +184,52 @@ fn check(doc: &Value, node: usize, primitive: usize, vertices: usize) -> Result<
 }
 
 /// Rewrites relative buffer and image URIs of a file moved from `source`'s folder to `out_dir`.
-fn rebase_uris(doc: &mut Value, source: &Path, out_dir: &Path) {
+/// Makes the copy self-contained: every buffer and image the source names by a file URI is embedded
+/// as a base64 `data:` URI, read under the importer's file-access policy for the source's folder
+/// (the same rule the scene was loaded under, without `--allow-path` folders). A URI that policy
+/// refuses, or that names a file that cannot be read, is rewritten to resolve from `out_dir` instead
+/// and listed in the report; nothing the policy refuses is read.
+fn embed_uris(doc: &mut Value, source: &Path, out_dir: &Path, report: &mut VertexGltfReport) {
     let src_dir = source.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let (Ok(src_dir), Ok(out_dir)) = (src_dir.canonicalize(), out_dir.canonicalize()) else { return };
-    if src_dir == out_dir {
-        return;
-    }
+    let policy = crate::import::files::FilePolicy::new(Some(src_dir), &[]);
+    let budget = crate::budget::MemoryBudget::new(crate::budget::default_limit());
+    let file = source.display().to_string();
+    let canonical = (src_dir.canonicalize(), out_dir.canonicalize());
     for key in ["buffers", "images"] {
-        let Some(list) = doc[key].as_array_mut() else { continue };
-        for item in list {
-            let Some(uri) = item["uri"].as_str() else { continue };
-            if uri.starts_with("data:") || uri.contains("://") || Path::new(uri).is_absolute() {
+        let Some(list) = doc.get_mut(key).and_then(Value::as_array_mut) else { continue };
+        for (i, item) in list.iter_mut().enumerate() {
+            let Some(uri) = item["uri"].as_str().map(str::to_string) else { continue };
+            if uri.starts_with("data:") {
                 continue;
             }
-            let target = src_dir.join(uri);
-            let rebased = relative_path(&out_dir, &target).unwrap_or(target);
-            item["uri"] = json!(rebased.to_string_lossy().replace('\\', "/"));
+            let what = format!("{} {i}", &key[..key.len() - 1]);
+            match policy.read(&uri, &file, &what, &budget) {
+                Ok(bytes) => {
+                    let mime = item["mimeType"].as_str().map(str::to_string).unwrap_or_else(|| mime_of(&uri, key));
+                    item["uri"] = json!(format!("data:{mime};base64,{}", base64(&bytes)));
+                }
+                Err(e) => {
+                    report.not_embedded.push((what, e.to_string()));
+                    if let (Ok(src_dir), Ok(out_dir)) = &canonical {
+                        if src_dir != out_dir && !uri.contains("://") && !Path::new(&uri).is_absolute() {
+                            let target = src_dir.join(&uri);
+                            let rebased = relative_path(out_dir, &target).unwrap_or(target);
+                            item["uri"] = json!(rebased.to_string_lossy().replace('\\', "/"));
+                        }
+                    }
+                }
+            }
         }
+    }
+}
+
+/// The media type of a file URI, from its extension (buffers are octet streams).
+fn mime_of(uri: &str, key: &str) -> String {
+    let lower = uri.to_ascii_lowercase();
+    let image = [(".png", "image/png"), (".jpg", "image/jpeg"), (".jpeg", "image/jpeg"), (".webp", "image/webp"), (".ktx2", "image/ktx2")];
+    match image.iter().find(|(ext, _)| key == "images" && lower.ends_with(ext)) {
+        Some((_, mime)) => mime.to_string(),
+        None => "application/octet-stream".to_string(),
     }
 }
 

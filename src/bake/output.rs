@@ -233,6 +233,9 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         for (who, why) in &report.skipped {
             warnings.push(format!("'{who}': vertex colours not written to {name}: {why}"));
         }
+        for (what, why) in &report.not_embedded {
+            warnings.push(format!("{name}: {what} not embedded (its URI now points at the source's file): {why}"));
+        }
         stage(dir, name, staged, |w| w.write_all(&bytes).map_err(ImageOrIo::Io))?;
     }
     let manifest = Manifest {

@@ -525,13 +525,37 @@ fn vertex_colours_are_written_into_a_copy_of_the_gltf() {
     let report = write_vertex_colors_gltf(&source, &out, &target, true).unwrap();
     assert_eq!(report.written.len(), 2, "{report:?}");
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&target).unwrap()).unwrap();
-    // Each node now has its own mesh, each with its own COLOR_0.
+    // Each node now has its own mesh, each with its own _BAKED_LIGHT, also as COLOR_0 (asked for).
     let (ma, mb) = (doc["nodes"][0]["mesh"].as_u64().unwrap(), doc["nodes"][1]["mesh"].as_u64().unwrap());
     assert_ne!(ma, mb);
-    let ca = doc["meshes"][ma as usize]["primitives"][0]["attributes"]["COLOR_0"].as_u64().unwrap();
-    let cb = doc["meshes"][mb as usize]["primitives"][0]["attributes"]["COLOR_0"].as_u64().unwrap();
+    let attributes = |m: u64| doc["meshes"][m as usize]["primitives"][0]["attributes"].clone();
+    let (ca, cb) = (attributes(ma)[BAKED_LIGHT].as_u64().unwrap(), attributes(mb)[BAKED_LIGHT].as_u64().unwrap());
     assert_ne!(ca, cb);
+    assert_eq!(attributes(ma)["COLOR_0"], ca);
     assert_eq!(doc["accessors"][ca as usize]["count"], 3);
-    assert_eq!(doc["buffers"][0]["uri"], "../tri.bin");
-    assert!(doc["buffers"][1]["uri"].as_str().unwrap().starts_with("data:application/octet-stream;base64,"));
+    // Self-contained: the geometry is embedded; moved elsewhere, the copy loads with it.
+    let embedded = doc["buffers"][0]["uri"].as_str().unwrap();
+    assert!(embedded.starts_with("data:application/octet-stream;base64,"), "{embedded}");
+    assert!(report.not_embedded.is_empty(), "{report:?}");
+    let moved = scratch_dir("gltf-moved");
+    std::fs::create_dir_all(&moved).unwrap();
+    std::fs::rename(&target, moved.join("tri.baked.gltf")).unwrap();
+    let scene = raylit::scene::load_scene(Some(&moved.join("tri.baked.gltf")), &Default::default()).unwrap();
+    let positions: Vec<Vec3> = scene.world.query::<&Mesh>().iter().flat_map(|m| m.0.positions.clone()).collect();
+    assert!(positions.contains(&Vec3::NEG_Z), "{positions:?}");
+
+    // A buffer used by nothing that names a file outside the folder is not read: left pointing at
+    // it (rebased), and reported.
+    let mut with_outside = gltf.clone();
+    with_outside["buffers"].as_array_mut().unwrap().push(serde_json::json!({"uri": "../outside.bin", "byteLength": 4}));
+    std::fs::write(&source, serde_json::to_vec(&with_outside).unwrap()).unwrap();
+    std::fs::write(dir.join("..").join("outside.bin"), b"oops").unwrap();
+    let report = write_vertex_colors_gltf(&source, &out, &target, false).unwrap();
+    assert_eq!(report.not_embedded.len(), 1, "{report:?}");
+    assert!(report.not_embedded[0].1.contains("outside the scene's folder"), "{report:?}");
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&target).unwrap()).unwrap();
+    assert_eq!(doc["buffers"][1]["uri"], "../../outside.bin");
+    assert!(doc["meshes"][ma as usize]["primitives"][0]["attributes"].get("COLOR_0").is_none(), "COLOR_0 only when asked");
+    assert!(doc["buffers"][2]["uri"].as_str().unwrap().starts_with("data:application/octet-stream;base64,"));
+    let _ = std::fs::remove_file(dir.join("..").join("outside.bin"));
 }

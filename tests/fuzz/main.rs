@@ -2,10 +2,10 @@
 //! glTF or GLB of `assets/` with a few mutations ([`mutate`]); it is loaded (under a 1 GiB memory
 //! budget and the file-access policy, resolving URIs in the asset's own folder), its animations
 //! read, a small frame rendered at two times, its pose written as a GLB, its `info` text made, and
-//! (up to 2000 triangles) the posed scene baked into a 64-texel atlas and written.
-//! Errors are the expected outcome; a panic, or an input that takes longer than [`HANG`], is a
-//! failure: the input is written to `target/fuzz-failures/` and the test fails naming it. Copy such
-//! a file into `tests/fuzz/regressions/` once fixed: `regressions_load_without_a_crash` replays
+//! (up to 2000 triangles) the posed scene baked into a 64-texel atlas and written. Errors are the
+//! expected outcome; a panic, or an input that uses more than [`HANG`] of processor time (or
+//! [`HANG_WALL`] of wall time), is a failure: the input is written to `target/fuzz-failures/` and
+//! the test fails naming it. Copy such a file into `tests/fuzz/regressions/` once fixed: `regressions_load_without_a_crash` replays
 //! every file there.
 //!
 //! - The fixed-seed run in CI: `cargo test --test fuzz` (`RAYLIT_FUZZ_ITERATIONS`, default 5000;
@@ -16,21 +16,35 @@
 //! An allocation the memory budget does not cover, or a stack overflow, aborts the process instead
 //! of failing one input: the progress line printed each minute bounds the iteration, and the same
 //! seed with `RAYLIT_FUZZ_ITERATIONS` set replays the inputs up to it (the mutations depend on the
-//! seed alone).
+//! seed alone; `RAYLIT_FUZZ_FROM=N` skips running those before iteration N). A hang's input is saved
+//! like a panic's.
 
 mod mutate;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use raylit::import::{load_animations, load_gltf_slice, LoadOptions};
 use raylit::{BvhCache, RenderSettings};
 
-/// An input that takes longer than this is reported as a hang.
+/// An input that uses more processor time than this (all threads together) is reported as a hang.
+/// Processor time, not wall time, so that a long run beside other work (at a low priority) does not
+/// report an input that was merely waiting for a processor.
 const HANG: Duration = Duration::from_secs(60);
+/// An input that takes longer than this in wall time is reported as a hang whatever the processor
+/// time (a wait on something that never comes).
+const HANG_WALL: Duration = Duration::from_secs(900);
+
+/// Processor time of the whole process so far, in milliseconds.
+fn cpu_ms() -> u64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: a valid clock id and a pointer to a timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    t.tv_sec as u64 * 1000 + t.tv_nsec as u64 / 1_000_000
+}
 /// Inputs larger than this are left out of the corpus (the run stays quick).
 const MAX_INPUT: u64 = 2 << 20;
 
@@ -96,23 +110,36 @@ fn fuzz(seed: u64, iterations: u64, seconds: Option<u64>) -> Vec<PathBuf> {
     let corpus = corpus();
     assert!(corpus.len() > 100, "the corpus is assets/: {} files found", corpus.len());
     let out = repo().join("target/fuzz-failures");
-    // The input running now, and when it started (seconds since `epoch` + 1; 0: none).
+    // The input running now, and when it started (seconds since `epoch` + 1; 0: none) and the
+    // process's processor time then.
     let current = Arc::new(AtomicU64::new(0));
     let started = Arc::new(AtomicU64::new(0));
+    let started_cpu = Arc::new(AtomicU64::new(0));
+    // The input running now and its corpus file's name, which the watchdog saves on a hang.
+    let running: Arc<Mutex<(Vec<u8>, String)>> = Arc::default();
     let epoch = Instant::now();
     // A watchdog: an input running longer than HANG cannot be stopped from inside, so the watchdog
     // names it and ends the process.
     {
-        let (current, started) = (current.clone(), started.clone());
+        let (current, started, started_cpu, running, out) = (current.clone(), started.clone(), started_cpu.clone(), running.clone(), out.clone());
         std::thread::spawn(move || loop {
             std::thread::sleep(Duration::from_secs(1));
             let since = started.load(Ordering::SeqCst);
-            if since > 0 && epoch.elapsed().as_secs() + 1 - since > HANG.as_secs() {
-                eprintln!("fuzz: seed {seed} iteration {} has run for more than {HANG:?}: a hang", current.load(Ordering::SeqCst));
+            let cpu = cpu_ms().saturating_sub(started_cpu.load(Ordering::SeqCst));
+            let wall = (epoch.elapsed().as_secs() + 1).saturating_sub(since);
+            if since > 0 && (cpu > HANG.as_millis() as u64 || wall > HANG_WALL.as_secs()) {
+                let i = current.load(Ordering::SeqCst);
+                let (input, name) = running.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                let file = failure_file(&out, seed, i, &name, &input);
+                let _ = std::fs::create_dir_all(&out).and_then(|()| std::fs::write(&file, &input));
+                eprintln!("fuzz: seed {seed} iteration {i} has used {cpu} ms of processor time ({wall} s): a hang; input saved as {}", file.display());
                 std::process::exit(70);
             }
         });
     }
+    // Iterations before this one are generated (the mutations depend on the seed alone) but not run:
+    // a replay of a long run's late iteration starts at once.
+    let from = env_u64("RAYLIT_FUZZ_FROM").unwrap_or(0);
     // Three inputs in four start from a file that loads as it is, so that most mutants get past the
     // parser into the importer, the animation, the renderer and the pose writer.
     let loadable: Vec<&(PathBuf, Vec<u8>)> = corpus
@@ -136,7 +163,13 @@ fn fuzz(seed: u64, iterations: u64, seconds: Option<u64>) -> Vec<PathBuf> {
         let input = mutate::mutate(original, &mut rng);
         let dir = path.parent().unwrap();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if i < from {
+            i += 1;
+            continue;
+        }
+        *running.lock().unwrap_or_else(|e| e.into_inner()) = (input.clone(), name.clone());
         current.store(i, Ordering::SeqCst);
+        started_cpu.store(cpu_ms(), Ordering::SeqCst);
         started.store(epoch.elapsed().as_secs() + 1, Ordering::SeqCst);
         let result = catch_unwind(AssertUnwindSafe(|| run(&input, dir, &name)));
         started.store(0, Ordering::SeqCst);
@@ -144,8 +177,7 @@ fn fuzz(seed: u64, iterations: u64, seconds: Option<u64>) -> Vec<PathBuf> {
         if let Err(panic) = result {
             let message = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_default();
             std::fs::create_dir_all(&out).unwrap();
-            let ext = if input.starts_with(b"glTF") { "glb" } else { "gltf" };
-            let file = out.join(format!("seed{seed}-iter{i}-{}.{ext}", name.replace('.', "_")));
+            let file = failure_file(&out, seed, i, &name, &input);
             std::fs::write(&file, &input).unwrap();
             eprintln!("fuzz: {} panicked: {message}", file.display());
             failures.push(file);
@@ -159,6 +191,12 @@ fn fuzz(seed: u64, iterations: u64, seconds: Option<u64>) -> Vec<PathBuf> {
         failures.len()
     );
     failures
+}
+
+/// Where a failing input is saved: `seed<S>-iter<I>-<corpus file>.<gltf|glb>` in `out`.
+fn failure_file(out: &Path, seed: u64, i: u64, name: &str, input: &[u8]) -> PathBuf {
+    let ext = if input.starts_with(b"glTF") { "glb" } else { "gltf" };
+    out.join(format!("seed{seed}-iter{i}-{}.{ext}", name.replace('.', "_")))
 }
 
 fn env_u64(name: &str) -> Option<u64> {

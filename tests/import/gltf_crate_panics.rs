@@ -295,3 +295,19 @@ fn every_other_index_out_of_range_names_the_element_and_the_index() {
         rejects(name, edit, expected);
     }
 }
+
+/// An application-specific attribute (`_NAME`, glTF 2.0 §3.7.2.1: "Application-specific attribute
+/// semantics MUST start with an underscore") is valid: the file loads and the attribute is ignored,
+/// as a baked `_BAKED_LIGHT` copy must.
+#[test]
+fn an_application_specific_attribute_is_valid_and_ignored() {
+    let (_, message) = load("app_attribute", |doc| {
+        doc["meshes"][0]["primitives"][0]["attributes"]["_BAKED_LIGHT"] = json!(0);
+    });
+    assert_eq!(message, None);
+    // A name without the underscore that glTF does not define stays an error.
+    let (_, message) = load("bad_attribute", |doc| {
+        doc["meshes"][0]["primitives"][0]["attributes"]["BAKED_LIGHT"] = json!(0);
+    });
+    assert!(message.is_some_and(|m| m.contains("BAKED_LIGHT") || m.contains("semantic")), "an unknown attribute is refused");
+}
