@@ -1,15 +1,17 @@
 //! Lighting baker: the renderer's diffuse lighting (same lights, same shadow rays, same BVH) stored in
-//! lightmaps over the `TEXCOORD_1` UV set ([`MeshData::uv1`]) or as per-vertex colours, for a game
+//! lightmaps over the `TEXCOORD_1` UV set ([`MeshData::uv1`]), in atlas pages over generated or repacked
+//! lightmap UVs ([`AtlasSettings`]), or as per-vertex colours, for a game
 //! engine to upload.
 //!
 //! ```text
 //! bake(&World) ─▶ world transforms (computed, the World is only read) ─▶ scratch World
 //!   ─▶ gather_lights + build_bvh (systems, through the caller's BvhCache)
 //!   ─▶ per entity: validate UVs (validate) ─▶ lightmap or per-vertex plan
+//!      (with an atlas: unwrap or repack and pack every instance (atlas) ─▶ a lightmap plan per rectangle)
 //!   ─▶ texel tiles / vertex chunks in parallel, batch by batch (progress + cancel between batches):
 //!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
 //!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays)
-//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ BakeOutput
+//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
 //!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb)
 //! ```
 //!
