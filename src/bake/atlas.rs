@@ -209,8 +209,8 @@ pub(crate) fn plan(
     }
     // The unwrapper's errors are reported; a panic inside it (a case its checks miss) is too, rather
     // than ending the caller's process.
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| uvunwrap::generate(&meshes, &options)))
-        .map_err(|p| BakeError::Unwrap(format!("the UV unwrapper failed: {}", panic_text(&p))))?
+    let result = crate::import::catch_quietly(|| uvunwrap::generate(&meshes, &options))
+        .map_err(|p| BakeError::Unwrap(format!("the UV unwrapper failed: {p}")))?
         .map_err(|e| BakeError::Unwrap(e.to_string()))?;
     let (width, height) = (result.width, result.height);
     let mut plans = Vec::with_capacity(targets.len());
@@ -307,9 +307,6 @@ fn unit_positions(mesh: &MeshData) -> Option<UnitMesh> {
     surface.then_some((positions, extent))
 }
 
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into())
-}
 
 /// World from mesh coordinates of an instance: render space is world space less `origin`, and the
 /// instance's transform takes coordinates relative to its tree's origin.
