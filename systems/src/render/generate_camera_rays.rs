@@ -18,13 +18,64 @@ pub fn generate_camera_rays(view: &View, tile: &Tile, sample: u32, spp: u32, blo
     let offset = sample_offset(sample, spp);
     let (bw, bh) = (block.0.max(1), block.1.max(1));
     let w = tile.width();
+    let n = tile.pixel_count();
+    batch.rays.reserve(n);
+    batch.pixel.reserve(n);
+    batch.blocks.reserve(n.div_ceil((bw * bh) as usize));
+    // Each column's part of the ray once per tile, then each tile row's rays at once (see
+    // `RayGenerator`); rays are emitted block by block from the rows.
+    let g = view.ray_generator();
+    let columns: Vec<f32> = (tile.x0..tile.x1).map(|x| g.column(x, offset.x)).collect();
+    let mut rows = vec![Vec::new(); bh as usize];
     for by in (tile.y0..tile.y1).step_by(bh as usize) {
-        for bx in (tile.x0..tile.x1).step_by(bw as usize) {
+        let y_end = (by + bh).min(tile.y1);
+        for y in by..y_end {
+            g.row_rays(&columns, g.row(y, offset.y), &mut rows[(y - by) as usize]);
+        }
+        for bx in (0..w).step_by(bw as usize) {
             batch.blocks.push(batch.rays.len() as u32);
-            for y in by..(by + bh).min(tile.y1) {
-                for x in bx..(bx + bw).min(tile.x1) {
-                    batch.rays.push(view.ray(x, y, offset));
-                    batch.pixel.push((y - tile.y0) * w + (x - tile.x0));
+            for y in by..y_end {
+                let row = &rows[(y - by) as usize];
+                let base = (y - tile.y0) * w;
+                let xs = bx..(bx + bw).min(w);
+                batch.rays.extend_from_slice(&row[xs.start as usize..xs.end as usize]);
+                batch.pixel.extend(xs.map(|x| base + x));
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{DAffine3, DQuat, Vec2};
+
+    use super::*;
+    use crate::scene::components::{Camera, Projection};
+
+    /// Each ray of a tile is the one `View::ray` gives for its pixel, bit for bit, for both
+    /// projections, any sample offset and any block shape.
+    #[test]
+    fn rays_are_view_ray_of_their_pixel() {
+        let place = DAffine3::from_rotation_translation(DQuat::from_euler(glam::EulerRot::YXZ, 0.7, -0.3, 0.1), glam::DVec3::new(1.0, 2.0, 3.0));
+        let cameras = [
+            Camera { projection: Projection::Perspective { yfov: 0.9, aspect_ratio: None }, znear: 0.05, zfar: Some(80.0) },
+            Camera { projection: Projection::Orthographic { xmag: 3.0, ymag: 2.0 }, znear: 0.0, zfar: None },
+        ];
+        for camera in cameras {
+            let view = View::new(camera, &place, 37, 23);
+            let tile = Tile { x0: 5, y0: 3, x1: 22, y1: 17 };
+            for (sample, spp) in [(0, 1), (3, 8)] {
+                let offset: Vec2 = sample_offset(sample, spp);
+                for block in [(1, 1), (4, 2), (4, 4)] {
+                    let mut batch = RayBatch::default();
+                    generate_camera_rays(&view, &tile, sample, spp, block, &mut batch);
+                    assert_eq!(batch.rays.len(), tile.pixel_count());
+                    let mut seen = vec![false; tile.pixel_count()];
+                    for (ray, &p) in batch.rays.iter().zip(&batch.pixel) {
+                        let (x, y) = (tile.x0 + p % tile.width(), tile.y0 + p / tile.width());
+                        assert!(!std::mem::replace(&mut seen[p as usize], true), "pixel {p} twice");
+                        assert_eq!(*ray, view.ray(x, y, offset), "{camera:?} block {block:?} pixel ({x}, {y})");
+                    }
                 }
             }
         }

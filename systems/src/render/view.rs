@@ -31,25 +31,113 @@ impl View {
     /// the pixel centre; `y` grows downwards). Directions are unit length, so `t` is a distance.
     #[inline]
     pub fn ray(&self, px: u32, py: u32, offset: Vec2) -> Ray {
-        let (w, h) = (self.width as f32, self.height as f32);
-        let sx = 2.0 * (px as f32 + offset.x) / w - 1.0;
-        let sy = 1.0 - 2.0 * (py as f32 + offset.y) / h;
-        let far = self.camera.zfar.unwrap_or(f32::INFINITY);
-        match self.camera.projection {
-            Projection::Perspective { yfov, .. } => {
-                // The image's own aspect ratio sets the horizontal extent; yfov is kept.
-                let tan = (0.5 * yfov).tan();
-                let dir_cam = Vec3::new(sx * tan * w / h, sy * tan, -1.0);
-                let inv_len = 1.0 / dir_cam.length();
-                let d = (self.render_from_camera * dir_cam) * inv_len;
-                // Near/far planes are distances along -Z: t = z / cos.
-                Ray::new(Vec3::ZERO, d, self.camera.znear / inv_len, far / inv_len)
+        let g = self.ray_generator();
+        g.ray(g.column(px, offset.x), g.row(py, offset.y))
+    }
+
+    /// The frame's constants of [`View::ray`], computed once (`tan(yfov/2)` costs more than the rest
+    /// of a ray), for generating many rays.
+    pub fn ray_generator(&self) -> RayGenerator {
+        let (width, height) = (self.width as f32, self.height as f32);
+        let (perspective, sx_scale, sy_scale) = match self.camera.projection {
+            Projection::Perspective { yfov, .. } => (true, (0.5 * yfov).tan(), (0.5 * yfov).tan()),
+            Projection::Orthographic { xmag, ymag } => (false, xmag, ymag),
+        };
+        RayGenerator {
+            width,
+            height,
+            perspective,
+            sx_scale,
+            sy_scale,
+            render_from_camera: self.render_from_camera,
+            znear: self.camera.znear,
+            zfar: self.camera.zfar.unwrap_or(f32::INFINITY),
+        }
+    }
+}
+
+/// [`View::ray`] taken apart so that a tile pays for each column's and each row's part once: a ray
+/// is `ray(column(x, ox), row(y, oy))`, the same operations in the same order as [`View::ray`]
+/// (which is built from it), so the rays are the same bits whichever way they are made.
+#[derive(Clone, Copy, Debug)]
+pub struct RayGenerator {
+    width: f32,
+    height: f32,
+    perspective: bool,
+    /// `tan(yfov/2)` (perspective) or `xmag` (orthographic).
+    sx_scale: f32,
+    /// `tan(yfov/2)` (perspective) or `ymag` (orthographic).
+    sy_scale: f32,
+    render_from_camera: Mat3,
+    znear: f32,
+    zfar: f32,
+}
+
+impl RayGenerator {
+    /// The camera-space x of column `px` at sub-pixel offset `ox`: `sx·tan·w/h` (perspective; the
+    /// image's own aspect ratio sets the horizontal extent, yfov is kept) or `sx·xmag`.
+    #[inline]
+    pub fn column(&self, px: u32, ox: f32) -> f32 {
+        let sx = 2.0 * (px as f32 + ox) / self.width - 1.0;
+        if self.perspective {
+            sx * self.sx_scale * self.width / self.height
+        } else {
+            sx * self.sx_scale
+        }
+    }
+
+    /// The camera-space y of row `py` at sub-pixel offset `oy` (`y` grows downwards in the image).
+    #[inline]
+    pub fn row(&self, py: u32, oy: f32) -> f32 {
+        let sy = 1.0 - 2.0 * (py as f32 + oy) / self.height;
+        sy * self.sy_scale
+    }
+
+    /// The rays through camera-space `(xs[i], y)` for every `i`, into `out` (cleared first):
+    /// [`RayGenerator::ray`] written as loops over 8 lanes, which the compiler turns into SIMD.
+    /// Square roots and quotients are correctly rounded at every width, so the rays are the same bits
+    /// as one at a time (a test says so). An AVX build of it measured no faster than the baseline
+    /// SSE2 one: what is left is packing the lanes into `Ray`s.
+    pub fn row_rays(&self, xs: &[f32], y: f32, out: &mut Vec<Ray>) {
+        out.clear();
+        out.reserve(xs.len());
+        if !self.perspective {
+            out.extend(xs.iter().map(|&x| self.ray(x, y)));
+            return;
+        }
+        const L: usize = 8;
+        let m = self.render_from_camera;
+        for chunk in xs.chunks(L) {
+            let mut x = [0.0f32; L];
+            x[..chunk.len()].copy_from_slice(chunk);
+            let (mut d, mut t) = ([[0.0f32; L]; 3], [[0.0f32; L]; 2]);
+            for i in 0..L {
+                // `Vec3::length` of (x, y, -1) and glam's `Mat3 * Vec3` (x·col0, + y·col1,
+                // + z·col2 with z = -1, which is a subtraction of the same bits), operation for operation.
+                let inv_len = 1.0 / (x[i] * x[i] + y * y + 1.0).sqrt();
+                d[0][i] = (m.x_axis.x * x[i] + m.y_axis.x * y - m.z_axis.x) * inv_len;
+                d[1][i] = (m.x_axis.y * x[i] + m.y_axis.y * y - m.z_axis.y) * inv_len;
+                d[2][i] = (m.x_axis.z * x[i] + m.y_axis.z * y - m.z_axis.z) * inv_len;
+                t[0][i] = self.znear / inv_len;
+                t[1][i] = self.zfar / inv_len;
             }
-            Projection::Orthographic { xmag, ymag } => {
-                let o = self.render_from_camera * Vec3::new(sx * xmag, sy * ymag, 0.0);
-                let d = self.render_from_camera * Vec3::NEG_Z;
-                Ray::new(o, d, self.camera.znear, far)
-            }
+            out.extend((0..chunk.len()).map(|i| Ray::new(Vec3::ZERO, Vec3::new(d[0][i], d[1][i], d[2][i]), t[0][i], t[1][i])));
+        }
+    }
+
+    /// The ray through camera-space `(x, y)` of [`RayGenerator::column`] and [`RayGenerator::row`].
+    #[inline(always)]
+    pub fn ray(&self, x: f32, y: f32) -> Ray {
+        if self.perspective {
+            let dir_cam = Vec3::new(x, y, -1.0);
+            let inv_len = 1.0 / dir_cam.length();
+            let d = (self.render_from_camera * dir_cam) * inv_len;
+            // Near/far planes are distances along -Z: t = z / cos.
+            Ray::new(Vec3::ZERO, d, self.znear / inv_len, self.zfar / inv_len)
+        } else {
+            let o = self.render_from_camera * Vec3::new(x, y, 0.0);
+            let d = self.render_from_camera * Vec3::NEG_Z;
+            Ray::new(o, d, self.znear, self.zfar)
         }
     }
 }
