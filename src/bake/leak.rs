@@ -8,14 +8,12 @@
 //! one point at a time, stopping at the first back face, made the probes most of a default bake's time.)
 
 use raylit_systems::accel::bvh::SceneBvh;
-use raylit_systems::stats::TraversalCounts;
-use raylit_systems::stats::{PacketStats, TraversalCounts64};
-use raylit_systems::accel::packet::{intersect_rays, Tuning};
-use raylit_systems::accel::ray::{Hit, Ray};
+use raylit_systems::accel::ray::Ray;
 use raylit_systems::shade::surface::{offset_ray_origin, SurfacePoint};
 use raylit_systems::TracePath;
 
 use super::ao::tangent_frame;
+use super::bounce::closest_hits;
 use super::lightmap::front_normal;
 
 /// The `k`-th of `rays` tangent-plane probe rays of `length` metres from `s`.
@@ -39,19 +37,7 @@ pub(crate) fn inside_geometry(scene: &SceneBvh, path: TracePath, points: &[(Surf
     for k in 0..rays {
         probes.extend(live.iter().map(|&i| probe(&points[i].0, k, rays, points[i].1)));
     }
-    let mut hits = vec![Hit::MISS; probes.len()];
-    match path.isa() {
-        Some(isa) => {
-            let (mut stats, mut totals) = (PacketStats::default(), TraversalCounts64::default());
-            intersect_rays(isa, scene, &probes, &[], &mut hits, None, &mut stats, &mut totals, Tuning::default());
-        }
-        None => {
-            let mut counts = TraversalCounts::default();
-            for (h, r) in hits.iter_mut().zip(&probes) {
-                *h = scene.intersect(r, &mut counts);
-            }
-        }
-    }
+    let hits = closest_hits(scene, path, &probes);
     for (j, (hit, ray)) in hits.iter().zip(&probes).enumerate() {
         if hit.is_hit() {
             let inst = &scene.instances[hit.instance as usize];

@@ -21,6 +21,7 @@ use raylit_systems::render::trace_shadow_rays::trace_shadow_rays;
 use raylit_systems::{Falloff, ShadowOrder, TracePath};
 
 use super::ao::{cosine_hemisphere, uniform2};
+use super::bounce::BounceLight;
 use super::scene::Prepared;
 use super::{AmbientOcclusion, BakeKind, BakeSettings, BakeStats};
 
@@ -41,6 +42,7 @@ pub(crate) struct Context<'a> {
     pub shadow_terminator: bool,
     /// The ambient light added to every point (zero unless [`BakeSettings::ambient`]).
     pub ambient: Vec3,
+    pub bounce: Option<BounceLight>,
 }
 
 impl<'a> Context<'a> {
@@ -56,6 +58,7 @@ impl<'a> Context<'a> {
             leak_rays: s.leak_rays,
             shadow_terminator: s.shadow_terminator,
             ambient: if s.ambient { p.lights.ambient } else { Vec3::ZERO },
+            bounce: s.bounce.filter(|b| b.bounces > 0),
         }
     }
 }
@@ -76,6 +79,9 @@ impl Context<'_> {
         let mut skipped = SkipCounters::default();
         let ao_light = self.lights.lights.len() as u32;
         let opts = ShadeOptions { shadow_terminator: self.shadow_terminator, ..ShadeOptions::new(self.falloff, Vec3::ZERO) };
+        // What a unit of bounce light is worth at each point, and the point as the paths start it.
+        let mut bounce_weight = Vec::new();
+        let mut bounce_from = Vec::new();
         for (i, p) in points.iter().enumerate() {
             // A radiance bake shows the normal map; an irradiance bake stores the light arriving at
             // the interpolated normal (an engine applies its normal map when it reads the map).
@@ -110,6 +116,15 @@ impl Context<'_> {
                 // No eye: the bake is view-independent (no specular).
                 light_point(self.lights, None, &opts, &p.s, &r, None, 1.0, i as u32, &mut shadow, &mut skipped);
             }
+            if self.bounce.is_some() {
+                bounce_weight.push(if direct { r.diffuse } else { Vec3::ZERO });
+                bounce_from.push((p.s, p.seed));
+            }
+        }
+        if let Some(bounce) = &self.bounce {
+            let direct_rays = shadow.len();
+            stats.bounce_rays += self.bounce(bounce, &bounce_from, &bounce_weight, out, &mut shadow, &mut skipped);
+            stats.bounce_shadow_rays += (shadow.len() - direct_rays) as u64;
         }
         let mut counts = TraversalCounts64::default();
         let start = std::time::Instant::now();

@@ -59,6 +59,7 @@
 
 mod ao;
 mod atlas;
+mod bounce;
 mod atlas_glb;
 mod dilate;
 mod gltf_colors;
@@ -83,6 +84,7 @@ use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError, ShadowOrder, Tra
 use crate::import::SourcePrimitive;
 
 pub use atlas::{AtlasLayout, AtlasPlacement, AtlasSettings, Unwrap};
+pub use bounce::BounceLight;
 pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport, BAKED_LIGHT};
 pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, ManifestPage, WriteOptions};
 pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
@@ -146,6 +148,9 @@ pub struct BakeSettings {
     /// `TEXCOORD_1` ([`AtlasSettings`]); `resolution` is then not used. `None`: one map per entity over
     /// its `TEXCOORD_1`.
     pub atlas: Option<AtlasSettings>,
+    /// Bounce light: diffuse light off other surfaces, emissive surfaces and the sky, path traced
+    /// ([`BounceLight`]). `None` (the default): direct light only.
+    pub bounce: Option<BounceLight>,
     /// Add the scene's ambient light (`l_a`, scaled by ambient occlusion when that is on) to the baked
     /// values. Off by default: an engine adds its own ambient at run time.
     pub ambient: bool,
@@ -181,6 +186,7 @@ impl Default for BakeSettings {
             ambient_occlusion: None,
             atlas: None,
             ambient: false,
+            bounce: None,
             entities: None,
             mode: BakeMode::Lightmap,
             falloff: Falloff::InverseSquare,
@@ -197,6 +203,8 @@ impl Default for BakeSettings {
 
 /// Largest lightmap edge accepted (2¹⁴ texels).
 pub const MAX_RESOLUTION: u32 = 16384;
+/// Most bounces [`BounceLight::bounces`] may ask for.
+pub const MAX_BOUNCES: u32 = 16;
 
 /// Where a bake stands; passed to the progress callback before any work and after every batch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -277,6 +285,10 @@ pub struct BakeStats {
     pub seconds: f64,
     /// Of which in `trace_shadow_rays` (light and AO rays), thread time.
     pub shadow_seconds: f64,
+    /// Bounce light ([`BakeSettings::bounce`]): the paths' rays between surfaces, and of the shadow
+    /// rays above, those toward the lights from the surfaces the paths met.
+    pub bounce_rays: u64,
+    pub bounce_shadow_rays: u64,
 }
 
 impl std::ops::AddAssign for BakeStats {
@@ -294,6 +306,8 @@ impl std::ops::AddAssign for BakeStats {
         self.dilated_texels += o.dilated_texels;
         self.seconds += o.seconds;
         self.shadow_seconds += o.shadow_seconds;
+        self.bounce_rays += o.bounce_rays;
+        self.bounce_shadow_rays += o.bounce_shadow_rays;
     }
 }
 
@@ -514,6 +528,17 @@ pub fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
     }
     if !(s.leak_distance_texels >= 0.0 && s.leak_distance_texels.is_finite()) {
         return bad("leak distance must be a non-negative number");
+    }
+    if let Some(b) = s.bounce {
+        if b.bounces > MAX_BOUNCES {
+            return bad(&format!("bounces must be at most {MAX_BOUNCES}"));
+        }
+        if b.samples == 0 || b.samples > 65_536 {
+            return bad("bounce samples must be 1..=65536");
+        }
+        if !(b.sky.is_finite() && b.sky.min_element() >= 0.0) {
+            return bad("the sky must be a non-negative colour");
+        }
     }
     if let Some(ao) = s.ambient_occlusion {
         if ao.samples == 0 || ao.samples > 4096 {

@@ -1,10 +1,13 @@
-//! `raylit bake`: lightmaps (or vertex colours) of direct light and shadows, written to a folder.
+//! `raylit bake`: lightmaps (or vertex colours) of direct light and shadows, and bounce light on
+//! request, written to a folder.
 
 use std::ops::ControlFlow;
 
 use raylit::bake::{
-    bake_to_dir_with_progress, AmbientOcclusion, AtlasSettings, BakeKind, BakeMode, BakeSettings, Resolution, Unwrap, WriteOptions,
+    bake_to_dir_with_progress, AmbientOcclusion, AtlasSettings, BakeKind, BakeMode, BakeSettings, BounceLight, Resolution, Unwrap,
+    WriteOptions,
 };
+use glam::Vec3;
 use raylit::scene::load_scene;
 
 use super::interrupt::Interrupt;
@@ -28,7 +31,8 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         texels_per_metre: args.atlas_density,
         unwrap: if args.unwrap { Unwrap::Always } else { Unwrap::WhereMissing },
     });
-    let probe = BakeSettings { atlas, resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
+    let bounce = parse_bounce(&args)?;
+    let probe = BakeSettings { atlas, bounce, resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
     if let Err(e) = raylit::bake::check_settings(&probe) {
         return Err(CliError::usage(e));
     }
@@ -52,6 +56,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         mode: if args.vertex { BakeMode::Vertex } else { BakeMode::LightmapOrVertex },
         falloff: args.falloff.into(),
         shadow_terminator: !args.no_terminator_fix,
+        bounce,
         ..Default::default()
     };
     let options = WriteOptions {
@@ -87,4 +92,14 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         println!("wrote {}", f.display());
     }
     Ok(())
+}
+
+/// `--bounces`, `--bounce-samples` and `--sky` as the library's setting (`None` without bounces).
+fn parse_bounce(args: &BakeArgs) -> Result<Option<BounceLight>, CliError> {
+    let values: Result<Vec<f32>, _> = args.sky.split(',').map(|v| v.trim().parse::<f32>()).collect();
+    let sky = match values.as_deref() {
+        Ok([r, g, b]) => Vec3::new(*r, *g, *b),
+        _ => return Err(CliError::usage(format!("--sky '{}': expected R,G,B (three numbers)", args.sky))),
+    };
+    Ok((args.bounces > 0).then_some(BounceLight { bounces: args.bounces, samples: args.bounce_samples, sky }))
 }

@@ -386,6 +386,16 @@ pub struct BakeArgs {
     /// Add the scene's ambient light to the baked values (off: an engine adds its own at run time).
     #[arg(long)]
     pub ambient: bool,
+    /// Bounce light: diffuse light off other surfaces, emissive surfaces and the sky, with up to N
+    /// reflections (0: direct light only).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub bounces: u32,
+    /// With --bounces: paths per sample point (noise falls as 1/√N).
+    #[arg(long = "bounce-samples", value_name = "N", default_value_t = 64)]
+    pub bounce_samples: u32,
+    /// With --bounces: the sky's colour `R,G,B` (linear; a plane open to the sky receives this much).
+    #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
+    pub sky: String,
     /// Bake per-vertex colours (written into a copy of the glTF as _BAKED_LIGHT).
     #[arg(long)]
     pub vertex: bool,

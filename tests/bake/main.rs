@@ -4,6 +4,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 mod atlas;
+mod bounce;
 
 use std::ops::ControlFlow;
 use std::path::PathBuf;

@@ -155,7 +155,7 @@ fn the_default_scene_bakes_into_an_atlas_and_a_copy_named_after_it() {
 }
 
 #[test]
-fn bad_atlas_flags_are_usage_errors_before_loading() {
+fn bad_atlas_and_bounce_flags_are_usage_errors_before_loading() {
     let d = temp_dir("bake-flags");
     for args in [
         vec!["--atlas", "4"],
@@ -163,6 +163,10 @@ fn bad_atlas_flags_are_usage_errors_before_loading() {
         vec!["--atlas-density", "0"],
         vec!["--atlas-density", "10", "--resolution", "64"],
         vec!["--vertex-color"],
+        vec!["--bounces", "1", "--sky", "1,2"],
+        vec!["--bounces", "1", "--sky", "-1,0,0"],
+        vec!["--bounces", "99"],
+        vec!["--bounces", "1", "--bounce-samples", "0"],
     ] {
         // A scene that does not exist: a usage error must come before it is looked for.
         let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "-o"]).arg(&d).args(&args).output().unwrap();
@@ -170,4 +174,26 @@ fn bad_atlas_flags_are_usage_errors_before_loading() {
         assert!(!stderr(&o).contains("missing.glb"), "{args:?}: {}", stderr(&o));
     }
     let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bounce_light_brightens_the_default_scene_bake() {
+    // The same bake with and without two bounces under a grey sky: the manifest counts the paths'
+    // rays, and the page is brighter on average (bounce light only adds).
+    let mean = |d: &Path| {
+        let img = image::open(d.join("lightmap-0.exr")).unwrap().into_rgba32f();
+        let lit: Vec<f32> = img.pixels().filter(|p| p.0[3] > 0.0).map(|p| p.0[0] + p.0[1] + p.0[2]).collect();
+        lit.iter().sum::<f32>() / lit.len() as f32
+    };
+    let (a, b) = (temp_dir("bake-direct"), temp_dir("bake-bounce"));
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "-o"]).arg(&a).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--bounces", "2", "--bounce-samples", "8", "--sky", "0.2,0.2,0.2", "-o"]).arg(&b).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: Value = serde_json::from_slice(&std::fs::read(b.join("manifest.json")).unwrap()).unwrap();
+    assert!(manifest["stats"]["bounce_rays"].as_u64().unwrap() > 0, "{}", manifest["stats"]);
+    let (direct, bounced) = (mean(&a), mean(&b));
+    assert!(bounced > direct * 1.05, "mean texel {bounced} with bounces against {direct} without");
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
 }

@@ -1,0 +1,163 @@
+//! Bounce light: the diffuse light that reaches a sample point off other surfaces, by path tracing
+//! with next-event estimation toward the lights.
+//!
+//! From each sample point `x`, `samples` paths leave in cosine-distributed directions about its
+//! shading normal. At every surface `y` a path meets, it collects `y`'s emitted light and, through the
+//! renderer's own per-light shading and shadow rays ([`light_point`]), the direct light `y` reflects;
+//! then, for each further bounce, it continues from `y` in a new cosine direction, its weight
+//! multiplied by `y`'s diffuse reflectance `r_d`. A path that leaves the scene collects the sky. So,
+//! per RGB channel, with `B` the number of bounces:
+//!
+//! `E_bounce(x) = (1/N) · Σ_paths Σ_{b=1..B} (Π_{c<b} r_d(y_c)) · (k_e(y_b) + r_d(y_b)·E_direct(y_b))`,
+//! plus the sky where a path escapes.
+//!
+//! Units. raylit's diffuse term is `l·r_d·(n·l)` with no `1/π` (the classic lighting model), so a
+//! rendered value is π times the physical radiance of a Lambertian surface of albedo `r_d`. Read that
+//! way, the cosine-weighted estimate of irradiance, `π · mean(L)`, is the plain mean of the rendered
+//! values the paths see, which is what is summed above; the sky is given as such a value (a plane
+//! open to a sky of value `c` receives `E = c`). Energy is conserved for `r_d ≤ 1`: a closed room of
+//! albedo `ρ` and emission `k_e` receives `k_e·(1 + ρ + … + ρ^(B−1))` (the furnace test in
+//! `tests/bake/bounce.rs`).
+//!
+//! The ambient term (when [`super::BakeSettings::ambient`] adds it) is added at the sample point only,
+//! never bounced: it stands for indirect light already.
+//!
+//! Rules at a surface: a single-sided surface met from behind (a path inside an object, or through a
+//! back face) is black and ends the path, as in engines' own bakers; a direction below the
+//! geometric surface at the start of a segment (possible where the shading normal leans away) carries
+//! nothing. Paths are deterministic: the directions hash the point's seed, the path and the bounce, so
+//! results do not depend on threads or batches. Rays are traced in waves, the same bounce of every path
+//! at once and path `k` of all points before path `k + 1`, so that neighbouring rays of a packet leave
+//! neighbouring points in the same direction.
+
+use glam::Vec3;
+use raylit_systems::accel::bvh::SceneBvh;
+use raylit_systems::accel::packet::{intersect_rays, Tuning};
+use raylit_systems::accel::ray::{Hit, Ray};
+use raylit_systems::accel::streams::ShadowRays;
+use raylit_systems::render::alpha::is_back_face;
+use raylit_systems::shade::material::{reflectances, shading_normal, Reflectances};
+use raylit_systems::shade::shade_hits::{light_point, ShadeOptions};
+use raylit_systems::shade::surface::{offset_ray_origin, surface_point, SurfacePoint};
+use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts, TraversalCounts64};
+use raylit_systems::TracePath;
+
+use super::ao::{cosine_hemisphere, hash32, uniform2};
+use super::light_points::Context;
+
+/// Bounce light ([`super::BakeSettings::bounce`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BounceLight {
+    /// Surfaces a path may reflect off after leaving the sample point (1: one bounce).
+    pub bounces: u32,
+    /// Paths per sample point; the noise falls as `1/√samples`.
+    pub samples: u32,
+    /// What a path that leaves the scene sees, linear RGB, on the scale of a rendered value (see the
+    /// module doc): a plane open to the whole sky receives this as irradiance.
+    pub sky: Vec3,
+}
+
+impl Default for BounceLight {
+    fn default() -> Self {
+        Self { bounces: 1, samples: 64, sky: Vec3::ZERO }
+    }
+}
+
+/// One path in flight: where it is, what a unit of light there is worth at its sample point, and
+/// which point and path it is.
+struct PathVertex {
+    s: SurfacePoint,
+    weight: Vec3,
+    point: u32,
+    seed: u32,
+}
+
+/// Closest hits of `rays`, on the packet or the single-ray path (the same hits either way).
+pub(crate) fn closest_hits(scene: &SceneBvh, path: TracePath, rays: &[Ray]) -> Vec<Hit> {
+    let mut hits = vec![Hit::MISS; rays.len()];
+    match path.isa() {
+        Some(isa) => {
+            let (mut stats, mut totals) = (PacketStats::default(), TraversalCounts64::default());
+            intersect_rays(isa, scene, rays, &[], &mut hits, None, &mut stats, &mut totals, Tuning::default());
+        }
+        None => {
+            let mut counts = TraversalCounts::default();
+            for (h, r) in hits.iter_mut().zip(rays) {
+                *h = scene.intersect(r, &mut counts);
+            }
+        }
+    }
+    hits
+}
+
+impl Context<'_> {
+    /// Adds the bounce light of every sample point to `out` (emitted light and sky at once, the
+    /// reflected direct light as shadow rays pushed into `shadow` for point `i` as pixel `i`).
+    /// `weight[i]` is what a unit of arriving light is worth at point `i` (1 for irradiance, `r_d`
+    /// for radiance; zero skips the point). Returns the bounce rays traced.
+    pub(crate) fn bounce(
+        &self,
+        bounce: &BounceLight,
+        points: &[(SurfacePoint, u32)],
+        weight: &[Vec3],
+        out: &mut [Vec3],
+        shadow: &mut ShadowRays,
+        skipped: &mut SkipCounters,
+    ) -> u64 {
+        let share = 1.0 / bounce.samples as f32;
+        let mut paths = Vec::with_capacity(points.len() * bounce.samples as usize);
+        for k in 0..bounce.samples {
+            for (i, &(s, seed)) in points.iter().enumerate() {
+                if weight[i].max_element() > 0.0 {
+                    let seed = hash32(seed ^ hash32(k ^ 0xb01c_e5ed));
+                    paths.push(PathVertex { s, weight: weight[i] * share, point: i as u32, seed });
+                }
+            }
+        }
+        let opts = ShadeOptions { shadow_terminator: self.shadow_terminator, ..ShadeOptions::new(self.falloff, Vec3::ZERO) };
+        let mut traced = 0u64;
+        for b in 0..bounce.bounces {
+            // A direction below the geometric surface carries nothing: its ray is left untraced.
+            let rays: Vec<Ray> = paths
+                .iter()
+                .map(|p| {
+                    let (u1, u2) = uniform2(p.seed, b);
+                    let d = cosine_hemisphere(p.s.ns, u1, u2);
+                    let t_max = if d.dot(p.s.ng) > 0.0 { f32::INFINITY } else { -1.0 };
+                    Ray::new(offset_ray_origin(&p.s, d), d, 0.0, t_max)
+                })
+                .collect();
+            traced += rays.iter().filter(|r| r.t_max > 0.0).count() as u64;
+            let hits = closest_hits(self.scene, self.path, &rays);
+            let mut next = Vec::with_capacity(if b + 1 < bounce.bounces { paths.len() } else { 0 });
+            for ((p, ray), hit) in paths.iter().zip(&rays).zip(&hits) {
+                if !(ray.t_max > 0.0) {
+                    continue;
+                }
+                if !hit.is_hit() {
+                    out[p.point as usize] += p.weight * bounce.sky;
+                    continue;
+                }
+                let inst = &self.scene.instances[hit.instance as usize];
+                let material = &self.scene.materials[inst.material as usize];
+                if !material.double_sided && is_back_face(self.scene, ray, hit) {
+                    continue;
+                }
+                let mut s = surface_point(inst, hit.triangle, hit.u, hit.v, -ray.direction);
+                s.ns = shading_normal(material, &s, None);
+                let r = reflectances(material, &s);
+                out[p.point as usize] += p.weight * r.emitted;
+                if r.diffuse.max_element() > 0.0 {
+                    let lit = Reflectances { diffuse: r.diffuse * p.weight, ..r };
+                    light_point(self.lights, None, &opts, &s, &lit, None, 1.0, p.point, shadow, skipped);
+                    let weight = p.weight * r.diffuse;
+                    if b + 1 < bounce.bounces && weight.max_element() > 0.0 {
+                        next.push(PathVertex { s, weight, point: p.point, seed: p.seed });
+                    }
+                }
+            }
+            paths = next;
+        }
+        traced
+    }
+}
