@@ -39,11 +39,17 @@ use raylit_systems::render::alpha::is_back_face;
 use raylit_systems::shade::material::{reflectances, shading_normal, Reflectances};
 use raylit_systems::shade::shade_hits::{light_point, ShadeOptions};
 use raylit_systems::shade::surface::{offset_ray_origin, surface_point, SurfacePoint};
+use raylit_systems::render::trace_shadow_rays::trace_shadow_rays;
 use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts, TraversalCounts64};
 use raylit_systems::TracePath;
 
 use super::ao::{cosine_hemisphere, hash32, uniform2};
 use super::light_points::Context;
+use super::BakeStats;
+
+/// Paths traced together (one wave per bounce): enough for long coherent packet streams, few enough
+/// that a wave's rays, hits and shadow rays stay in the tens of megabytes.
+pub const PATHS_PER_WAVE: usize = 1 << 16;
 
 /// Bounce light ([`super::BakeSettings::bounce`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,13 +97,35 @@ pub(crate) fn closest_hits(scene: &SceneBvh, path: TracePath, rays: &[Ray]) -> V
 }
 
 impl Context<'_> {
-    /// Adds the bounce light of every sample point to `out` (emitted light and sky at once, the
-    /// reflected direct light as shadow rays pushed into `shadow` for point `i` as pixel `i`).
-    /// `weight[i]` is what a unit of arriving light is worth at point `i` (1 for irradiance, `r_d`
-    /// for radiance; zero skips the point). Returns the bounce rays traced.
-    pub(crate) fn bounce(
+    /// Adds the bounce light of every sample point to `out`. `weight[i]` is what a unit of arriving
+    /// light is worth at point `i` (1 for irradiance, `r_d` for radiance; zero skips the point).
+    /// The paths run [`PATHS_PER_WAVE`] at a time (whole path indices `k` for every point), each group
+    /// with its own shadow-ray stream, so memory stays bounded whatever the path count.
+    pub(crate) fn bounce(&self, bounce: &BounceLight, points: &[(SurfacePoint, u32)], weight: &[Vec3], out: &mut [Vec3], stats: &mut BakeStats) {
+        let live = weight.iter().filter(|w| w.max_element() > 0.0).count().max(1);
+        let per_group = (PATHS_PER_WAVE / live).clamp(1, bounce.samples as usize) as u32;
+        let mut shadow = ShadowRays::default();
+        let mut skipped = SkipCounters::default();
+        for k0 in (0..bounce.samples).step_by(per_group as usize) {
+            let k1 = (k0 + per_group).min(bounce.samples);
+            shadow.clear();
+            stats.bounce_rays += self.bounce_paths(bounce, k0..k1, points, weight, out, &mut shadow, &mut skipped);
+            let (mut counts, mut packets) = (TraversalCounts64::default(), PacketStats::default());
+            let start = std::time::Instant::now();
+            let occluded = trace_shadow_rays(self.scene, &mut shadow, self.shadow_order, self.path, out, None, &mut counts, &mut packets);
+            stats.shadow_seconds += start.elapsed().as_secs_f64();
+            stats.bounce_shadow_rays += shadow.len() as u64;
+            stats.bounce_shadow_occluded += occluded;
+        }
+    }
+
+    /// Paths `ks` of every point: emitted light and sky into `out`, the reflected direct light as
+    /// shadow rays for point `i` as pixel `i`. Returns the bounce rays traced.
+    #[allow(clippy::too_many_arguments)]
+    fn bounce_paths(
         &self,
         bounce: &BounceLight,
+        ks: std::ops::Range<u32>,
         points: &[(SurfacePoint, u32)],
         weight: &[Vec3],
         out: &mut [Vec3],
@@ -105,8 +133,8 @@ impl Context<'_> {
         skipped: &mut SkipCounters,
     ) -> u64 {
         let share = 1.0 / bounce.samples as f32;
-        let mut paths = Vec::with_capacity(points.len() * bounce.samples as usize);
-        for k in 0..bounce.samples {
+        let mut paths = Vec::with_capacity(points.len() * ks.len());
+        for k in ks {
             for (i, &(s, seed)) in points.iter().enumerate() {
                 if weight[i].max_element() > 0.0 {
                     let seed = hash32(seed ^ hash32(k ^ 0xb01c_e5ed));

@@ -122,9 +122,7 @@ impl Context<'_> {
             }
         }
         if let Some(bounce) = &self.bounce {
-            let direct_rays = shadow.len();
-            stats.bounce_rays += self.bounce(bounce, &bounce_from, &bounce_weight, out, &mut shadow, &mut skipped);
-            stats.bounce_shadow_rays += (shadow.len() - direct_rays) as u64;
+            self.bounce(bounce, &bounce_from, &bounce_weight, out, stats);
         }
         let mut counts = TraversalCounts64::default();
         let start = std::time::Instant::now();

@@ -10,7 +10,8 @@
 //!      (with an atlas: unwrap or repack and pack every instance (atlas) ─▶ a lightmap plan per rectangle)
 //!   ─▶ texel tiles / vertex chunks in parallel, batch by batch (progress + cancel between batches):
 //!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
-//!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays)
+//!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays;
+//!           with bounce light, paths in waves (bounce) ─▶ their shadow rays ─▶ trace_shadow_rays)
 //!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
 //!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb)
 //! ```
@@ -24,7 +25,8 @@
 //! - [`BakeKind::Radiance`]: `L = Σ_j V_j · l_j · r_d · max(n·l_j, 0) + A · l_a · r_a + k_e` — exactly
 //!   the renderer's diffuse + ambient + emitted terms (its view-dependent specular term is not baked).
 //!
-//! averaged over the texel's valid sub-samples. Note `L ≠ r_d · E` when `r_a ≠ r_d`.
+//! averaged over the texel's valid sub-samples. Note `L ≠ r_d · E` when `r_a ≠ r_d`. With
+//! [`BakeSettings::bounce`], `E` gains the bounce irradiance of [`BounceLight`] and `L` gains `r_d` times it.
 //!
 //! An engine embeds it like this (a scene built in code, no files):
 //!
@@ -272,7 +274,7 @@ pub struct BakeStats {
     /// Sample points considered, and how many of them were inside geometry.
     pub samples: u64,
     pub invalid_samples: u64,
-    /// Rays toward lights (the renderer's shadow rays).
+    /// Rays toward lights from the sample points (the renderer's shadow rays).
     pub shadow_rays: u64,
     pub shadow_occluded: u64,
     pub ao_rays: u64,
@@ -285,10 +287,12 @@ pub struct BakeStats {
     pub seconds: f64,
     /// Of which in `trace_shadow_rays` (light and AO rays), thread time.
     pub shadow_seconds: f64,
-    /// Bounce light ([`BakeSettings::bounce`]): the paths' rays between surfaces, and of the shadow
-    /// rays above, those toward the lights from the surfaces the paths met.
+    /// Bounce light ([`BakeSettings::bounce`]): the paths' rays between surfaces, and the shadow rays
+    /// toward the lights from the surfaces the paths met (not counted in `shadow_rays`), of which
+    /// blocked.
     pub bounce_rays: u64,
     pub bounce_shadow_rays: u64,
+    pub bounce_shadow_occluded: u64,
 }
 
 impl std::ops::AddAssign for BakeStats {
@@ -308,6 +312,7 @@ impl std::ops::AddAssign for BakeStats {
         self.shadow_seconds += o.shadow_seconds;
         self.bounce_rays += o.bounce_rays;
         self.bounce_shadow_rays += o.bounce_shadow_rays;
+        self.bounce_shadow_occluded += o.bounce_shadow_occluded;
     }
 }
 

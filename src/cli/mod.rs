@@ -44,7 +44,7 @@ pub enum Command {
     ProfileRays(ProfileRaysArgs),
     /// Run time against error: a grid of settings compared with the f64 reference renderer.
     Accuracy(AccuracyArgs),
-    /// Bake direct light and shadows into lightmaps (EXR) or vertex colours.
+    /// Bake light and shadows (direct; with --bounces, bounce light too) into lightmaps (EXR) or vertex colours.
     Bake(BakeArgs),
     /// Write the scene as raylit renders it at one time (animation, skins and morph targets applied)
     /// as a static glTF binary, for any viewer or tool to compare with.
