@@ -42,10 +42,33 @@ fn lightmap(out: &BakeOutput, entity: hecs::Entity) -> &Lightmap {
     }
 }
 
-fn scratch_dir(name: &str) -> PathBuf {
+/// A fresh folder under the system's temporary folder, removed again when the guard is dropped (also
+/// when a test fails).
+fn scratch_dir(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("raylit-bake-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
-    d
+    Scratch(d)
+}
+
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// Texel (x, y) of an N×N map over `floor(1.0)` has its centre at world (2u − 1, 0, 2v − 1).
@@ -489,7 +512,10 @@ fn an_engine_bakes_a_scene_built_in_code_and_uploads_the_result() {
 
 #[test]
 fn vertex_colours_are_written_into_a_copy_of_the_gltf() {
-    let dir = scratch_dir("gltf");
+    // The scene's folder inside a scratch folder, so that a file "outside the scene's folder" (below)
+    // is still this test's own.
+    let root = scratch_dir("gltf");
+    let dir = root.join("scene");
     std::fs::create_dir_all(&dir).unwrap();
     // A one-triangle glTF whose buffer lives beside it; the baked copy goes into a sub-folder.
     let positions: [f32; 9] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0];
