@@ -25,7 +25,8 @@
 //! Rules at a surface: a single-sided surface met from behind (a path inside an object, or through a
 //! back face) is black and ends the path, as in engines' own bakers; a direction below the
 //! geometric surface at the start of a segment (possible where the shading normal leans away) carries
-//! nothing. Paths are deterministic: the directions hash the point's seed, the path and the bounce, so
+//! nothing. Paths are deterministic: a point's first directions are a low-discrepancy sequence
+//! rotated by the point's seed ([`r2`]), later ones hash the point's seed, the path and the bounce, so
 //! results do not depend on threads or batches. Rays are traced in waves, the same bounce of every path
 //! at once and path `k` of all points before path `k + 1`, so that neighbouring rays of a packet leave
 //! neighbouring points in the same direction.
@@ -75,7 +76,23 @@ struct PathVertex {
     s: SurfacePoint,
     weight: Vec3,
     point: u32,
+    /// The path's own hash seed (for the directions after the first), and its first direction's
+    /// numbers ([`r2`]).
     seed: u32,
+    first: (f32, f32),
+}
+
+/// The first direction of path `k` at a point with hash seed `seed`, as two numbers in [0, 1): point
+/// `k` of the R2 sequence (Roberts, "The Unreasonable Effectiveness of Quasirandom Sequences", 2018:
+/// `frac(k·(1/g, 1/g²))`, `g` the plastic number, the real root of `x³ = x + 1`), shifted by a
+/// per-point hash offset (a Cranley–Patterson rotation) so that neighbouring points do not share
+/// directions. The paths of one point so cover the hemisphere evenly, and the noise of the first
+/// bounce falls faster than with independent random directions (`docs/baking.md` has the measurement).
+fn r2(seed: u32, k: u32) -> (f32, f32) {
+    const G: f64 = 1.324_717_957_244_746;
+    let (offset1, offset2) = uniform2(seed, u32::MAX);
+    let unit = |x: f64| (x.fract() as f32).min(1.0 - f32::EPSILON / 2.0);
+    (unit(offset1 as f64 + k as f64 / G), unit(offset2 as f64 + k as f64 / (G * G)))
 }
 
 /// Closest hits of `rays`, on the packet or the single-ray path (the same hits either way).
@@ -137,8 +154,9 @@ impl Context<'_> {
         for k in ks {
             for (i, &(s, seed)) in points.iter().enumerate() {
                 if weight[i].max_element() > 0.0 {
-                    let seed = hash32(seed ^ hash32(k ^ 0xb01c_e5ed));
-                    paths.push(PathVertex { s, weight: weight[i] * share, point: i as u32, seed });
+                    let path_seed = hash32(seed ^ hash32(k ^ 0xb01c_e5ed));
+                    let first = r2(seed, k);
+                    paths.push(PathVertex { s, weight: weight[i] * share, point: i as u32, seed: path_seed, first });
                 }
             }
         }
@@ -149,7 +167,7 @@ impl Context<'_> {
             let rays: Vec<Ray> = paths
                 .iter()
                 .map(|p| {
-                    let (u1, u2) = uniform2(p.seed, b);
+                    let (u1, u2) = if b == 0 { p.first } else { uniform2(p.seed, b) };
                     let d = cosine_hemisphere(p.s.ns, u1, u2);
                     let t_max = if d.dot(p.s.ng) > 0.0 { f32::INFINITY } else { -1.0 };
                     Ray::new(offset_ray_origin(&p.s, d), d, 0.0, t_max)
@@ -180,7 +198,7 @@ impl Context<'_> {
                     light_point(self.lights, None, &opts, &s, &lit, None, 1.0, p.point, shadow, skipped);
                     let weight = p.weight * r.diffuse;
                     if b + 1 < bounce.bounces && weight.max_element() > 0.0 {
-                        next.push(PathVertex { s, weight, point: p.point, seed: p.seed });
+                        next.push(PathVertex { s, weight, point: p.point, seed: p.seed, first: p.first });
                     }
                 }
             }
