@@ -150,6 +150,9 @@ pub struct BakeSettings {
     /// `TEXCOORD_1` ([`AtlasSettings`]); `resolution` is then not used. `None`: one map per entity over
     /// its `TEXCOORD_1`.
     pub atlas: Option<AtlasSettings>,
+    /// Worker threads for the bake's parallel work; `None`: the calling thread's rayon pool (the global
+    /// one unless the caller installed another). The result does not depend on it.
+    pub threads: Option<usize>,
     /// Bounce light: diffuse light off other surfaces, emissive surfaces and the sky, path traced
     /// ([`BounceLight`]). `None` (the default): direct light only.
     pub bounce: Option<BounceLight>,
@@ -188,6 +191,7 @@ impl Default for BakeSettings {
             ambient_occlusion: None,
             atlas: None,
             ambient: false,
+            threads: None,
             bounce: None,
             entities: None,
             mode: BakeMode::Lightmap,
@@ -209,13 +213,19 @@ pub const MAX_RESOLUTION: u32 = 16384;
 pub const MAX_BOUNCES: u32 = 16;
 
 /// Where a bake stands; passed to the progress callback before any work and after every batch.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BakeProgress {
     /// Sample points (texel sub-samples or vertices) lit so far, and in all.
     pub samples_done: u64,
     pub samples_total: u64,
-    /// Entities being baked.
+    /// Entities being baked, and of them those whose every sample is lit (entities are baked in
+    /// [`BakeOutput::entities`] order, each before the next).
     pub entities: usize,
+    pub entities_done: usize,
+    /// Wall time since the bake started (scene preparation and unwrapping included), and the time
+    /// the remaining samples should take at the rate of those done so far (`None` before any).
+    pub elapsed_seconds: f64,
+    pub eta_seconds: Option<f64>,
 }
 
 /// A lightmap: linear RGB, `width × height`, rows top to bottom (row `y` covers `v ∈ [y/h, (y+1)/h]`,
@@ -438,23 +448,47 @@ pub fn bake_with_cache(
 ) -> Result<BakeOutput, BakeError> {
     let start = Instant::now();
     check_settings(settings)?;
-    let prepared = scene::prepare(world, settings, cache)?;
+    let pool = match settings.threads {
+        Some(n) => Some(rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| BakeError::InvalidSettings(format!("could not start {n} threads: {e}")))?),
+        None => None,
+    };
+    let pool = pool.as_ref();
+    let prepared = on(pool, || scene::prepare(world, settings, cache))?;
     let mut warnings = prepared.warnings.clone();
-    let (plans, atlas) = plan(&prepared, settings, &mut warnings)?;
+    let (plans, atlas) = on(pool, || plan(&prepared, settings, &mut warnings))?;
     let jobs: Vec<Job> = plans.iter().enumerate().flat_map(|(i, p)| p.jobs(i, settings)).collect();
     let samples_total: u64 = jobs.iter().map(|j| j.samples).sum();
-    let mut report = BakeProgress { samples_done: 0, samples_total, entities: plans.len() };
+    // The index one past each plan's last job (jobs are in plan order), for `entities_done`.
+    let mut plan_end = vec![0usize; plans.len()];
+    for (i, job) in jobs.iter().enumerate() {
+        plan_end[job.plan] = i + 1;
+    }
+    let mut report = BakeProgress {
+        samples_done: 0,
+        samples_total,
+        entities: plans.len(),
+        entities_done: plan_end.iter().filter(|&&end| end == 0).count(),
+        elapsed_seconds: start.elapsed().as_secs_f64(),
+        eta_seconds: None,
+    };
     if progress(report).is_break() {
         return Err(BakeError::Cancelled { samples_traced: 0 });
     }
+    let lighting_start = Instant::now();
 
     let ctx = light_points::Context::new(&prepared, settings);
-    let batch = (rayon::current_num_threads() * 4).max(4);
+    let threads = pool.map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+    let batch = (threads * 4).max(4);
     let mut results: Vec<JobResult> = Vec::with_capacity(jobs.len());
     for chunk in jobs.chunks(batch) {
-        let done: Vec<JobResult> = chunk.par_iter().with_max_len(1).map(|job| plans[job.plan].run(job, &ctx, settings)).collect();
+        let done: Vec<JobResult> = on(pool, || chunk.par_iter().with_max_len(1).map(|job| plans[job.plan].run(job, &ctx, settings)).collect());
         report.samples_done += chunk.iter().map(|j| j.samples).sum::<u64>();
         results.extend(done);
+        report.entities_done = plan_end.iter().filter(|&&end| end <= results.len()).count();
+        report.elapsed_seconds = start.elapsed().as_secs_f64();
+        let lit = lighting_start.elapsed().as_secs_f64();
+        report.eta_seconds = (report.samples_done > 0)
+            .then(|| lit * (report.samples_total - report.samples_done.min(report.samples_total)) as f64 / report.samples_done as f64);
         if progress(report).is_break() {
             return Err(BakeError::Cancelled { samples_traced: report.samples_done });
         }
@@ -534,6 +568,9 @@ pub fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
     if !(s.leak_distance_texels >= 0.0 && s.leak_distance_texels.is_finite()) {
         return bad("leak distance must be a non-negative number");
     }
+    if s.threads.is_some_and(|n| n == 0 || n > 4096) {
+        return bad("threads must be 1..=4096");
+    }
     if let Some(b) = s.bounce {
         if b.bounces > MAX_BOUNCES {
             return bad(&format!("bounces must be at most {MAX_BOUNCES}"));
@@ -563,6 +600,14 @@ enum Plan {
 }
 
 /// A unit of parallel work: one texel tile or one chunk of vertices of one plan.
+/// Runs `f` in `pool` ([`BakeSettings::threads`]), or where the caller is.
+fn on<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Send) -> R {
+    match pool {
+        Some(p) => p.install(f),
+        None => f(),
+    }
+}
+
 pub(crate) struct Job {
     plan: usize,
     /// Tile index or vertex-chunk index within the plan.

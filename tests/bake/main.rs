@@ -426,6 +426,37 @@ fn results_do_not_depend_on_the_thread_count() {
         assert_eq!(a.mask, b.mask);
     }
     assert!(one.stats.ao_rays > 0);
+    // The same through the setting instead of the caller's pool; a bad count is refused.
+    let three = bake(&world, &BakeSettings { threads: Some(3), ..s.clone() }, &mut go).unwrap();
+    for (a, b) in one.entities.iter().zip(&three.entities) {
+        let (Baked::Lightmap(a), Baked::Lightmap(b)) = (&a.result, &b.result) else { panic!() };
+        assert_eq!(bits(a), bits(b));
+    }
+    let zero = bake(&world, &BakeSettings { threads: Some(0), ..s.clone() }, &mut go);
+    assert!(matches!(zero, Err(BakeError::InvalidSettings(_))), "{zero:?}");
+}
+
+#[test]
+fn progress_counts_entities_and_estimates_the_time_left() {
+    let (world, _) = benchmark_scene();
+    let mut calls: Vec<BakeProgress> = Vec::new();
+    let s = BakeSettings { threads: Some(2), ..settings(64) };
+    let out = bake(&world, &s, &mut |p| {
+        calls.push(p);
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    let (first, last) = (calls[0], *calls.last().unwrap());
+    assert!(calls.len() > 2, "{} calls", calls.len());
+    assert_eq!((first.samples_done, first.entities_done, first.eta_seconds), (0, 0, None));
+    assert_eq!(last.entities, out.entities.len());
+    assert_eq!((last.samples_done, last.entities_done, last.eta_seconds), (last.samples_total, last.entities, Some(0.0)));
+    for w in calls.windows(2) {
+        assert!(w[1].samples_done > w[0].samples_done && w[1].entities_done >= w[0].entities_done);
+        assert!(w[1].elapsed_seconds >= w[0].elapsed_seconds);
+    }
+    // Part-way, some entities are done and some time is left.
+    assert!(calls.iter().any(|p| p.entities_done > 0 && p.entities_done < p.entities && p.eta_seconds.is_some_and(|t| t > 0.0)));
 }
 
 #[test]
