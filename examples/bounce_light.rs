@@ -9,9 +9,10 @@
 //!
 //! (`REFERENCE_PATHS` defaults to 4096; a smaller one gives a quicker, noisier reference.)
 //!
-//! It prints, per path count: the wall time, the mean texel value (direct light alone first), and
-//! the root-mean-square relative error of the texels against the 4096-path reference. Monte Carlo
-//! noise falls as 1/√paths, so each fourfold increase should about halve the error.
+//! It prints, per path count: the wall time, the mean texel value (direct light alone first), the
+//! root-mean-square relative error of the texels against the 4096-path reference, and the same bake
+//! with its bounce light denoised (`BakeSettings::denoise`): its time and error. Monte Carlo noise
+//! falls as 1/√paths, so each fourfold increase should about halve the unfiltered error.
 
 use std::ops::ControlFlow;
 use std::sync::Arc;
@@ -57,8 +58,8 @@ fn main() {
 
     let go = &mut |_| ControlFlow::Continue(());
     let atlas = Some(AtlasSettings { page_size: 256, ..Default::default() });
-    let run = |bounce: Option<BounceLight>, go: &mut dyn FnMut(_) -> ControlFlow<()>| {
-        let s = BakeSettings { atlas, bounce, ..Default::default() };
+    let run = |bounce: Option<BounceLight>, denoise: bool, go: &mut dyn FnMut(_) -> ControlFlow<()>| {
+        let s = BakeSettings { atlas, bounce, denoise, ..Default::default() };
         let start = Instant::now();
         let out = bake(&world, &s, go).expect("bake");
         (out, start.elapsed().as_secs_f64())
@@ -71,16 +72,14 @@ fn main() {
     let mean = |t: &[Vec3]| t.iter().map(|v| v.element_sum() / 3.0).sum::<f32>() / t.len() as f32;
 
     let reference_paths = std::env::args().nth(1).map(|a| a.parse().expect("REFERENCE_PATHS: a number")).unwrap_or(4096);
-    let (reference, ref_seconds) = run(paths(reference_paths), go);
+    let (reference, ref_seconds) = run(paths(reference_paths), false, go);
     let reference = texels(&reference);
-    let (direct, direct_seconds) = run(None, go);
+    let (direct, direct_seconds) = run(None, false, go);
     println!("Cornell-style box, one 256-texel atlas page, {} texels, {} threads", reference.len(), rayon::current_num_threads());
     println!("reference: 2 bounces, {reference_paths} paths per point, {ref_seconds:.2} s, mean texel {:.4}", mean(&reference));
-    println!("{:>12} {:>9} {:>11} {:>22}", "paths/point", "seconds", "mean texel", "RMS relative error");
-    println!("{:>12} {:>9.3} {:>11.4} {:>22}", "direct only", direct_seconds, mean(&texels(&direct)), "-");
-    for samples in [4, 16, 64, 256] {
-        let (out, seconds) = run(paths(samples), go);
-        let t = texels(&out);
+    println!("{:>12} {:>9} {:>11} {:>10} {:>19}", "paths/point", "seconds", "mean texel", "RMS error", "denoised: seconds");
+    println!("{:>12} {:>9.3} {:>11.4} {:>10} {:>19}", "direct only", direct_seconds, mean(&texels(&direct)), "-", "-");
+    let error = |t: &[Vec3]| {
         let (mut sum, mut n) = (0.0f64, 0usize);
         for (a, r) in t.iter().zip(&reference) {
             for c in 0..3 {
@@ -90,6 +89,17 @@ fn main() {
                 }
             }
         }
-        println!("{samples:>12} {seconds:>9.3} {:>11.4} {:>21.2}%", mean(&t), 100.0 * (sum / n as f64).sqrt());
+        100.0 * (sum / n as f64).sqrt()
+    };
+    for samples in [4, 16, 64, 256] {
+        let (out, seconds) = run(paths(samples), false, go);
+        let (filtered, filtered_seconds) = run(paths(samples), true, go);
+        let t = texels(&out);
+        println!(
+            "{samples:>12} {seconds:>9.3} {:>11.4} {:>9.1}% {filtered_seconds:>9.3}, {:>5.1}% error",
+            mean(&t),
+            error(&t),
+            error(&texels(&filtered))
+        );
     }
 }

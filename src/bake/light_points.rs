@@ -71,8 +71,9 @@ pub(crate) struct Point {
 }
 
 impl Context<'_> {
-    /// Lights `points` into `out` (one value each).
-    pub fn light(&self, points: &[Point], out: &mut Vec<Vec3>, stats: &mut BakeStats) {
+    /// Lights `points` into `out` (one value each). With bounce light, `indirect`, when given, gets
+    /// the bounce part (one value each) and `out` only the rest; else `out` gets both.
+    pub fn light(&self, points: &[Point], out: &mut Vec<Vec3>, indirect: Option<&mut Vec<Vec3>>, stats: &mut BakeStats) {
         out.clear();
         out.resize(points.len(), Vec3::ZERO);
         let mut shadow = ShadowRays::default();
@@ -122,7 +123,14 @@ impl Context<'_> {
             }
         }
         if let Some(bounce) = &self.bounce {
-            self.bounce(bounce, &bounce_from, &bounce_weight, out, stats);
+            match indirect {
+                Some(indirect) => {
+                    indirect.clear();
+                    indirect.resize(points.len(), Vec3::ZERO);
+                    self.bounce(bounce, &bounce_from, &bounce_weight, indirect, stats);
+                }
+                None => self.bounce(bounce, &bounce_from, &bounce_weight, out, stats),
+            }
         }
         let mut counts = TraversalCounts64::default();
         let start = std::time::Instant::now();

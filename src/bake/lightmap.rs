@@ -26,6 +26,8 @@ pub(crate) struct LightmapPlan {
     /// Metres spanned by one texel on each mesh triangle (0 where the UV area is zero).
     texel_metres: Vec<f32>,
     leak_distance_texels: f32,
+    /// The UV chart of each triangle, when the bounce light is to be filtered ([`super::denoise`]).
+    charts: Option<Vec<u32>>,
 }
 
 /// Unit front-face normal of an instance's triangle in render space (glTF: counter-clockwise in local
@@ -84,7 +86,9 @@ impl LightmapPlan {
             })
             .collect();
         let raster = UvRaster::from_corners(&corners, width, height, settings.tile_size);
-        Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels }
+        let filtered = settings.denoise && settings.bounce.is_some_and(|b| b.bounces > 0);
+        let charts = filtered.then(|| denoise::charts(&corners));
+        Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels, charts }
     }
 
     pub fn jobs(&self, plan: usize, _settings: &BakeSettings) -> Vec<Job> {
@@ -111,12 +115,12 @@ impl LightmapPlan {
         let mut stats = BakeStats::default();
         // Every sample point of the tile first, then the leak probes of all of them in one stream.
         let mut candidates: Vec<(SurfacePoint, f32)> = Vec::new();
-        let mut candidate_meta: Vec<(usize, u64)> = Vec::new();
+        let mut candidate_meta: Vec<(usize, u64, u32)> = Vec::new();
         let mut consider = |local: usize, sample: u64, l: raster::Landing| {
             let s = surface_point(inst, l.triangle, l.u, l.v, front_normal(inst, l.triangle));
             let length = self.leak_distance_texels * self.texel_metres[l.triangle as usize];
             candidates.push((s, length));
-            candidate_meta.push((local, sample));
+            candidate_meta.push((local, sample, l.triangle));
         };
         // Texels in 4×4 blocks, so that each run of 16 sample points (a packet of shadow rays, once the
         // stream is grouped by light) covers a compact patch, as the renderer's camera rays do. Measured
@@ -150,20 +154,33 @@ impl LightmapPlan {
         stats.leak_rays += leak_rays;
         let mut points = Vec::with_capacity(candidates.len());
         let mut owner = Vec::with_capacity(candidates.len());
-        for (((s, _), &(local, sample)), &bad) in candidates.iter().zip(&candidate_meta).zip(&inside) {
+        let mut guides = if self.charts.is_some() { vec![denoise::Guide::NONE; count] } else { Vec::new() };
+        for (((s, _), &(local, sample, triangle)), &bad) in candidates.iter().zip(&candidate_meta).zip(&inside) {
             if bad {
                 stats.invalid_samples += 1;
                 continue;
             }
             points.push(Point { s: *s, instance: self.target.instance as u32, seed: sample_seed(entity_bits, sample) });
             owner.push(local);
+            // The filter sees a texel at its first valid sample point.
+            if let Some(charts) = &self.charts {
+                if guides[local].chart == u32::MAX {
+                    let t = triangle as usize;
+                    guides[local] = denoise::Guide { position: s.p, normal: s.ns, texel_metres: self.texel_metres[t], chart: charts[t] };
+                }
+            }
         }
         let mut lit = Vec::new();
-        ctx.light(&points, &mut lit, &mut stats);
+        let mut bounce_lit = Vec::new();
+        ctx.light(&points, &mut lit, self.charts.is_some().then_some(&mut bounce_lit), &mut stats);
         let mut values = vec![Vec3::ZERO; count];
+        let mut indirect = if self.charts.is_some() { vec![Vec3::ZERO; count] } else { Vec::new() };
         let mut valid = vec![0u32; count];
-        for (&local, v) in owner.iter().zip(&lit) {
+        for (k, (&local, v)) in owner.iter().zip(&lit).enumerate() {
             values[local] += *v;
+            if let Some(b) = bounce_lit.get(k) {
+                indirect[local] += *b;
+            }
             valid[local] += 1;
         }
         for i in 0..count {
@@ -172,12 +189,15 @@ impl LightmapPlan {
             }
             if valid[i] > 0 {
                 values[i] /= valid[i] as f32;
+                if let Some(b) = indirect.get_mut(i) {
+                    *b /= valid[i] as f32;
+                }
             } else {
                 // Every sample inside geometry: filled from neighbours once the whole map is known.
                 states[i] = TEXEL_UNRESOLVED;
             }
         }
-        JobResult { plan: job.plan, index: job.index, values, states, stats }
+        JobResult { plan: job.plan, index: job.index, values, states, indirect, guides, stats }
     }
 
     pub fn finish(self, results: Vec<JobResult>, settings: &BakeSettings) -> BakedEntity {
@@ -185,15 +205,29 @@ impl LightmapPlan {
         let mut texels = vec![Vec3::ZERO; (width * height) as usize];
         let mut mask = vec![TEXEL_EMPTY; texels.len()];
         let mut stats = BakeStats::default();
+        let filtered = self.charts.is_some();
+        let mut indirect = if filtered { vec![Vec3::ZERO; texels.len()] } else { Vec::new() };
+        let mut guides = if filtered { vec![denoise::Guide::NONE; texels.len()] } else { Vec::new() };
         for r in results {
             let (x0, y0, x1, _) = self.raster.tile_rect(r.index);
             let w = (x1 - x0) as usize;
             for (i, (v, s)) in r.values.iter().zip(&r.states).enumerate() {
                 let (x, y) = (x0 as usize + i % w, y0 as usize + i / w);
-                texels[y * width as usize + x] = *v;
-                mask[y * width as usize + x] = *s;
+                let at = y * width as usize + x;
+                texels[at] = *v;
+                mask[at] = *s;
+                if filtered {
+                    indirect[at] = r.indirect[i];
+                    guides[at] = if *s == TEXEL_UNRESOLVED { denoise::Guide::NONE } else { r.guides[i] };
+                }
             }
             stats += r.stats;
+        }
+        if filtered {
+            denoise::denoise(width, height, &mut indirect, &guides);
+            for (t, b) in texels.iter_mut().zip(&indirect) {
+                *t += *b;
+            }
         }
         let count = |m: &[u8], s: u8| m.iter().filter(|&&v| v == s).count() as u64;
         stats.conservative_texels = count(&mask, TEXEL_CONSERVATIVE);

@@ -62,6 +62,7 @@
 mod ao;
 mod atlas;
 mod bounce;
+mod denoise;
 mod atlas_glb;
 mod dilate;
 mod gltf_colors;
@@ -153,6 +154,10 @@ pub struct BakeSettings {
     /// Worker threads for the bake's parallel work; `None`: the calling thread's rayon pool (the global
     /// one unless the caller installed another). The result does not depend on it.
     pub threads: Option<usize>,
+    /// Filter the bounce light of lightmaps in texel space, guided by position and normal and never
+    /// across UV charts (an edge-avoiding à-trous filter; direct light is not filtered). Off by
+    /// default; without bounce light it does nothing.
+    pub denoise: bool,
     /// Bounce light: diffuse light off other surfaces, emissive surfaces and the sky, path traced
     /// ([`BounceLight`]). `None` (the default): direct light only.
     pub bounce: Option<BounceLight>,
@@ -192,6 +197,7 @@ impl Default for BakeSettings {
             atlas: None,
             ambient: false,
             threads: None,
+            denoise: false,
             bounce: None,
             entities: None,
             mode: BakeMode::Lightmap,
@@ -621,6 +627,10 @@ pub(crate) struct JobResult {
     index: usize,
     values: Vec<Vec3>,
     states: Vec<u8>,
+    /// With [`BakeSettings::denoise`] and bounce light (lightmaps only): the bounce part of each
+    /// texel, kept out of `values` until it is filtered, and the filter's guides; else empty.
+    indirect: Vec<Vec3>,
+    guides: Vec<denoise::Guide>,
     stats: BakeStats,
 }
 

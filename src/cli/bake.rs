@@ -57,6 +57,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         falloff: args.falloff.into(),
         shadow_terminator: !args.no_terminator_fix,
         bounce,
+        denoise: args.denoise,
         ..Default::default()
     };
     let options = WriteOptions {
@@ -101,5 +102,8 @@ fn parse_bounce(args: &BakeArgs) -> Result<Option<BounceLight>, CliError> {
         Ok([r, g, b]) => Vec3::new(*r, *g, *b),
         _ => return Err(CliError::usage(format!("--sky '{}': expected R,G,B (three numbers)", args.sky))),
     };
+    if args.denoise && args.bounces == 0 {
+        return Err(CliError::usage("--denoise filters bounce light: it needs --bounces"));
+    }
     Ok((args.bounces > 0).then_some(BounceLight { bounces: args.bounces, samples: args.bounce_samples, sky }))
 }

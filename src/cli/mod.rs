@@ -393,6 +393,10 @@ pub struct BakeArgs {
     /// With --bounces: paths per sample point (noise falls as 1/√N).
     #[arg(long = "bounce-samples", value_name = "N", default_value_t = 64)]
     pub bounce_samples: u32,
+    /// With --bounces: filter the bounce light of lightmaps in texel space (edge-avoiding, guided by
+    /// position and normal, never across UV charts; direct light is not filtered).
+    #[arg(long)]
+    pub denoise: bool,
     /// With --bounces: the sky's colour `R,G,B` (linear; a plane open to the sky receives this much).
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
     pub sky: String,

@@ -166,3 +166,31 @@ fn bad_bounce_settings_are_refused() {
         assert!(matches!(bake(&world, &s, &mut go), Err(BakeError::InvalidSettings(_))), "{b:?}");
     }
 }
+
+#[test]
+fn denoising_brings_a_few_paths_closer_to_many_and_keeps_the_furnace_exact() {
+    // A floor and a block under a light: the bounce light of 16 paths per texel, filtered, against
+    // 1024 unfiltered paths (the reference): the filter must at least halve the RMS error.
+    let mut world = hecs::World::new();
+    let floor = spawn_mesh(&mut world, floor(2.0), grey(0.7));
+    spawn_mesh(&mut world, cuboid("box", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5), 0.02), grey(0.8));
+    spawn_point_light(&mut world, Vec3::new(1.0, 2.5, 0.3), 10.0);
+    let bake_with = |samples, denoise| {
+        let s = BakeSettings { bounce: bounce(2, samples, Vec3::splat(0.3)), denoise, ..settings(64) };
+        computed(lightmap(&bake(&world, &s, &mut go).unwrap(), floor))
+    };
+    let reference = bake_with(1024, false);
+    let rms = |t: &[Vec3]| (t.iter().zip(&reference).map(|(a, r)| (*a - *r).length_squared() as f64).sum::<f64>() / t.len() as f64).sqrt();
+    let (noisy, filtered) = (rms(&bake_with(16, false)), rms(&bake_with(16, true)));
+    assert!(filtered < 0.5 * noisy, "RMS error {filtered} filtered against {noisy} unfiltered");
+    // The closed room (each face its own chart, its value a constant): unchanged by the filter.
+    let (rho, ke) = (0.6f32, 0.25f32);
+    let mut world = hecs::World::new();
+    let room = spawn_mesh(&mut world, room(), glowing(rho, ke));
+    let s = BakeSettings { bounce: bounce(2, 8, Vec3::ZERO), denoise: true, ..settings(24) };
+    let want = ke * (1.0 + rho);
+    let texels = computed(lightmap(&bake(&world, &s, &mut go).unwrap(), room));
+    let leaked = texels.iter().filter(|t| (Vec3::splat(want) - **t).max_element() > 1e-5 * want).count();
+    assert!(texels.iter().all(|t| (*t - Vec3::splat(want)).max_element() <= 1e-5 * want));
+    assert!(leaked * 200 <= texels.len(), "{leaked} of {} below {want}", texels.len());
+}

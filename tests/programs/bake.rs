@@ -167,6 +167,7 @@ fn bad_atlas_and_bounce_flags_are_usage_errors_before_loading() {
         vec!["--bounces", "1", "--sky", "-1,0,0"],
         vec!["--bounces", "99"],
         vec!["--bounces", "1", "--bounce-samples", "0"],
+        vec!["--denoise"],
     ] {
         // A scene that does not exist: a usage error must come before it is looked for.
         let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "-o"]).arg(&d).args(&args).output().unwrap();
@@ -188,7 +189,7 @@ fn bounce_light_brightens_the_default_scene_bake() {
     let (a, b) = (temp_dir("bake-direct"), temp_dir("bake-bounce"));
     let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "-o"]).arg(&a).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--bounces", "2", "--bounce-samples", "8", "--sky", "0.2,0.2,0.2", "-o"]).arg(&b).output().unwrap();
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--bounces", "2", "--bounce-samples", "8", "--denoise", "--sky", "0.2,0.2,0.2", "-o"]).arg(&b).output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let manifest: Value = serde_json::from_slice(&std::fs::read(b.join("manifest.json")).unwrap()).unwrap();
     assert!(manifest["stats"]["bounce_rays"].as_u64().unwrap() > 0, "{}", manifest["stats"]);
