@@ -10,8 +10,8 @@
 //! for primitive `p` when the mesh has several. Entities that cannot be matched are listed in the
 //! report and left out. A mesh used by several nodes is duplicated for each baked node (each instance
 //! has its own light). The colours live in one new embedded buffer (base64 data URI), and the buffers
-//! and images the source reads from files are embedded too, so the copy needs no other file.
-//! `.glb` is not supported.
+//! and images the source reads from files are embedded too, so the copy needs no other file. From a
+//! `.glb` the copy is a `.gltf` whose first buffer embeds the source's BIN chunk.
 
 use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
@@ -37,7 +37,7 @@ pub struct VertexGltfReport {
     pub not_embedded: Vec<(String, String)>,
 }
 
-/// Writes a copy of `source` (a `.gltf`) to `out` with the vertex-baked entities of `bake` as
+/// Writes a copy of `source` (a `.gltf` or `.glb`; the copy is glTF JSON either way) to `out` with the vertex-baked entities of `bake` as
 /// `_BAKED_LIGHT` (and `COLOR_0` with `color_0`; see the module doc). Written to a temporary name,
 /// then renamed.
 pub fn write_vertex_colors_gltf(source: &Path, bake: &BakeOutput, out: &Path, color_0: bool) -> Result<VertexGltfReport, BakeError> {
@@ -57,12 +57,15 @@ type PrimitiveColors<'a> = (usize, &'a [Vec3], &'a str);
 pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Path, color_0: bool) -> Result<(Vec<u8>, VertexGltfReport), BakeError> {
     let fail = |message: String| BakeError::Gltf { path: source.to_path_buf(), message };
     let bytes = std::fs::read(source).map_err(|e| BakeError::Io { path: source.to_path_buf(), source: e })?;
-    if bytes.starts_with(b"glTF") {
-        return Err(fail("binary glTF (.glb) is not supported for vertex-colour output; use a .gltf".into()));
-    }
-    let mut doc: Value = serde_json::from_slice(&bytes).map_err(|e| BakeError::Json { path: source.to_path_buf(), source: e })?;
+    // A binary glTF's JSON is edited the same way; its BIN chunk becomes an embedded buffer, so the
+    // copy is a self-contained `.gltf`.
+    let (json_bytes, bin) = if bytes.starts_with(b"glTF") { split_glb(&bytes).map_err(fail)? } else { (&bytes[..], None) };
+    let mut doc: Value = serde_json::from_slice(json_bytes).map_err(|e| BakeError::Json { path: source.to_path_buf(), source: e })?;
     if !doc.is_object() {
         return Err(fail("not a glTF JSON object".into()));
+    }
+    if bytes.starts_with(b"glTF") {
+        embed_glb_buffer(&mut doc, bin).map_err(fail)?;
     }
     let mut report = VertexGltfReport::default();
 
@@ -189,6 +192,48 @@ fn check(doc: &Value, node: usize, primitive: usize, vertices: usize) -> Result<
 /// (the same rule the scene was loaded under, without `--allow-path` folders). A URI that policy
 /// refuses, or that names a file that cannot be read, is rewritten to resolve from `out_dir` instead
 /// and listed in the report; nothing the policy refuses is read.
+/// The JSON chunk and the BIN chunk (if any) of a binary glTF (glTF 2.0 §4.4: a 12-byte header,
+/// then chunks of a 4-byte length, a 4-byte type and the data; JSON first, BIN optional second).
+fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), String> {
+    let word = |at: usize| bytes.get(at..at + 4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize);
+    let (Some(version), Some(length)) = (word(4), word(8)) else { return Err("binary glTF shorter than its 12-byte header".into()) };
+    if version != 2 {
+        return Err(format!("binary glTF version {version}, not 2"));
+    }
+    if length > bytes.len() {
+        return Err(format!("binary glTF header says {length} bytes, the file has {}", bytes.len()));
+    }
+    let chunk = |at: usize| -> Result<Option<(u32, &[u8])>, String> {
+        if at >= length {
+            return Ok(None);
+        }
+        let (Some(len), Some(kind)) = (word(at), word(at + 4)) else { return Err(format!("binary glTF chunk header at byte {at} is cut off")) };
+        let data = bytes.get(at + 8..at + 8 + len).filter(|_| at + 8 + len <= length).ok_or_else(|| format!("binary glTF chunk at byte {at} runs past the end"))?;
+        Ok(Some((kind as u32, data)))
+    };
+    const JSON: u32 = 0x4E4F_534A;
+    const BIN: u32 = 0x004E_4942;
+    let Some((JSON, json)) = chunk(12)? else { return Err("binary glTF does not start with a JSON chunk".into()) };
+    let bin = match chunk(12 + 8 + json.len())? {
+        Some((BIN, bin)) => Some(bin),
+        _ => None,
+    };
+    Ok((json, bin))
+}
+
+/// Gives a binary glTF's first buffer (the one without a URI, §4.4.3.3) its BIN chunk as a data URI.
+fn embed_glb_buffer(doc: &mut Value, bin: Option<&[u8]>) -> Result<(), String> {
+    let Some(buffer) = doc.get_mut("buffers").and_then(|b| b.get_mut(0)) else { return Ok(()) };
+    if buffer.get("uri").is_some() {
+        return Ok(());
+    }
+    let length = buffer["byteLength"].as_u64().unwrap_or(0) as usize;
+    let bin = bin.ok_or("its first buffer has no URI and the file has no BIN chunk")?;
+    let data = bin.get(..length).ok_or_else(|| format!("buffer 0 is {length} bytes, the BIN chunk {}", bin.len()))?;
+    buffer["uri"] = json!(format!("data:application/octet-stream;base64,{}", base64(data)));
+    Ok(())
+}
+
 fn embed_uris(doc: &mut Value, source: &Path, out_dir: &Path, report: &mut VertexGltfReport) {
     let src_dir = source.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let policy = crate::import::files::FilePolicy::new(Some(src_dir), &[]);
@@ -280,5 +325,69 @@ mod tests {
     fn relative_paths() {
         assert_eq!(relative_path(Path::new("/a/b/out"), Path::new("/a/b/scene.bin")), Some(PathBuf::from("../scene.bin")));
         assert_eq!(relative_path(Path::new("/a"), Path::new("/a/x/y.png")), Some(PathBuf::from("x/y.png")));
+    }
+}
+
+#[cfg(test)]
+mod glb_tests {
+    use super::*;
+
+    fn glb(json: &[u8], bin: Option<&[u8]>) -> Vec<u8> {
+        let pad = |d: &[u8], with: u8| {
+            let mut d = d.to_vec();
+            while d.len() % 4 != 0 {
+                d.push(with);
+            }
+            d
+        };
+        let (json, bin) = (pad(json, b' '), bin.map(|b| pad(b, 0)));
+        let mut out = b"glTF".to_vec();
+        out.extend(2u32.to_le_bytes());
+        let total = 12 + 8 + json.len() + bin.as_ref().map_or(0, |b| 8 + b.len());
+        out.extend((total as u32).to_le_bytes());
+        out.extend((json.len() as u32).to_le_bytes());
+        out.extend(0x4E4F_534Au32.to_le_bytes());
+        out.extend(&json);
+        if let Some(b) = bin {
+            out.extend((b.len() as u32).to_le_bytes());
+            out.extend(0x004E_4942u32.to_le_bytes());
+            out.extend(&b);
+        }
+        out
+    }
+
+    #[test]
+    fn a_glb_splits_into_its_chunks_and_its_buffer_is_embedded() {
+        let json = br#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":3}]}"#;
+        let bytes = glb(json, Some(b"abc"));
+        let (j, bin) = split_glb(&bytes).unwrap();
+        assert_eq!(j.trim_ascii_end(), &json[..]);
+        assert_eq!(bin.unwrap(), b"abc\0");
+        let mut doc: Value = serde_json::from_slice(j).unwrap();
+        embed_glb_buffer(&mut doc, bin).unwrap();
+        assert_eq!(doc["buffers"][0]["uri"], format!("data:application/octet-stream;base64,{}", base64(b"abc")));
+    }
+
+    #[test]
+    fn a_broken_glb_is_an_error_naming_the_problem() {
+        let json = br#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":8}]}"#;
+        let good = glb(json, Some(b"abc"));
+        let mut v1 = good.clone();
+        v1[4] = 1;
+        let mut long = good.clone();
+        long[8..12].copy_from_slice(&(good.len() as u32 + 1).to_le_bytes());
+        for (bytes, says) in [(&good[..10], "header"), (&v1[..], "version 1"), (&long[..], "header says"), (&good[..good.len() - 2], "header says")] {
+            let e = split_glb(bytes).unwrap_err();
+            assert!(e.contains(says), "{e}");
+        }
+        // A chunk longer than the file says.
+        let mut cut = good.clone();
+        cut[12..16].copy_from_slice(&1000u32.to_le_bytes());
+        assert!(split_glb(&cut).unwrap_err().contains("past the end"));
+        // The buffer is longer than the BIN chunk; no BIN chunk at all.
+        let (j, bin) = split_glb(&good).unwrap();
+        let mut doc: Value = serde_json::from_slice(j).unwrap();
+        assert!(embed_glb_buffer(&mut doc.clone(), bin).unwrap_err().contains("buffer 0 is 8 bytes"));
+        assert!(embed_glb_buffer(&mut doc, None).unwrap_err().contains("no BIN chunk"));
     }
 }

@@ -198,3 +198,29 @@ fn bounce_light_brightens_the_default_scene_bake() {
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }
+
+#[test]
+fn a_vertex_bake_of_a_glb_writes_a_self_contained_gltf_copy() {
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/VertexColorTest/VertexColorTest.glb");
+    let d = temp_dir("bake-vertex-glb");
+    let o = Command::new(raylit_exe()).args(["bake", "--vertex"]).arg(&source).arg("-o").arg(&d).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let copy = d.join("VertexColorTest.baked.gltf");
+    let doc: Value = serde_json::from_slice(&std::fs::read(&copy).unwrap()).unwrap();
+    let baked = doc["meshes"].as_array().unwrap().iter().flat_map(|m| m["primitives"].as_array().unwrap()).filter(|p| p["attributes"]["_BAKED_LIGHT"].is_u64()).count();
+    assert!(baked > 0, "no primitive carries _BAKED_LIGHT");
+    for item in doc["buffers"].as_array().into_iter().chain(doc["images"].as_array()).flatten() {
+        let uri = item["uri"].as_str();
+        assert!(uri.is_none_or(|u| u.starts_with("data:")), "{item} refers to a file");
+    }
+    assert!(doc["buffers"][0]["uri"].as_str().is_some_and(|u| u.starts_with("data:")), "the GLB's own buffer is embedded");
+    assert!(!std::fs::read_dir(&d).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".colors.bin")));
+    // Moved on its own, it loads, with the source's meshes.
+    let moved = temp_dir("bake-vertex-glb-moved");
+    std::fs::create_dir_all(&moved).unwrap();
+    std::fs::copy(&copy, moved.join("copy.gltf")).unwrap();
+    let o = Command::new(raylit_exe()).arg("info").arg(moved.join("copy.gltf")).output().unwrap();
+    assert!(o.status.success(), "the copy loads: {}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&moved);
+}
