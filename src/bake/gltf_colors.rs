@@ -335,7 +335,7 @@ mod glb_tests {
     fn glb(json: &[u8], bin: Option<&[u8]>) -> Vec<u8> {
         let pad = |d: &[u8], with: u8| {
             let mut d = d.to_vec();
-            while d.len() % 4 != 0 {
+            while !d.len().is_multiple_of(4) {
                 d.push(with);
             }
             d
