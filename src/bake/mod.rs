@@ -89,7 +89,7 @@ use crate::import::SourcePrimitive;
 pub use atlas::{AtlasLayout, AtlasPlacement, AtlasSettings, Unwrap};
 pub use bounce::BounceLight;
 pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport, BAKED_LIGHT};
-pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestEntry, ManifestPage, WriteOptions};
+pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestBounce, ManifestEntry, ManifestPage, WriteOptions};
 pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
 
 /// How large each entity's lightmap is.
@@ -380,6 +380,10 @@ impl std::fmt::Display for BakeWarning {
 #[derive(Clone, Debug)]
 pub struct BakeOutput {
     pub kind: BakeKind,
+    /// The bounce light the values include (`None`: direct light only), and whether it was denoised
+    /// ([`BakeSettings::bounce`], [`BakeSettings::denoise`]).
+    pub bounce: Option<BounceLight>,
+    pub denoised: bool,
     pub entities: Vec<BakedEntity>,
     /// Atlas pages (with [`BakeSettings::atlas`]; empty otherwise), in the layout of a [`Lightmap`].
     pub pages: Vec<Lightmap>,
@@ -531,7 +535,9 @@ pub fn bake_with_cache(
         entities.push(baked);
     }
     total.seconds = start.elapsed().as_secs_f64();
-    Ok(BakeOutput { kind: settings.kind, entities, pages, warnings, stats: total })
+    let bounce = settings.bounce.filter(|b| b.bounces > 0);
+    let denoised = settings.denoise && bounce.is_some() && settings.mode != BakeMode::Vertex;
+    Ok(BakeOutput { kind: settings.kind, bounce, denoised, entities, pages, warnings, stats: total })
 }
 
 /// Checks `s` as [`bake`] does before any work (a front end can call it before loading a scene).

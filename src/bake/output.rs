@@ -72,6 +72,10 @@ pub struct ManifestEntry {
 pub struct Manifest {
     pub version: u32,
     pub kind: BakeKind,
+    /// The bounce light in the values (absent: direct light only), and whether the lightmaps' bounce
+    /// light was denoised.
+    pub bounce: Option<ManifestBounce>,
+    pub denoised: bool,
     /// EXR channel layout and the meaning of alpha.
     pub layout: &'static str,
     pub entries: Vec<ManifestEntry>,
@@ -82,6 +86,15 @@ pub struct Manifest {
     pub warnings: Vec<String>,
     /// Totals (seconds: wall time of the bake).
     pub stats: BakeStats,
+}
+
+/// The bounce light of a bake in `manifest.json` (see [`super::BounceLight`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ManifestBounce {
+    pub bounces: u32,
+    pub samples: u32,
+    /// Linear RGB, on the scale of the baked values.
+    pub sky: [f32; 3],
 }
 
 /// One atlas page in `manifest.json`.
@@ -241,6 +254,8 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
     let manifest = Manifest {
         version: 1,
         kind: output.kind,
+        bounce: output.bounce.map(|b| ManifestBounce { bounces: b.bounces, samples: b.samples, sky: b.sky.to_array() }),
+        denoised: output.denoised,
         layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
         entries,
         pages,

@@ -193,6 +193,10 @@ fn bounce_light_brightens_the_default_scene_bake() {
     assert!(o.status.success(), "{}", stderr(&o));
     let manifest: Value = serde_json::from_slice(&std::fs::read(b.join("manifest.json")).unwrap()).unwrap();
     assert!(manifest["stats"]["bounce_rays"].as_u64().unwrap() > 0, "{}", manifest["stats"]);
+    assert_eq!(manifest["bounce"], serde_json::json!({"bounces": 2, "samples": 8, "sky": [0.2, 0.2, 0.2]}), "{manifest}");
+    assert_eq!(manifest["denoised"], true);
+    let direct: Value = serde_json::from_slice(&std::fs::read(a.join("manifest.json")).unwrap()).unwrap();
+    assert!(direct["bounce"].is_null() && direct["denoised"] == false, "{direct}");
     let (direct, bounced) = (mean(&a), mean(&b));
     assert!(bounced > direct * 1.05, "mean texel {bounced} with bounces against {direct} without");
     let _ = std::fs::remove_dir_all(&a);
