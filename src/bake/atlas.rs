@@ -307,7 +307,6 @@ fn unit_positions(mesh: &MeshData) -> Option<UnitMesh> {
     surface.then_some((positions, extent))
 }
 
-
 /// World from mesh coordinates of an instance: render space is world space less `origin`, and the
 /// instance's transform takes coordinates relative to its tree's origin.
 fn world_from_local(inst: &Instance, origin: DVec3) -> DAffine3 {

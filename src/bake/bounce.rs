@@ -40,7 +40,6 @@ use raylit_systems::render::alpha::is_back_face;
 use raylit_systems::shade::material::{reflectances, shading_normal, Reflectances};
 use raylit_systems::shade::shade_hits::{light_point, ShadeOptions};
 use raylit_systems::shade::surface::{offset_ray_origin, surface_point, SurfacePoint};
-use raylit_systems::render::trace_shadow_rays::trace_shadow_rays;
 use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts, TraversalCounts64};
 use raylit_systems::TracePath;
 
@@ -127,10 +126,7 @@ impl Context<'_> {
             let k1 = (k0 + per_group).min(bounce.samples);
             shadow.clear();
             stats.bounce_rays += self.bounce_paths(bounce, k0..k1, points, weight, out, &mut shadow, &mut skipped);
-            let (mut counts, mut packets) = (TraversalCounts64::default(), PacketStats::default());
-            let start = std::time::Instant::now();
-            let occluded = trace_shadow_rays(self.scene, &mut shadow, self.shadow_order, self.path, out, None, &mut counts, &mut packets);
-            stats.shadow_seconds += start.elapsed().as_secs_f64();
+            let occluded = self.trace_shadow(&mut shadow, out, stats);
             stats.bounce_shadow_rays += shadow.len() as u64;
             stats.bounce_shadow_occluded += occluded;
         }

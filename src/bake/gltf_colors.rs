@@ -57,15 +57,16 @@ type PrimitiveColors<'a> = (usize, &'a [Vec3], &'a str);
 pub(crate) fn vertex_colors_gltf(source: &Path, bake: &BakeOutput, out_dir: &Path, color_0: bool) -> Result<(Vec<u8>, VertexGltfReport), BakeError> {
     let fail = |message: String| BakeError::Gltf { path: source.to_path_buf(), message };
     let bytes = std::fs::read(source).map_err(|e| BakeError::Io { path: source.to_path_buf(), source: e })?;
-    // A binary glTF's JSON is edited the same way; its BIN chunk becomes an embedded buffer, so the
-    // copy is a self-contained `.gltf`.
-    let (json_bytes, bin) = if bytes.starts_with(b"glTF") { split_glb(&bytes).map_err(fail)? } else { (&bytes[..], None) };
+    // A binary glTF (split by the gltf crate, as the importer does) has its JSON edited the same way;
+    // its BIN chunk becomes an embedded buffer, so the copy is a self-contained `.gltf`.
+    let glb = if bytes.starts_with(b"glTF") { Some(gltf::Glb::from_slice(&bytes).map_err(|e| fail(e.to_string()))?) } else { None };
+    let json_bytes = glb.as_ref().map_or(&bytes[..], |g| &g.json[..]);
     let mut doc: Value = serde_json::from_slice(json_bytes).map_err(|e| BakeError::Json { path: source.to_path_buf(), source: e })?;
     if !doc.is_object() {
         return Err(fail("not a glTF JSON object".into()));
     }
-    if bytes.starts_with(b"glTF") {
-        embed_glb_buffer(&mut doc, bin).map_err(fail)?;
+    if let Some(glb) = &glb {
+        embed_glb_buffer(&mut doc, glb.bin.as_deref()).map_err(fail)?;
     }
     let mut report = VertexGltfReport::default();
 
@@ -186,41 +187,6 @@ fn check(doc: &Value, node: usize, primitive: usize, vertices: usize) -> Result<
     Ok(())
 }
 
-/// Rewrites relative buffer and image URIs of a file moved from `source`'s folder to `out_dir`.
-/// Makes the copy self-contained: every buffer and image the source names by a file URI is embedded
-/// as a base64 `data:` URI, read under the importer's file-access policy for the source's folder
-/// (the same rule the scene was loaded under, without `--allow-path` folders). A URI that policy
-/// refuses, or that names a file that cannot be read, is rewritten to resolve from `out_dir` instead
-/// and listed in the report; nothing the policy refuses is read.
-/// The JSON chunk and the BIN chunk (if any) of a binary glTF (glTF 2.0 §4.4: a 12-byte header,
-/// then chunks of a 4-byte length, a 4-byte type and the data; JSON first, BIN optional second).
-fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), String> {
-    let word = |at: usize| bytes.get(at..at + 4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize);
-    let (Some(version), Some(length)) = (word(4), word(8)) else { return Err("binary glTF shorter than its 12-byte header".into()) };
-    if version != 2 {
-        return Err(format!("binary glTF version {version}, not 2"));
-    }
-    if length > bytes.len() {
-        return Err(format!("binary glTF header says {length} bytes, the file has {}", bytes.len()));
-    }
-    let chunk = |at: usize| -> Result<Option<(u32, &[u8])>, String> {
-        if at >= length {
-            return Ok(None);
-        }
-        let (Some(len), Some(kind)) = (word(at), word(at + 4)) else { return Err(format!("binary glTF chunk header at byte {at} is cut off")) };
-        let data = bytes.get(at + 8..at + 8 + len).filter(|_| at + 8 + len <= length).ok_or_else(|| format!("binary glTF chunk at byte {at} runs past the end"))?;
-        Ok(Some((kind as u32, data)))
-    };
-    const JSON: u32 = 0x4E4F_534A;
-    const BIN: u32 = 0x004E_4942;
-    let Some((JSON, json)) = chunk(12)? else { return Err("binary glTF does not start with a JSON chunk".into()) };
-    let bin = match chunk(12 + 8 + json.len())? {
-        Some((BIN, bin)) => Some(bin),
-        _ => None,
-    };
-    Ok((json, bin))
-}
-
 /// Gives a binary glTF's first buffer (the one without a URI, §4.4.3.3) its BIN chunk as a data URI.
 fn embed_glb_buffer(doc: &mut Value, bin: Option<&[u8]>) -> Result<(), String> {
     let Some(buffer) = doc.get_mut("buffers").and_then(|b| b.get_mut(0)) else { return Ok(()) };
@@ -234,6 +200,11 @@ fn embed_glb_buffer(doc: &mut Value, bin: Option<&[u8]>) -> Result<(), String> {
     Ok(())
 }
 
+/// Makes the copy self-contained: every buffer and image the source names by a file URI is embedded
+/// as a base64 `data:` URI, read under the importer's file-access policy for the source's folder
+/// (the same rule the scene was loaded under, without `--allow-path` folders). A URI that policy
+/// refuses, or that names a file that cannot be read, is rewritten to resolve from `out_dir` instead
+/// and listed in the report; nothing the policy refuses is read.
 fn embed_uris(doc: &mut Value, source: &Path, out_dir: &Path, report: &mut VertexGltfReport) {
     let src_dir = source.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let policy = crate::import::files::FilePolicy::new(Some(src_dir), &[]);
@@ -357,37 +328,43 @@ mod glb_tests {
     }
 
     #[test]
-    fn a_glb_splits_into_its_chunks_and_its_buffer_is_embedded() {
+    fn a_glb_buffer_is_embedded_from_its_bin_chunk() {
         let json = br#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":3}]}"#;
         let bytes = glb(json, Some(b"abc"));
-        let (j, bin) = split_glb(&bytes).unwrap();
-        assert_eq!(j.trim_ascii_end(), &json[..]);
-        assert_eq!(bin.unwrap(), b"abc\0");
-        let mut doc: Value = serde_json::from_slice(j).unwrap();
-        embed_glb_buffer(&mut doc, bin).unwrap();
+        let split = gltf::Glb::from_slice(&bytes).unwrap();
+        let mut doc: Value = serde_json::from_slice(&split.json).unwrap();
+        embed_glb_buffer(&mut doc, split.bin.as_deref()).unwrap();
         assert_eq!(doc["buffers"][0]["uri"], format!("data:application/octet-stream;base64,{}", base64(b"abc")));
     }
 
     #[test]
-    fn a_broken_glb_is_an_error_naming_the_problem() {
+    fn a_broken_glb_is_an_error_naming_the_file() {
         let json = br#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":8}]}"#;
         let good = glb(json, Some(b"abc"));
         let mut v1 = good.clone();
         v1[4] = 1;
         let mut long = good.clone();
         long[8..12].copy_from_slice(&(good.len() as u32 + 1).to_le_bytes());
-        for (bytes, says) in [(&good[..10], "header"), (&v1[..], "version 1"), (&long[..], "header says"), (&good[..good.len() - 2], "header says")] {
-            let e = split_glb(bytes).unwrap_err();
-            assert!(e.contains(says), "{e}");
-        }
-        // A chunk longer than the file says.
         let mut cut = good.clone();
         cut[12..16].copy_from_slice(&1000u32.to_le_bytes());
-        assert!(split_glb(&cut).unwrap_err().contains("past the end"));
+        let dir = std::env::temp_dir().join(format!("raylit-glb-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let empty = BakeOutput { kind: BakeKind::Irradiance, bounce: None, denoised: false, entities: Vec::new(), pages: Vec::new(), warnings: Vec::new(), stats: BakeStats::default() };
+        // Short header, version 1, a length past the end, a chunk past the end, a buffer longer than
+        // the BIN chunk.
+        for (k, bytes) in [&good[..10], &v1[..], &long[..], &cut[..], &good[..]].into_iter().enumerate() {
+            let path = dir.join(format!("broken{k}.glb"));
+            std::fs::write(&path, bytes).unwrap();
+            match vertex_colors_gltf(&path, &empty, &dir, false) {
+                Err(BakeError::Gltf { path: p, .. }) => assert_eq!(p, path),
+                other => panic!("case {k}: {other:?}"),
+            }
+        }
         // The buffer is longer than the BIN chunk; no BIN chunk at all.
-        let (j, bin) = split_glb(&good).unwrap();
-        let mut doc: Value = serde_json::from_slice(j).unwrap();
-        assert!(embed_glb_buffer(&mut doc.clone(), bin).unwrap_err().contains("buffer 0 is 8 bytes"));
+        let split = gltf::Glb::from_slice(&good).unwrap();
+        let mut doc: Value = serde_json::from_slice(&split.json).unwrap();
+        assert!(embed_glb_buffer(&mut doc.clone(), split.bin.as_deref()).unwrap_err().contains("buffer 0 is 8 bytes"));
         assert!(embed_glb_buffer(&mut doc, None).unwrap_err().contains("no BIN chunk"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

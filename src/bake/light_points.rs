@@ -58,7 +58,7 @@ impl<'a> Context<'a> {
             leak_rays: s.leak_rays,
             shadow_terminator: s.shadow_terminator,
             ambient: if s.ambient { p.lights.ambient } else { Vec3::ZERO },
-            bounce: s.bounce.filter(|b| b.bounces > 0),
+            bounce: s.bounce_light(),
         }
     }
 }
@@ -132,15 +132,21 @@ impl Context<'_> {
                 None => self.bounce(bounce, &bounce_from, &bounce_weight, out, stats),
             }
         }
-        let mut counts = TraversalCounts64::default();
-        let start = std::time::Instant::now();
-        let mut packets = PacketStats::default();
-        let occluded = trace_shadow_rays(self.scene, &mut shadow, self.shadow_order, self.path, out, None, &mut counts, &mut packets);
-        stats.shadow_seconds += start.elapsed().as_secs_f64();
+        let occluded = self.trace_shadow(&mut shadow, out, stats);
         let ao_rays = shadow.light.iter().filter(|&&l| l == ao_light).count() as u64;
         let ao_blocked = shadow.light.iter().zip(&shadow.visible).filter(|(&l, &v)| l == ao_light && !v).count() as u64;
         stats.ao_rays += ao_rays;
         stats.shadow_rays += shadow.len() as u64 - ao_rays;
         stats.shadow_occluded += occluded - ao_blocked;
+    }
+
+    /// `trace_shadow_rays` over `shadow` into `out` (each unblocked ray adds its contribution to its
+    /// point), its thread time counted in `stats.shadow_seconds`. Returns the blocked rays.
+    pub(crate) fn trace_shadow(&self, shadow: &mut ShadowRays, out: &mut [Vec3], stats: &mut BakeStats) -> u64 {
+        let (mut counts, mut packets) = (TraversalCounts64::default(), PacketStats::default());
+        let start = std::time::Instant::now();
+        let occluded = trace_shadow_rays(self.scene, shadow, self.shadow_order, self.path, out, None, &mut counts, &mut packets);
+        stats.shadow_seconds += start.elapsed().as_secs_f64();
+        occluded
     }
 }

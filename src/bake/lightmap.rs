@@ -86,8 +86,7 @@ impl LightmapPlan {
             })
             .collect();
         let raster = UvRaster::from_corners(&corners, width, height, settings.tile_size);
-        let filtered = settings.denoise && settings.bounce.is_some_and(|b| b.bounces > 0);
-        let charts = filtered.then(|| denoise::charts(&corners));
+        let charts = settings.denoises().then(|| denoise::charts(&corners));
         Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels, charts }
     }
 
@@ -218,7 +217,8 @@ impl LightmapPlan {
                 mask[at] = *s;
                 if filtered {
                     indirect[at] = r.indirect[i];
-                    guides[at] = if *s == TEXEL_UNRESOLVED { denoise::Guide::NONE } else { r.guides[i] };
+                    // A texel without a valid sample (unresolved) never got a guide: not filtered.
+                    guides[at] = r.guides[i];
                 }
             }
             stats += r.stats;

@@ -61,9 +61,9 @@
 
 mod ao;
 mod atlas;
+mod atlas_glb;
 mod bounce;
 mod denoise;
-mod atlas_glb;
 mod dilate;
 mod gltf_colors;
 mod leak;
@@ -210,6 +210,18 @@ impl Default for BakeSettings {
             shadow_order: ShadowOrder::default(),
             shadow_terminator: true,
         }
+    }
+}
+
+impl BakeSettings {
+    /// The bounce light these settings ask for: `bounce`, unless it has no bounces.
+    pub fn bounce_light(&self) -> Option<BounceLight> {
+        self.bounce.filter(|b| b.bounces > 0)
+    }
+
+    /// Whether lightmaps' bounce light is filtered: `denoise` with bounce light.
+    pub fn denoises(&self) -> bool {
+        self.denoise && self.bounce_light().is_some()
     }
 }
 
@@ -535,9 +547,8 @@ pub fn bake_with_cache(
         entities.push(baked);
     }
     total.seconds = start.elapsed().as_secs_f64();
-    let bounce = settings.bounce.filter(|b| b.bounces > 0);
-    let denoised = settings.denoise && bounce.is_some() && settings.mode != BakeMode::Vertex;
-    Ok(BakeOutput { kind: settings.kind, bounce, denoised, entities, pages, warnings, stats: total })
+    let denoised = settings.denoises() && settings.mode != BakeMode::Vertex;
+    Ok(BakeOutput { kind: settings.kind, bounce: settings.bounce_light(), denoised, entities, pages, warnings, stats: total })
 }
 
 /// Checks `s` as [`bake`] does before any work (a front end can call it before loading a scene).

@@ -37,6 +37,26 @@ fn computed(m: &Lightmap) -> Vec<Vec3> {
         .collect()
 }
 
+/// Texels of the closed room against its closed form `want`: none above it (beyond the rounding of a
+/// sum of a few dozen terms), and at most 0.5 % below it (the edge leaks of the test below).
+fn assert_furnace(texels: &[Vec3], want: f32, case: &str) {
+    let tolerance = 1e-5 * want;
+    let mut leaked = 0;
+    for t in texels {
+        assert!((*t - Vec3::splat(want)).max_element() <= tolerance, "{case}: {t} above {want}");
+        leaked += ((Vec3::splat(want) - *t).max_element() > tolerance) as usize;
+    }
+    assert!(leaked * 200 <= texels.len(), "{case}: {leaked} of {} texels below {want}", texels.len());
+}
+
+/// A 4 m grey floor with a 1 m block standing on it, under one point light; returns the floor.
+fn floor_and_block(world: &mut hecs::World) -> hecs::Entity {
+    let floor = spawn_mesh(world, floor(2.0), grey(0.7));
+    spawn_mesh(world, cuboid("box", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5), 0.02), grey(0.8));
+    spawn_point_light(world, Vec3::new(1.0, 2.5, 0.3), 10.0);
+    floor
+}
+
 #[test]
 fn a_closed_room_receives_the_geometric_series_of_its_emission() {
     // Every path stays in the room and meets the same albedo ρ and emission k_e, so each path
@@ -62,13 +82,7 @@ fn a_closed_room_receives_the_geometric_series_of_its_emission() {
                 BakeKind::Radiance => ke + rho * expected,
             };
             // A value is a sum of 8 paths of up to b terms each: a few dozen roundings.
-            let tolerance = 1e-5 * want;
-            let mut leaked = 0;
-            for t in &texels {
-                assert!((*t - Vec3::splat(want)).max_element() <= tolerance, "{b} bounces, {kind:?}: {t} above {want}");
-                leaked += ((Vec3::splat(want) - *t).max_element() > tolerance) as usize;
-            }
-            assert!(leaked * 200 <= texels.len(), "{b} bounces, {kind:?}: {leaked} of {} texels below {want}", texels.len());
+            assert_furnace(&texels, want, &format!("{b} bounces, {kind:?}"));
             assert!(out.stats.bounce_rays > 0 && out.stats.bounce_shadow_rays == 0);
         }
     }
@@ -133,9 +147,7 @@ fn an_emissive_disk_lights_the_floor_below_by_its_form_factor() {
 #[test]
 fn bounce_light_adds_to_direct_light_and_does_not_depend_on_the_thread_count() {
     let mut world = hecs::World::new();
-    let floor = spawn_mesh(&mut world, floor(2.0), grey(0.7));
-    spawn_mesh(&mut world, cuboid("box", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5), 0.02), grey(0.8));
-    spawn_point_light(&mut world, Vec3::new(1.0, 2.5, 0.3), 10.0);
+    let floor = floor_and_block(&mut world);
     let direct = bake(&world, &settings(16), &mut go).unwrap();
     let s = BakeSettings { bounce: bounce(2, 16, Vec3::splat(0.1)), ..settings(16) };
     let run = |threads| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| bake(&world, &s, &mut go).unwrap());
@@ -172,9 +184,7 @@ fn denoising_brings_a_few_paths_closer_to_many_and_keeps_the_furnace_exact() {
     // A floor and a block under a light: the bounce light of 16 paths per texel, filtered, against
     // 1024 unfiltered paths (the reference): the filter must at least halve the RMS error.
     let mut world = hecs::World::new();
-    let floor = spawn_mesh(&mut world, floor(2.0), grey(0.7));
-    spawn_mesh(&mut world, cuboid("box", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5), 0.02), grey(0.8));
-    spawn_point_light(&mut world, Vec3::new(1.0, 2.5, 0.3), 10.0);
+    let floor = floor_and_block(&mut world);
     let bake_with = |samples, denoise| {
         let s = BakeSettings { bounce: bounce(2, samples, Vec3::splat(0.3)), denoise, ..settings(64) };
         computed(lightmap(&bake(&world, &s, &mut go).unwrap(), floor))
@@ -190,7 +200,5 @@ fn denoising_brings_a_few_paths_closer_to_many_and_keeps_the_furnace_exact() {
     let s = BakeSettings { bounce: bounce(2, 8, Vec3::ZERO), denoise: true, ..settings(24) };
     let want = ke * (1.0 + rho);
     let texels = computed(lightmap(&bake(&world, &s, &mut go).unwrap(), room));
-    let leaked = texels.iter().filter(|t| (Vec3::splat(want) - **t).max_element() > 1e-5 * want).count();
-    assert!(texels.iter().all(|t| (*t - Vec3::splat(want)).max_element() <= 1e-5 * want));
-    assert!(leaked * 200 <= texels.len(), "{leaked} of {} below {want}", texels.len());
+    assert_furnace(&texels, want, "denoised");
 }
