@@ -333,6 +333,11 @@ pub(crate) fn blit(page: &mut Lightmap, map: &Lightmap, x0: u32, y0: u32) {
             }
             page.texels[dst] = map.texels[src];
             page.mask[dst] = s;
+            for (to, from) in [(&mut page.direction, &map.direction), (&mut page.shadow_mask, &map.shadow_mask)] {
+                if let (Some(t), Some(f)) = (to.get_mut(dst), from.get(src)) {
+                    *t = *f;
+                }
+            }
         }
     }
 }

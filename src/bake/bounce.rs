@@ -31,7 +31,7 @@
 //! at once and path `k` of all points before path `k + 1`, so that neighbouring rays of a packet leave
 //! neighbouring points in the same direction.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use raylit_systems::accel::bvh::SceneBvh;
 use raylit_systems::accel::packet::{intersect_rays, Tuning};
 use raylit_systems::accel::ray::{Hit, Ray};
@@ -44,7 +44,7 @@ use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts, Traversa
 use raylit_systems::TracePath;
 
 use super::ao::{cosine_hemisphere, hash32, uniform2};
-use super::light_points::Context;
+use super::light_points::{directed, Context};
 use super::BakeStats;
 
 /// Paths traced together (one wave per bounce): enough for long coherent packet streams, few enough
@@ -79,6 +79,8 @@ struct PathVertex {
     /// numbers ([`r2`]).
     seed: u32,
     first: (f32, f32),
+    /// The direction the path left its sample point in (zero before the first segment).
+    leaving: Vec3,
 }
 
 /// The first direction of path `k` at a point with hash seed `seed`, as two numbers in [0, 1): point
@@ -112,37 +114,75 @@ pub(crate) fn closest_hits(scene: &SceneBvh, path: TracePath, rays: &[Ray]) -> V
     hits
 }
 
+/// Where one wave of paths puts its light: the points' values (and, for directional lightmaps, their
+/// direction sums), and the shadow rays of the direct light the paths' surfaces reflect, with the
+/// direction each ray's path left its point in (`leaving`, kept only with `direction`).
+struct Wave<'a> {
+    out: &'a mut [Vec3],
+    direction: Option<&'a mut [Vec4]>,
+    shadow: &'a mut ShadowRays,
+    leaving: &'a mut Vec<Vec3>,
+}
+
+impl Wave<'_> {
+    /// Light `v` reaching point `point` along a path that left it in direction `leaving`.
+    fn add(&mut self, point: u32, leaving: Vec3, v: Vec3) {
+        self.out[point as usize] += v;
+        if let Some(d) = self.direction.as_deref_mut() {
+            d[point as usize] += directed(leaving, v);
+        }
+    }
+}
+
 impl Context<'_> {
     /// Adds the bounce light of every sample point to `out`. `weight[i]` is what a unit of arriving
     /// light is worth at point `i` (1 for irradiance, `r_d` for radiance; zero skips the point).
     /// The paths run [`PATHS_PER_WAVE`] at a time (whole path indices `k` for every point), each group
-    /// with its own shadow-ray stream, so memory stays bounded whatever the path count.
-    pub(crate) fn bounce(&self, bounce: &BounceLight, points: &[(SurfacePoint, u32)], weight: &[Vec3], out: &mut [Vec3], stats: &mut BakeStats) {
+    /// with its own shadow-ray stream, so memory stays bounded whatever the path count. `direction`,
+    /// when given, gets each path's light times the direction it left its point in
+    /// ([`super::light_points::Layers::direction`]).
+    pub(crate) fn bounce(
+        &self,
+        bounce: &BounceLight,
+        points: &[(SurfacePoint, u32)],
+        weight: &[Vec3],
+        out: &mut [Vec3],
+        mut direction: Option<&mut [Vec4]>,
+        stats: &mut BakeStats,
+    ) {
         let live = weight.iter().filter(|w| w.max_element() > 0.0).count().max(1);
         let per_group = (PATHS_PER_WAVE / live).clamp(1, bounce.samples as usize) as u32;
         let mut shadow = ShadowRays::default();
         let mut skipped = SkipCounters::default();
+        let mut leaving = Vec::new();
         for k0 in (0..bounce.samples).step_by(per_group as usize) {
             let k1 = (k0 + per_group).min(bounce.samples);
             shadow.clear();
-            stats.bounce_rays += self.bounce_paths(bounce, k0..k1, points, weight, out, &mut shadow, &mut skipped);
+            leaving.clear();
+            let mut wave = Wave { out, direction: direction.as_deref_mut(), shadow: &mut shadow, leaving: &mut leaving };
+            stats.bounce_rays += self.bounce_paths(bounce, k0..k1, points, weight, &mut wave, &mut skipped);
             let occluded = self.trace_shadow(&mut shadow, out, stats);
+            if let Some(direction) = direction.as_deref_mut() {
+                for (i, d) in leaving.iter().enumerate() {
+                    if shadow.visible[i] {
+                        direction[shadow.pixel[i] as usize] += directed(*d, shadow.contribution[i]);
+                    }
+                }
+            }
             stats.bounce_shadow_rays += shadow.len() as u64;
             stats.bounce_shadow_occluded += occluded;
         }
     }
 
-    /// Paths `ks` of every point: emitted light and sky into `out`, the reflected direct light as
-    /// shadow rays for point `i` as pixel `i`. Returns the bounce rays traced.
-    #[allow(clippy::too_many_arguments)]
+    /// Paths `ks` of every point: emitted light and sky into the wave's `out`, the reflected direct
+    /// light as shadow rays for point `i` as pixel `i`. Returns the bounce rays traced.
     fn bounce_paths(
         &self,
         bounce: &BounceLight,
         ks: std::ops::Range<u32>,
         points: &[(SurfacePoint, u32)],
         weight: &[Vec3],
-        out: &mut [Vec3],
-        shadow: &mut ShadowRays,
+        wave: &mut Wave,
         skipped: &mut SkipCounters,
     ) -> u64 {
         let share = 1.0 / bounce.samples as f32;
@@ -152,7 +192,7 @@ impl Context<'_> {
                 if weight[i].max_element() > 0.0 {
                     let path_seed = hash32(seed ^ hash32(k ^ 0xb01c_e5ed));
                     let first = r2(seed, k);
-                    paths.push(PathVertex { s, weight: weight[i] * share, point: i as u32, seed: path_seed, first });
+                    paths.push(PathVertex { s, weight: weight[i] * share, point: i as u32, seed: path_seed, first, leaving: Vec3::ZERO });
                 }
             }
         }
@@ -176,8 +216,9 @@ impl Context<'_> {
                 if !(ray.t_max > 0.0) {
                     continue;
                 }
+                let leaving = if b == 0 { ray.direction } else { p.leaving };
                 if !hit.is_hit() {
-                    out[p.point as usize] += p.weight * bounce.sky;
+                    wave.add(p.point, leaving, p.weight * bounce.sky);
                     continue;
                 }
                 let inst = &self.scene.instances[hit.instance as usize];
@@ -188,13 +229,16 @@ impl Context<'_> {
                 let mut s = surface_point(inst, hit.triangle, hit.u, hit.v, -ray.direction);
                 s.ns = shading_normal(material, &s, None);
                 let r = reflectances(material, &s);
-                out[p.point as usize] += p.weight * r.emitted;
+                wave.add(p.point, leaving, p.weight * r.emitted);
                 if r.diffuse.max_element() > 0.0 {
                     let lit = Reflectances { diffuse: r.diffuse * p.weight, ..r };
-                    light_point(self.lights, None, &opts, &s, &lit, None, 1.0, p.point, shadow, skipped);
+                    light_point(self.lights, None, &opts, &s, &lit, None, 1.0, p.point, wave.shadow, skipped);
+                    if wave.direction.is_some() {
+                        wave.leaving.resize(wave.shadow.len(), leaving);
+                    }
                     let weight = p.weight * r.diffuse;
                     if b + 1 < bounce.bounces && weight.max_element() > 0.0 {
-                        next.push(PathVertex { s, weight, point: p.point, seed: p.seed, first: p.first });
+                        next.push(PathVertex { s, weight, point: p.point, seed: p.seed, first: p.first, leaving });
                     }
                 }
             }

@@ -7,17 +7,22 @@
 //! does not matter), and the texels filled become sources for the next ring. `k` rings of dilation reach
 //! exactly the empty texels within Chebyshev distance `k` of a baked texel; baked texels never change.
 
-use glam::Vec3;
+use std::ops::{AddAssign, Div};
 
 use super::{TEXEL_CONSERVATIVE, TEXEL_DILATED, TEXEL_EMPTY, TEXEL_FILLED, TEXEL_SAMPLED, TEXEL_UNRESOLVED};
+
+/// A texel value that fills and dilation average: the light ([`glam::Vec3`]) or a layer
+/// ([`glam::Vec4`]).
+pub(crate) trait Texel: Copy + Default + AddAssign + Div<f32, Output = Self> {}
+impl<T: Copy + Default + AddAssign + Div<f32, Output = T>> Texel for T {}
 
 /// Grows `mask == target` texels from `is_source` neighbours for at most `rings` rings; filled texels
 /// get `new_state`. Returns how many texels were filled.
 #[allow(clippy::too_many_arguments)]
-fn grow(
+fn grow<T: Texel>(
     width: u32,
     height: u32,
-    texels: &mut [Vec3],
+    texels: &mut [T],
     mask: &mut [u8],
     target: u8,
     is_source: fn(u8) -> bool,
@@ -32,7 +37,7 @@ fn grow(
         ring.clear();
         pending.retain(|&i| {
             let (x, y) = ((i as i64) % w, (i as i64) / w);
-            let mut sum = Vec3::ZERO;
+            let mut sum = T::default();
             let mut n = 0u32;
             for dy in -1..=1 {
                 for dx in -1..=1 {
@@ -66,10 +71,10 @@ fn grow(
 
 /// Gives `TEXEL_UNRESOLVED` texels the mean of their valid neighbours, ring after ring until none is
 /// reachable; the rest stay unresolved (value 0). Returns the number filled.
-pub(crate) fn fill_unresolved(width: u32, height: u32, texels: &mut [Vec3], mask: &mut [u8]) -> u64 {
+pub(crate) fn fill_unresolved<T: Texel>(width: u32, height: u32, texels: &mut [T], mask: &mut [u8]) -> u64 {
     for (t, m) in texels.iter_mut().zip(mask.iter()) {
         if *m == TEXEL_UNRESOLVED {
-            *t = Vec3::ZERO;
+            *t = T::default();
         }
     }
     let source = |m: u8| matches!(m, TEXEL_SAMPLED | TEXEL_CONSERVATIVE | TEXEL_FILLED);
@@ -77,7 +82,7 @@ pub(crate) fn fill_unresolved(width: u32, height: u32, texels: &mut [Vec3], mask
 }
 
 /// Extends the baked area by `rings` texels into `TEXEL_EMPTY` texels. Returns the number dilated.
-pub(crate) fn dilate(width: u32, height: u32, texels: &mut [Vec3], mask: &mut [u8], rings: u32) -> u64 {
+pub(crate) fn dilate<T: Texel>(width: u32, height: u32, texels: &mut [T], mask: &mut [u8], rings: u32) -> u64 {
     let source = |m: u8| matches!(m, TEXEL_SAMPLED | TEXEL_CONSERVATIVE | TEXEL_FILLED | TEXEL_DILATED);
     grow(width, height, texels, mask, TEXEL_EMPTY, source, TEXEL_DILATED, rings)
 }
@@ -85,6 +90,7 @@ pub(crate) fn dilate(width: u32, height: u32, texels: &mut [Vec3], mask: &mut [u
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3;
 
     #[test]
     fn one_texel_grows_by_exact_chebyshev_rings() {

@@ -9,7 +9,7 @@
 //! `+= l_j · r_d · (n·l_j)` for every light whose shadow ray is unblocked. For
 //! [`BakeKind::Irradiance`], `r_d = r_a = 1` and `k_e = 0`.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use raylit_systems::accel::bvh::SceneBvh;
 use raylit_systems::accel::streams::ShadowRays;
 use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts64};
@@ -43,6 +43,10 @@ pub(crate) struct Context<'a> {
     /// The ambient light added to every point (zero unless [`BakeSettings::ambient`]).
     pub ambient: Vec3,
     pub bounce: Option<BounceLight>,
+    /// Whether [`Layers`] are kept: directions ([`BakeSettings::directional`]) and light
+    /// visibilities ([`BakeSettings::shadow_mask`]).
+    pub directional: bool,
+    pub shadow_mask: bool,
 }
 
 impl<'a> Context<'a> {
@@ -59,6 +63,8 @@ impl<'a> Context<'a> {
             shadow_terminator: s.shadow_terminator,
             ambient: if s.ambient { p.lights.ambient } else { Vec3::ZERO },
             bounce: s.bounce_light(),
+            directional: s.directional,
+            shadow_mask: s.shadow_mask,
         }
     }
 }
@@ -70,10 +76,27 @@ pub(crate) struct Point {
     pub seed: u32,
 }
 
+/// What a lightmap keeps per point besides its light: the luminance-weighted sum of the directions
+/// the light arrives from (`xyz`) and of the luminances (`w`), for directional lightmaps; and the
+/// visibility of the shadow mask's lights, one per channel. Each is empty when not asked for.
+#[derive(Default)]
+pub(crate) struct Layers {
+    pub direction: Vec<Vec4>,
+    pub shadow_mask: Vec<Vec4>,
+}
+
+/// `v`'s luminance (Rec. 709) times direction `d`, with the luminance in `w`: one term of
+/// [`Layers::direction`].
+pub(crate) fn directed(d: Vec3, v: Vec3) -> Vec4 {
+    let lum = crate::output::exposure::luminance(v) as f32;
+    (d * lum).extend(lum)
+}
+
 impl Context<'_> {
     /// Lights `points` into `out` (one value each). With bounce light, `indirect`, when given, gets
-    /// the bounce part (one value each) and `out` only the rest; else `out` gets both.
-    pub fn light(&self, points: &[Point], out: &mut Vec<Vec3>, indirect: Option<&mut Vec<Vec3>>, stats: &mut BakeStats) {
+    /// the bounce part (one value each) and `out` only the rest; else `out` gets both. `layers`, when
+    /// given, gets the [`Layers`] the context keeps (one value each).
+    pub fn light(&self, points: &[Point], out: &mut Vec<Vec3>, indirect: Option<&mut Vec<Vec3>>, layers: Option<&mut Layers>, stats: &mut BakeStats) {
         out.clear();
         out.resize(points.len(), Vec3::ZERO);
         let mut shadow = ShadowRays::default();
@@ -122,17 +145,47 @@ impl Context<'_> {
                 bounce_from.push((p.s, p.seed));
             }
         }
+        let mut layers = layers;
+        if let Some(l) = layers.as_deref_mut() {
+            let n = if self.directional { points.len() } else { 0 };
+            l.direction.clear();
+            l.direction.resize(n, Vec4::ZERO);
+            // Channels of lights the mask holds start visible; the others stay 0.
+            let lit = Vec4::from_array(std::array::from_fn(|k| if k < self.lights.lights.len() { 1.0 } else { 0.0 }));
+            l.shadow_mask.clear();
+            l.shadow_mask.resize(if self.shadow_mask { points.len() } else { 0 }, lit);
+        }
         if let Some(bounce) = &self.bounce {
+            let direction = layers.as_deref_mut().map(|l| &mut l.direction[..]).filter(|d| !d.is_empty());
             match indirect {
                 Some(indirect) => {
                     indirect.clear();
                     indirect.resize(points.len(), Vec3::ZERO);
-                    self.bounce(bounce, &bounce_from, &bounce_weight, indirect, stats);
+                    self.bounce(bounce, &bounce_from, &bounce_weight, indirect, direction, stats);
                 }
-                None => self.bounce(bounce, &bounce_from, &bounce_weight, out, stats),
+                None => self.bounce(bounce, &bounce_from, &bounce_weight, out, direction, stats),
             }
         }
+        // What each mask light's ray carries before tracing: a ray through surfaces that let light
+        // through (`render::alpha`) comes back visible with part of it.
+        let carried: Vec<Vec3> = if self.shadow_mask { shadow.contribution.clone() } else { Vec::new() };
         let occluded = self.trace_shadow(&mut shadow, out, stats);
+        if let Some(l) = layers {
+            for i in 0..shadow.len() {
+                let (light, point) = (shadow.light[i] as usize, shadow.pixel[i] as usize);
+                if light >= self.lights.lights.len() {
+                    continue; // an ambient-occlusion ray
+                }
+                if shadow.visible[i] && !l.direction.is_empty() {
+                    l.direction[point] += directed(shadow.direction[i], shadow.contribution[i]);
+                }
+                if light < super::SHADOW_MASK_LIGHTS && !l.shadow_mask.is_empty() {
+                    let before = carried[i].max_element();
+                    let through = if shadow.visible[i] { (shadow.contribution[i].max_element() / before).clamp(0.0, 1.0) } else { 0.0 };
+                    l.shadow_mask[point][light] = through;
+                }
+            }
+        }
         let ao_rays = shadow.light.iter().filter(|&&l| l == ao_light).count() as u64;
         let ao_blocked = shadow.light.iter().zip(&shadow.visible).filter(|(&l, &v)| l == ao_light && !v).count() as u64;
         stats.ao_rays += ao_rays;

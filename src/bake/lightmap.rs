@@ -7,14 +7,14 @@
 //! `n × n` grid; with `n = 1`, the texel centre). The lightmap is baked for the triangles' front side
 //! (counter-clockwise in glTF, whatever the sign of the transform's determinant).
 
-use glam::{DVec2, Vec3};
+use glam::{DVec2, Vec3, Vec4};
 use raylit_systems::accel::bvh::Instance;
 use raylit_systems::shade::surface::{surface_point, SurfacePoint};
 
 use super::ao::sample_seed;
 use super::dilate::{dilate, fill_unresolved};
 use super::leak::inside_geometry;
-use super::light_points::{Context, Point};
+use super::light_points::{Context, Layers, Point};
 use super::raster::{uv1_corners, UvRaster};
 use super::scene::Target;
 use super::*;
@@ -171,14 +171,24 @@ impl LightmapPlan {
         }
         let mut lit = Vec::new();
         let mut bounce_lit = Vec::new();
-        ctx.light(&points, &mut lit, self.charts.is_some().then_some(&mut bounce_lit), &mut stats);
+        let mut point_layers = Layers::default();
+        let with_layers = ctx.directional || ctx.shadow_mask;
+        ctx.light(&points, &mut lit, self.charts.is_some().then_some(&mut bounce_lit), with_layers.then_some(&mut point_layers), &mut stats);
         let mut values = vec![Vec3::ZERO; count];
         let mut indirect = if self.charts.is_some() { vec![Vec3::ZERO; count] } else { Vec::new() };
+        let sized = |l: &Vec<Vec4>| if l.is_empty() { Vec::new() } else { vec![Vec4::ZERO; count] };
+        let mut layers = Layers { direction: sized(&point_layers.direction), shadow_mask: sized(&point_layers.shadow_mask) };
         let mut valid = vec![0u32; count];
         for (k, (&local, v)) in owner.iter().zip(&lit).enumerate() {
             values[local] += *v;
             if let Some(b) = bounce_lit.get(k) {
                 indirect[local] += *b;
+            }
+            if let Some(d) = point_layers.direction.get(k) {
+                layers.direction[local] += *d;
+            }
+            if let Some(m) = point_layers.shadow_mask.get(k) {
+                layers.shadow_mask[local] += *m;
             }
             valid[local] += 1;
         }
@@ -191,12 +201,17 @@ impl LightmapPlan {
                 if let Some(b) = indirect.get_mut(i) {
                     *b /= valid[i] as f32;
                 }
+                for layer in [&mut layers.direction, &mut layers.shadow_mask] {
+                    if let Some(t) = layer.get_mut(i) {
+                        *t /= valid[i] as f32;
+                    }
+                }
             } else {
                 // Every sample inside geometry: filled from neighbours once the whole map is known.
                 states[i] = TEXEL_UNRESOLVED;
             }
         }
-        JobResult { plan: job.plan, index: job.index, values, states, indirect, guides, stats }
+        JobResult { plan: job.plan, index: job.index, values, states, indirect, guides, layers, stats }
     }
 
     pub fn finish(self, results: Vec<JobResult>, settings: &BakeSettings) -> BakedEntity {
@@ -207,6 +222,9 @@ impl LightmapPlan {
         let filtered = self.charts.is_some();
         let mut indirect = if filtered { vec![Vec3::ZERO; texels.len()] } else { Vec::new() };
         let mut guides = if filtered { vec![denoise::Guide::NONE; texels.len()] } else { Vec::new() };
+        let layer = |on: bool| if on { vec![Vec4::ZERO; texels.len()] } else { Vec::new() };
+        let mut direction = layer(settings.directional);
+        let mut shadow_mask = layer(settings.shadow_mask);
         for r in results {
             let (x0, y0, x1, _) = self.raster.tile_rect(r.index);
             let w = (x1 - x0) as usize;
@@ -220,6 +238,12 @@ impl LightmapPlan {
                     // A texel without a valid sample (unresolved) never got a guide: not filtered.
                     guides[at] = r.guides[i];
                 }
+                if let (Some(d), Some(v)) = (direction.get_mut(at), r.layers.direction.get(i)) {
+                    *d = *v;
+                }
+                if let (Some(m), Some(v)) = (shadow_mask.get_mut(at), r.layers.shadow_mask.get(i)) {
+                    *m = *v;
+                }
             }
             stats += r.stats;
         }
@@ -231,9 +255,19 @@ impl LightmapPlan {
         }
         let count = |m: &[u8], s: u8| m.iter().filter(|&&v| v == s).count() as u64;
         stats.conservative_texels = count(&mask, TEXEL_CONSERVATIVE);
+        // The layers grow exactly as the light does: the same fill and dilation, from the same mask.
+        let baked_mask = mask.clone();
         stats.filled_texels = fill_unresolved(width, height, &mut texels, &mut mask);
         stats.unresolved_texels = count(&mask, TEXEL_UNRESOLVED);
         stats.dilated_texels = dilate(width, height, &mut texels, &mut mask, settings.dilation);
+        for layer in [&mut direction, &mut shadow_mask].into_iter().filter(|l| !l.is_empty()) {
+            let mut m = baked_mask.clone();
+            fill_unresolved(width, height, layer, &mut m);
+            dilate(width, height, layer, &mut m, settings.dilation);
+        }
+        for d in &mut direction {
+            *d = direction_texel(*d);
+        }
         stats.texels = mask.iter().filter(|&&m| m != TEXEL_EMPTY && m != TEXEL_DILATED).count() as u64;
         let t = self.target;
         BakedEntity {
@@ -242,8 +276,19 @@ impl LightmapPlan {
             node_name: t.node_name,
             mesh_name: t.mesh_name,
             source: t.source,
-            result: Baked::Lightmap(Lightmap { width, height, texels, mask }),
+            result: Baked::Lightmap(Lightmap { width, height, texels, mask, direction, shadow_mask }),
             stats,
         }
     }
+}
+
+/// A texel of [`Lightmap::direction`] from the sum of its luminance-weighted directions (`xyz`) and
+/// luminances (`w`): the unit mean direction and its length, the directionality.
+fn direction_texel(sum: Vec4) -> Vec4 {
+    let mean = sum.truncate();
+    let length = mean.length();
+    if !(sum.w > 0.0 && length > 0.0 && length.is_finite()) {
+        return Vec4::ZERO;
+    }
+    (mean / length).extend((length / sum.w).min(1.0))
 }

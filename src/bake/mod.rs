@@ -79,7 +79,7 @@ use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use hecs::{Entity, World};
 use rayon::prelude::*;
 use raylit_systems::{BuildPreset, BvhCache, Falloff, MeshError, ShadowOrder, TracePath};
@@ -164,6 +164,14 @@ pub struct BakeSettings {
     /// Add the scene's ambient light (`l_a`, scaled by ambient occlusion when that is on) to the baked
     /// values. Off by default: an engine adds its own ambient at run time.
     pub ambient: bool,
+    /// Directional lightmaps: each lightmap also gets [`Lightmap::direction`], the dominant direction
+    /// the light arrives from and how directional it is, so that an engine can relight
+    /// normal-mapped surfaces ([`DIRECTION_ENCODING`]). Off by default; lightmaps only.
+    pub directional: bool,
+    /// Shadow mask for mixed lighting: each lightmap also gets [`Lightmap::shadow_mask`], the
+    /// visibility of the first [`SHADOW_MASK_LIGHTS`] lights ([`BakeOutput::shadow_mask_lights`]), one
+    /// per RGBA channel. Off by default; lightmaps only.
+    pub shadow_mask: bool,
     /// Entities to bake; `None`: every entity with a [`raylit_systems::Mesh`]. The whole scene still
     /// casts shadows.
     pub entities: Option<Vec<Entity>>,
@@ -196,6 +204,8 @@ impl Default for BakeSettings {
             ambient_occlusion: None,
             atlas: None,
             ambient: false,
+            directional: false,
+            shadow_mask: false,
             threads: None,
             denoise: false,
             bounce: None,
@@ -224,6 +234,14 @@ impl BakeSettings {
         self.denoise && self.bounce_light().is_some()
     }
 }
+
+/// Lights a shadow mask holds, one per RGBA channel ([`BakeSettings::shadow_mask`]).
+pub const SHADOW_MASK_LIGHTS: usize = 4;
+
+/// How [`Lightmap::direction`] is to be read (also written into the bake manifest).
+pub const DIRECTION_ENCODING: &str = "RGB: the unit world-space direction toward which the baked light's luminance-weighted mean \
+incoming direction points (0 where no light arrives); A: directionality d in [0, 1], the length of that mean (1: all light from one \
+direction). For a surface normal n' (normal-mapped) instead of the mesh normal n: E' = E * (1 + d * dot(n', dir)) / (1 + d * dot(n, dir))";
 
 /// Largest lightmap edge accepted (2¹⁴ texels).
 pub const MAX_RESOLUTION: u32 = 16384;
@@ -254,6 +272,16 @@ pub struct Lightmap {
     pub height: u32,
     pub texels: Vec<Vec3>,
     pub mask: Vec<u8>,
+    /// With [`BakeSettings::directional`] (else empty), per texel: `xyz` the unit render-space
+    /// direction the light mostly arrives from, `w` its directionality ([`DIRECTION_ENCODING`]): the
+    /// length of the mean incoming direction, each light's (and each bounce path's) direction weighted
+    /// by the luminance it adds to the texel.
+    pub direction: Vec<Vec4>,
+    /// With [`BakeSettings::shadow_mask`] (else empty), per texel: channel `k` is the fraction of the
+    /// texel's sample points that light `k` of [`BakeOutput::shadow_mask_lights`] reaches unblocked
+    /// (a point facing away from the light, or out of its range, counts as unblocked: an engine's own
+    /// lighting gives it nothing); channels without a light are 0.
+    pub shadow_mask: Vec<Vec4>,
 }
 
 /// No UV triangle touches the texel (value 0).
@@ -396,12 +424,30 @@ pub struct BakeOutput {
     /// ([`BakeSettings::bounce`], [`BakeSettings::denoise`]).
     pub bounce: Option<BounceLight>,
     pub denoised: bool,
+    /// Whether lightmaps carry [`Lightmap::direction`].
+    pub directional: bool,
+    /// With [`BakeSettings::shadow_mask`]: the lights of the shadow mask's channels, in channel order
+    /// (at most [`SHADOW_MASK_LIGHTS`]); `None` without a shadow mask.
+    pub shadow_mask_lights: Option<Vec<MaskLight>>,
     pub entities: Vec<BakedEntity>,
     /// Atlas pages (with [`BakeSettings::atlas`]; empty otherwise), in the layout of a [`Lightmap`].
     pub pages: Vec<Lightmap>,
     pub warnings: Vec<BakeWarning>,
     /// Summed over entities, with `seconds` the wall time of the whole bake.
     pub stats: BakeStats,
+}
+
+/// A light of the shadow mask ([`BakeOutput::shadow_mask_lights`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MaskLight {
+    /// The light's entity, and its `Name` (or its parent's: the glTF node) if it has one.
+    #[serde(serialize_with = "entity_bits")]
+    pub entity: Entity,
+    pub name: Option<String>,
+}
+
+fn entity_bits<S: serde::Serializer>(e: &Entity, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_u64(e.to_bits().get())
 }
 
 /// Why a bake failed.
@@ -525,11 +571,15 @@ pub fn bake_with_cache(
     let mut pages = Vec::new();
     let mut slots = Vec::new();
     if let Some(a) = atlas {
+        let texels = (a.width * a.height) as usize;
+        let layer = |on: bool| if on { vec![Vec4::ZERO; texels] } else { Vec::new() };
         let blank = Lightmap {
             width: a.width,
             height: a.height,
-            texels: vec![Vec3::ZERO; (a.width * a.height) as usize],
-            mask: vec![TEXEL_EMPTY; (a.width * a.height) as usize],
+            texels: vec![Vec3::ZERO; texels],
+            mask: vec![TEXEL_EMPTY; texels],
+            direction: layer(settings.directional),
+            shadow_mask: layer(settings.shadow_mask),
         };
         pages = vec![blank; a.pages as usize];
         slots = a.slots.into_iter().map(Some).collect();
@@ -548,7 +598,18 @@ pub fn bake_with_cache(
     }
     total.seconds = start.elapsed().as_secs_f64();
     let denoised = settings.denoises() && settings.mode != BakeMode::Vertex;
-    Ok(BakeOutput { kind: settings.kind, bounce: settings.bounce_light(), denoised, entities, pages, warnings, stats: total })
+    let shadow_mask_lights = settings.shadow_mask.then(|| scene::mask_lights(world, &prepared.lights));
+    Ok(BakeOutput {
+        kind: settings.kind,
+        bounce: settings.bounce_light(),
+        denoised,
+        directional: settings.directional,
+        shadow_mask_lights,
+        entities,
+        pages,
+        warnings,
+        stats: total,
+    })
 }
 
 /// Checks `s` as [`bake`] does before any work (a front end can call it before loading a scene).
@@ -648,6 +709,9 @@ pub(crate) struct JobResult {
     /// texel, kept out of `values` until it is filtered, and the filter's guides; else empty.
     indirect: Vec<Vec3>,
     guides: Vec<denoise::Guide>,
+    /// Lightmaps only, each empty unless asked for: per texel the mean of its points'
+    /// [`light_points::Layers`].
+    layers: light_points::Layers,
     stats: BakeStats,
 }
 

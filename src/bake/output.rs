@@ -64,6 +64,10 @@ pub struct ManifestEntry {
     pub rect: Option<[[f32; 2]; 2]>,
     pub uvs_generated: Option<bool>,
     pub vertices: Option<usize>,
+    /// Lightmap entries of a directional bake and of a bake with a shadow mask: the files of the
+    /// entity's [`Lightmap::direction`] and [`Lightmap::shadow_mask`] (for atlas entries, the page's).
+    pub direction_file: Option<String>,
+    pub shadow_mask_file: Option<String>,
     pub stats: BakeStats,
 }
 
@@ -78,6 +82,11 @@ pub struct Manifest {
     pub denoised: bool,
     /// EXR channel layout and the meaning of alpha.
     pub layout: &'static str,
+    /// Directional bakes: how the direction files are read ([`DIRECTION_ENCODING`]).
+    pub directional: Option<&'static str>,
+    /// Bakes with a shadow mask: the light of each channel (R, G, B, A in order), and how the mask
+    /// files are read.
+    pub shadow_mask: Option<ManifestShadowMask>,
     pub entries: Vec<ManifestEntry>,
     /// Atlas pages, in page order (empty without an atlas).
     pub pages: Vec<ManifestPage>,
@@ -97,12 +106,22 @@ pub struct ManifestBounce {
     pub sky: [f32; 3],
 }
 
+/// The shadow mask of a bake in `manifest.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ManifestShadowMask {
+    pub lights: Vec<MaskLight>,
+    pub layout: &'static str,
+}
+
 /// One atlas page in `manifest.json`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ManifestPage {
     pub file: String,
     pub preview: Option<String>,
     pub resolution: [u32; 2],
+    /// The page's direction and shadow-mask layers, when the bake has them.
+    pub direction_file: Option<String>,
+    pub shadow_mask_file: Option<String>,
 }
 
 /// What [`bake_to_dir`] did.
@@ -176,6 +195,8 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
             rect: None,
             uvs_generated: None,
             vertices: None,
+            direction_file: None,
+            shadow_mask_file: None,
             stats: e.stats,
         };
         match &e.result {
@@ -184,6 +205,7 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
                 entry.resolution = Some([map.width, map.height]);
                 entry.uv_set = Some("TEXCOORD_1");
                 stage(dir, &entry.file, staged, |w| write_exr(map, w))?;
+                (entry.direction_file, entry.shadow_mask_file) = stage_layers(dir, stem, map, staged)?;
                 if options.png_previews {
                     let name = format!("{stem}.png");
                     stage(dir, &name, staged, |w| write_png(map, options.preview_exposure, w))?;
@@ -199,6 +221,8 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
                 entry.uvs_generated = Some(p.layout.generated);
                 if let Some(map) = output.pages.get(p.page as usize) {
                     entry.resolution = Some([map.width, map.height]);
+                    entry.direction_file = (!map.direction.is_empty()).then(|| layer_file(&page_stem(p.page), DIRECTION));
+                    entry.shadow_mask_file = (!map.shadow_mask.is_empty()).then(|| layer_file(&page_stem(p.page), SHADOW_MASK));
                 }
             }
             Baked::Vertex(colors) => {
@@ -222,13 +246,14 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
     for (k, map) in output.pages.iter().enumerate() {
         let file = page_file(k as u32, "exr");
         stage(dir, &file, staged, |w| write_exr(map, w))?;
+        let (direction_file, shadow_mask_file) = stage_layers(dir, &page_stem(k as u32), map, staged)?;
         let mut png = Vec::new();
         encode_png(map, options.preview_exposure, &mut std::io::Cursor::new(&mut png)).map_err(|source| BakeError::Image { path: dir.join(&file), source })?;
         let preview = options.png_previews.then(|| page_file(k as u32, "png"));
         if let Some(name) = &preview {
             stage(dir, name, staged, |w| w.write_all(&png).map_err(ImageOrIo::Io))?;
         }
-        pages.push(ManifestPage { file, preview, resolution: [map.width, map.height] });
+        pages.push(ManifestPage { file, preview, resolution: [map.width, map.height], direction_file, shadow_mask_file });
         page_png.push(png);
     }
     let mut atlas_gltf = None;
@@ -257,6 +282,11 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         bounce: output.bounce.map(|b| ManifestBounce { bounces: b.bounces, samples: b.samples, sky: b.sky.to_array() }),
         denoised: output.denoised,
         layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
+        directional: output.directional.then_some(DIRECTION_ENCODING),
+        shadow_mask: output.shadow_mask_lights.clone().map(|lights| ManifestShadowMask {
+            lights,
+            layout: "EXR: RGBA f32, channel k = the fraction of the texel's sample points that light k reaches unblocked (facing away or out of range counts as reached); channels without a light are 0",
+        }),
         entries,
         pages,
         gltf: atlas_gltf,
@@ -304,6 +334,32 @@ fn write_exr(map: &Lightmap, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
     img.write_to(w, image::ImageFormat::OpenExr).map_err(ImageOrIo::Image)
 }
 
+/// Suffixes of the layer files beside a lightmap's `<stem>.exr`.
+const DIRECTION: &str = "direction";
+const SHADOW_MASK: &str = "shadowmask";
+
+fn layer_file(stem: &str, layer: &str) -> String {
+    format!("{stem}.{layer}.exr")
+}
+
+/// Writes `map`'s direction and shadow-mask layers (those it has) as `<stem>.direction.exr` and
+/// `<stem>.shadowmask.exr`; returns their names.
+fn stage_layers(dir: &Path, stem: &str, map: &Lightmap, staged: &mut Staged) -> Result<(Option<String>, Option<String>), BakeError> {
+    let mut names = [None, None];
+    for (name, (layer, suffix)) in names.iter_mut().zip([(&map.direction, DIRECTION), (&map.shadow_mask, SHADOW_MASK)]) {
+        if layer.is_empty() {
+            continue;
+        }
+        let file = layer_file(stem, suffix);
+        let data: Vec<f32> = layer.iter().flat_map(|v| v.to_array()).collect();
+        let img = image::Rgba32FImage::from_raw(map.width, map.height, data).expect("width × height × 4 values");
+        stage(dir, &file, staged, |w| img.write_to(w, image::ImageFormat::OpenExr).map_err(ImageOrIo::Image))?;
+        *name = Some(file);
+    }
+    let [direction, mask] = names;
+    Ok((direction, mask))
+}
+
 fn write_png(map: &Lightmap, exposure: f32, w: &mut BufWriter<File>) -> Result<(), ImageOrIo> {
     encode_png(map, exposure, w).map_err(ImageOrIo::Image)
 }
@@ -318,7 +374,11 @@ fn encode_png<W: Write + std::io::Seek>(map: &Lightmap, exposure: f32, w: &mut W
 
 /// File name of atlas page `k`.
 fn page_file(k: u32, extension: &str) -> String {
-    format!("lightmap-{k}.{extension}")
+    format!("{}.{extension}", page_stem(k))
+}
+
+fn page_stem(k: u32) -> String {
+    format!("lightmap-{k}")
 }
 
 /// A file-name-safe version of `name` (letters, digits, `-`, `_`, `.`; others become `_`).

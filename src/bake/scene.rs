@@ -145,17 +145,28 @@ pub(crate) fn prepare<'c>(world: &World, settings: &BakeSettings, cache: &'c mut
 
 /// (report name, node name, mesh name) of a mesh entity.
 fn names(world: &World, e: Entity) -> (String, Option<String>, String) {
-    let own = world.get::<&Name>(e).ok().map(|n| n.0.clone()).filter(|n| !n.is_empty());
-    let parent = world
-        .get::<&Parent>(e)
-        .ok()
-        .and_then(|p| world.get::<&Name>(p.0).ok().map(|n| n.0.clone()))
-        .filter(|n| !n.is_empty());
-    let node_name = own.or(parent);
+    let node_name = own_or_parent_name(world, e);
     let mesh_name = world.get::<&Mesh>(e).map(|m| m.0.name.clone()).unwrap_or_default();
     let name = node_name
         .clone()
         .or_else(|| (!mesh_name.is_empty()).then(|| mesh_name.clone()))
         .unwrap_or_else(|| format!("entity{}", e.id()));
     (name, node_name, mesh_name)
+}
+
+/// The lights of a shadow mask: the first [`super::SHADOW_MASK_LIGHTS`] of `lights` (gathered from
+/// `world`'s entities), each with its name or its parent's.
+pub(crate) fn mask_lights(world: &World, lights: &LightSet) -> Vec<super::MaskLight> {
+    lights
+        .sources
+        .iter()
+        .take(super::SHADOW_MASK_LIGHTS)
+        .map(|&entity| super::MaskLight { entity, name: own_or_parent_name(world, entity) })
+        .collect()
+}
+
+/// The entity's `Name` or, failing that, its parent's (the glTF node of an imported primitive or light).
+fn own_or_parent_name(world: &World, e: Entity) -> Option<String> {
+    let name = |e: Entity| world.get::<&Name>(e).ok().map(|n| n.0.clone()).filter(|n| !n.is_empty());
+    name(e).or_else(|| world.get::<&Parent>(e).ok().and_then(|p| name(p.0)))
 }

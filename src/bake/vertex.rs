@@ -76,12 +76,12 @@ impl VertexPlan {
         }
         stats.texels = points.len() as u64;
         let mut lit = Vec::new();
-        ctx.light(&points, &mut lit, None, &mut stats);
+        ctx.light(&points, &mut lit, None, None, &mut stats);
         let mut values = vec![Vec3::ZERO; range.len()];
         for (&i, v) in owner.iter().zip(&lit) {
             values[i] = *v;
         }
-        JobResult { plan: job.plan, index: job.index, values, states: Vec::new(), indirect: Vec::new(), guides: Vec::new(), stats }
+        JobResult { plan: job.plan, index: job.index, values, states: Vec::new(), indirect: Vec::new(), guides: Vec::new(), layers: Default::default(), stats }
     }
 
     pub fn finish(self, results: Vec<JobResult>) -> BakedEntity {

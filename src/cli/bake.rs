@@ -58,6 +58,8 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         shadow_terminator: !args.no_terminator_fix,
         bounce,
         denoise: args.denoise,
+        directional: args.directional,
+        shadow_mask: args.shadow_mask,
         ..Default::default()
     };
     let options = WriteOptions {

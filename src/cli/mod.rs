@@ -400,6 +400,14 @@ pub struct BakeArgs {
     /// With --bounces: the sky's colour `R,G,B` (linear; a plane open to the sky receives this much).
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
     pub sky: String,
+    /// Directional lightmaps: also write each lightmap's dominant light direction and
+    /// directionality (`<map>.direction.exr`), to relight normal-mapped surfaces.
+    #[arg(long, conflicts_with = "vertex")]
+    pub directional: bool,
+    /// Shadow mask for mixed lighting: also write the visibility of the scene's first four lights,
+    /// one per RGBA channel (`<map>.shadowmask.exr`; the manifest names the lights).
+    #[arg(long = "shadow-mask", conflicts_with = "vertex")]
+    pub shadow_mask: bool,
     /// Bake per-vertex colours (written into a copy of the glTF as _BAKED_LIGHT).
     #[arg(long)]
     pub vertex: bool,

@@ -168,12 +168,46 @@ fn bad_atlas_and_bounce_flags_are_usage_errors_before_loading() {
         vec!["--bounces", "99"],
         vec!["--bounces", "1", "--bounce-samples", "0"],
         vec!["--denoise"],
+        vec!["--directional", "--vertex"],
+        vec!["--shadow-mask", "--vertex"],
     ] {
         // A scene that does not exist: a usage error must come before it is looked for.
         let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "-o"]).arg(&d).args(&args).output().unwrap();
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(!stderr(&o).contains("missing.glb"), "{args:?}: {}", stderr(&o));
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn directional_and_shadow_mask_layers_are_written_beside_each_page_and_named_in_the_manifest() {
+    let d = temp_dir("bake-layers");
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--directional", "--shadow-mask", "-o"]).arg(&d).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: Value = serde_json::from_slice(&std::fs::read(d.join("manifest.json")).unwrap()).unwrap();
+    let page = &manifest["pages"][0];
+    assert_eq!((page["direction_file"].as_str(), page["shadow_mask_file"].as_str()), (Some("lightmap-0.direction.exr"), Some("lightmap-0.shadowmask.exr")), "{page}");
+    assert!(manifest["directional"].as_str().is_some_and(|s| s.contains("directionality")), "{manifest}");
+    let lights = manifest["shadow_mask"]["lights"].as_array().expect("the mask's lights");
+    assert!(!lights.is_empty() && lights.len() <= 4, "{lights:?}");
+    for entry in manifest["entries"].as_array().unwrap() {
+        assert_eq!(entry["direction_file"], page["direction_file"], "{entry}");
+    }
+    let light = image::open(d.join("lightmap-0.exr")).unwrap().into_rgba32f();
+    let direction = image::open(d.join("lightmap-0.direction.exr")).unwrap().into_rgba32f();
+    let mask = image::open(d.join("lightmap-0.shadowmask.exr")).unwrap().into_rgba32f();
+    assert_eq!((direction.dimensions(), mask.dimensions()), (light.dimensions(), light.dimensions()));
+    // Where light arrives, the direction is a unit vector; the mask's values are fractions.
+    let mut lit = 0;
+    for ((l, dir), m) in light.pixels().zip(direction.pixels()).zip(mask.pixels()) {
+        if l.0[3] > 0.0 && l.0[0] > 0.0 {
+            let len = (dir.0[0].powi(2) + dir.0[1].powi(2) + dir.0[2].powi(2)).sqrt();
+            assert!((len - 1.0).abs() < 1e-3 && dir.0[3] > 0.0 && dir.0[3] <= 1.0, "{dir:?}");
+            lit += 1;
+        }
+        assert!(m.0.iter().all(|v| (0.0..=1.0).contains(v)), "{m:?}");
+    }
+    assert!(lit > 100);
     let _ = std::fs::remove_dir_all(&d);
 }
 

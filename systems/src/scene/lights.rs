@@ -100,6 +100,8 @@ impl Light {
 #[derive(Clone, Debug, Default)]
 pub struct LightSet {
     pub lights: Vec<Light>,
+    /// The entity each light of `lights` comes from (same order; empty for a set built by hand).
+    pub sources: Vec<hecs::Entity>,
     pub ambient: Vec3,
 }
 

@@ -58,6 +58,7 @@ impl SceneFeatures {
     pub fn reaching(&self, lights: &LightSet) -> LightSet {
         LightSet {
             lights: lights.lights.iter().zip(&self.reaching_lights).filter(|(_, r)| **r).map(|(l, _)| *l).collect(),
+            sources: lights.sources.iter().zip(&self.reaching_lights).filter(|(_, r)| **r).map(|(e, _)| *e).collect(),
             ambient: lights.ambient,
         }
     }
