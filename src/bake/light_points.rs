@@ -171,8 +171,8 @@ impl Context<'_> {
         let carried: Vec<Vec3> = if self.shadow_mask { shadow.contribution.clone() } else { Vec::new() };
         let occluded = self.trace_shadow(&mut shadow, out, stats);
         if let Some(l) = layers {
-            for i in 0..shadow.len() {
-                let (light, point) = (shadow.light[i] as usize, shadow.pixel[i] as usize);
+            for (i, (&light, &point)) in shadow.light.iter().zip(&shadow.pixel).enumerate() {
+                let (light, point) = (light as usize, point as usize);
                 if light >= self.lights.lights.len() {
                     continue; // an ambient-occlusion ray
                 }
