@@ -5,7 +5,8 @@
 //! shading normal. At every surface `y` a path meets, it collects `y`'s emitted light and, through the
 //! renderer's own per-light shading and shadow rays ([`light_point`]), the direct light `y` reflects;
 //! then, for each further bounce, it continues from `y` in a new cosine direction, its weight
-//! multiplied by `y`'s diffuse reflectance `r_d`. A path that leaves the scene collects the sky. So,
+//! multiplied by `y`'s diffuse reflectance `r_d`. A path that leaves the scene collects the sky (a
+//! colour, or an [`super::Environment`] map looked up along the path's direction). So,
 //! per RGB channel, with `B` the number of bounces:
 //!
 //! `E_bounce(x) = (1/N) · Σ_paths Σ_{b=1..B} (Π_{c<b} r_d(y_c)) · (k_e(y_b) + r_d(y_b)·E_direct(y_b))`,
@@ -218,7 +219,8 @@ impl Context<'_> {
                 }
                 let leaving = if b == 0 { ray.direction } else { p.leaving };
                 if !hit.is_hit() {
-                    wave.add(p.point, leaving, p.weight * bounce.sky);
+                    let sky = self.environment.map_or(bounce.sky, |e| e.look_up(ray.direction));
+                    wave.add(p.point, leaving, p.weight * sky);
                     continue;
                 }
                 let inst = &self.scene.instances[hit.instance as usize];

@@ -43,6 +43,8 @@ pub(crate) struct Context<'a> {
     /// The ambient light added to every point (zero unless [`BakeSettings::ambient`]).
     pub ambient: Vec3,
     pub bounce: Option<BounceLight>,
+    /// What a bounce path that leaves the scene sees instead of the bounce's sky colour.
+    pub environment: Option<&'a super::Environment>,
     /// Whether [`Layers`] are kept: directions ([`BakeSettings::directional`]) and light
     /// visibilities ([`BakeSettings::shadow_mask`]).
     pub directional: bool,
@@ -50,7 +52,7 @@ pub(crate) struct Context<'a> {
 }
 
 impl<'a> Context<'a> {
-    pub fn new(p: &'a Prepared<'_>, s: &BakeSettings) -> Self {
+    pub fn new(p: &'a Prepared<'_>, s: &'a BakeSettings) -> Self {
         Self {
             scene: p.scene(),
             lights: &p.lights,
@@ -63,6 +65,7 @@ impl<'a> Context<'a> {
             shadow_terminator: s.shadow_terminator,
             ambient: if s.ambient { p.lights.ambient } else { Vec3::ZERO },
             bounce: s.bounce_light(),
+            environment: s.environment.as_deref(),
             directional: s.directional,
             shadow_mask: s.shadow_mask,
         }

@@ -65,6 +65,7 @@ mod atlas_glb;
 mod bounce;
 mod denoise;
 mod dilate;
+mod environment;
 mod gltf_colors;
 mod leak;
 mod light_points;
@@ -88,8 +89,9 @@ use crate::import::SourcePrimitive;
 
 pub use atlas::{AtlasLayout, AtlasPlacement, AtlasSettings, Unwrap};
 pub use bounce::BounceLight;
+pub use environment::{Environment, MAX_ENVIRONMENT_TEXELS};
 pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport, BAKED_LIGHT};
-pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestBounce, ManifestEntry, ManifestPage, WriteOptions};
+pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestBounce, ManifestEntry, ManifestEnvironment, ManifestPage, ManifestShadowMask, WriteOptions};
 pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
 
 /// How large each entity's lightmap is.
@@ -161,6 +163,9 @@ pub struct BakeSettings {
     /// Bounce light: diffuse light off other surfaces, emissive surfaces and the sky, path traced
     /// ([`BounceLight`]). `None` (the default): direct light only.
     pub bounce: Option<BounceLight>,
+    /// With bounce light: what paths that leave the scene see, instead of the constant
+    /// [`BounceLight::sky`] ([`Environment`], an equirectangular map). `None`: the sky colour.
+    pub environment: Option<std::sync::Arc<Environment>>,
     /// Add the scene's ambient light (`l_a`, scaled by ambient occlusion when that is on) to the baked
     /// values. Off by default: an engine adds its own ambient at run time.
     pub ambient: bool,
@@ -209,6 +214,7 @@ impl Default for BakeSettings {
             threads: None,
             denoise: false,
             bounce: None,
+            environment: None,
             entities: None,
             mode: BakeMode::Lightmap,
             falloff: Falloff::InverseSquare,
@@ -424,6 +430,8 @@ pub struct BakeOutput {
     /// ([`BakeSettings::bounce`], [`BakeSettings::denoise`]).
     pub bounce: Option<BounceLight>,
     pub denoised: bool,
+    /// The environment map the bounce light saw, if one replaced the sky colour.
+    pub environment: Option<std::sync::Arc<Environment>>,
     /// Whether lightmaps carry [`Lightmap::direction`].
     pub directional: bool,
     /// With [`BakeSettings::shadow_mask`]: the lights of the shadow mask's channels, in channel order
@@ -483,6 +491,9 @@ pub enum BakeError {
     /// The source glTF cannot take the baked vertex colours.
     #[error("{path}: {message}")]
     Gltf { path: PathBuf, message: String },
+    /// An environment map could not be read or is not usable.
+    #[error("{path}: environment map: {message}")]
+    Environment { path: PathBuf, message: String },
     /// A file the bake would write is one the scene was loaded from (a texture, a buffer, the glTF).
     #[error("{path}: the bake would overwrite this input of the scene; write the bake into another folder")]
     OverwritesInput { path: PathBuf },
@@ -603,6 +614,7 @@ pub fn bake_with_cache(
         kind: settings.kind,
         bounce: settings.bounce_light(),
         denoised,
+        environment: settings.bounce_light().and(settings.environment.clone()),
         directional: settings.directional,
         shadow_mask_lights,
         entities,

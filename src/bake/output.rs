@@ -104,6 +104,17 @@ pub struct ManifestBounce {
     pub samples: u32,
     /// Linear RGB, on the scale of the baked values.
     pub sky: [f32; 3],
+    /// The environment map that replaced the sky colour, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub environment: Option<ManifestEnvironment>,
+}
+
+/// An environment map in `manifest.json`: its file name and size (equirectangular, see
+/// [`super::Environment`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ManifestEnvironment {
+    pub name: String,
+    pub resolution: [u32; 2],
 }
 
 /// The shadow mask of a bake in `manifest.json`.
@@ -279,7 +290,12 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
     let manifest = Manifest {
         version: 1,
         kind: output.kind,
-        bounce: output.bounce.map(|b| ManifestBounce { bounces: b.bounces, samples: b.samples, sky: b.sky.to_array() }),
+        bounce: output.bounce.map(|b| ManifestBounce {
+            bounces: b.bounces,
+            samples: b.samples,
+            sky: b.sky.to_array(),
+            environment: output.environment.as_ref().map(|e| ManifestEnvironment { name: e.name.clone(), resolution: [e.width, e.height] }),
+        }),
         denoised: output.denoised,
         layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
         directional: output.directional.then_some(DIRECTION_ENCODING),

@@ -36,6 +36,11 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
     if let Err(e) = raylit::bake::check_settings(&probe) {
         return Err(CliError::usage(e));
     }
+    // Read before the scene, so that a bad map costs no loading.
+    let environment = match &args.environment {
+        Some(path) => Some(std::sync::Arc::new(raylit::bake::Environment::load(path).map_err(CliError::failure)?)),
+        None => None,
+    };
     let scene_path = args.scene.scene.clone();
     let scene = load_scene(scene_path.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     for w in scene.report.load_warnings() {
@@ -58,6 +63,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         shadow_terminator: !args.no_terminator_fix,
         bounce,
         denoise: args.denoise,
+        environment,
         directional: args.directional,
         shadow_mask: args.shadow_mask,
         ..Default::default()
@@ -106,6 +112,9 @@ fn parse_bounce(args: &BakeArgs) -> Result<Option<BounceLight>, CliError> {
     };
     if args.denoise && args.bounces == 0 {
         return Err(CliError::usage("--denoise filters bounce light: it needs --bounces"));
+    }
+    if args.environment.is_some() && args.bounces == 0 {
+        return Err(CliError::usage("--environment lights the scene through bounce paths: it needs --bounces"));
     }
     Ok((args.bounces > 0).then_some(BounceLight { bounces: args.bounces, samples: args.bounce_samples, sky }))
 }

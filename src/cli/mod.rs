@@ -400,6 +400,11 @@ pub struct BakeArgs {
     /// With --bounces: the sky's colour `R,G,B` (linear; a plane open to the sky receives this much).
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
     pub sky: String,
+    /// With --bounces: an equirectangular environment map (.hdr, .exr, or an 8-bit image taken as
+    /// sRGB) that paths leaving the scene see instead of --sky; the image's centre looks along −Z,
+    /// its top straight up (+Y).
+    #[arg(long, value_name = "FILE")]
+    pub environment: Option<PathBuf>,
     /// Directional lightmaps: also write each lightmap's dominant light direction and
     /// directionality (`<map>.direction.exr`), to relight normal-mapped surfaces.
     #[arg(long, conflicts_with = "vertex")]

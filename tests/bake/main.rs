@@ -5,6 +5,7 @@
 mod common;
 mod atlas;
 mod bounce;
+mod environment;
 mod layers;
 
 use std::ops::ControlFlow;

@@ -170,6 +170,7 @@ fn bad_atlas_and_bounce_flags_are_usage_errors_before_loading() {
         vec!["--denoise"],
         vec!["--directional", "--vertex"],
         vec!["--shadow-mask", "--vertex"],
+        vec!["--environment", "sky.hdr"],
     ] {
         // A scene that does not exist: a usage error must come before it is looked for.
         let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "-o"]).arg(&d).args(&args).output().unwrap();
@@ -208,6 +209,24 @@ fn directional_and_shadow_mask_layers_are_written_beside_each_page_and_named_in_
         assert!(m.0.iter().all(|v| (0.0..=1.0).contains(v)), "{m:?}");
     }
     assert!(lit > 100);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn an_environment_map_lights_the_bounce_paths_and_a_bad_one_is_named_before_loading() {
+    let d = temp_dir("bake-environment");
+    std::fs::create_dir_all(&d).unwrap();
+    let sky = d.join("sky.hdr");
+    let pixels = vec![image::Rgb([0.5f32, 0.5, 0.5]); 32 * 16];
+    image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&sky).unwrap()).encode(&pixels, 32, 16).unwrap();
+    let out = d.join("out");
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "64", "--bounces", "1", "--bounce-samples", "4", "--environment"]).arg(&sky).arg("-o").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: Value = serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["bounce"]["environment"], serde_json::json!({"name": "sky.hdr", "resolution": [32, 16]}), "{manifest}");
+    let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "--bounces", "1", "--environment"]).arg(d.join("nope.exr")).arg("-o").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("nope.exr") && !stderr(&o).contains("missing.glb"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&d);
 }
 
