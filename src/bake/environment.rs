@@ -147,7 +147,7 @@ mod tests {
         // Straight up reads the top row, straight down the bottom one.
         assert!(env.look_up(Vec3::Y).max_element() < 4.0);
         assert!(env.look_up(Vec3::NEG_Y).min_element() >= 4.0);
-        assert!((env.direction(1, 0) - Vec3::new(-0.5, 0.70711, -0.5)).length() < 1e-4, "{}", env.direction(1, 0));
+        assert!((env.direction(1, 0) - Vec3::new(-0.5, std::f32::consts::FRAC_1_SQRT_2, -0.5)).length() < 1e-4, "{}", env.direction(1, 0));
     }
 
     #[test]
