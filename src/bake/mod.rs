@@ -608,14 +608,16 @@ pub fn bake_with_cache(
         entities.push(baked);
     }
     total.seconds = start.elapsed().as_secs_f64();
-    let denoised = settings.denoises() && settings.mode != BakeMode::Vertex;
-    let shadow_mask_lights = settings.shadow_mask.then(|| scene::mask_lights(world, &prepared.lights));
+    // Filters and layers apply to lightmaps: a bake whose every entity went per vertex has neither.
+    let any_map = entities.iter().any(|e| !matches!(e.result, Baked::Vertex(_)));
+    let denoised = settings.denoises() && any_map;
+    let shadow_mask_lights = (settings.shadow_mask && any_map).then(|| scene::mask_lights(world, &prepared.lights));
     Ok(BakeOutput {
         kind: settings.kind,
         bounce: settings.bounce_light(),
         denoised,
         environment: settings.bounce_light().and(settings.environment.clone()),
-        directional: settings.directional,
+        directional: settings.directional && any_map,
         shadow_mask_lights,
         entities,
         pages,

@@ -105,10 +105,9 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
 
 /// `--bounces`, `--bounce-samples` and `--sky` as the library's setting (`None` without bounces).
 fn parse_bounce(args: &BakeArgs) -> Result<Option<BounceLight>, CliError> {
-    let values: Result<Vec<f32>, _> = args.sky.split(',').map(|v| v.trim().parse::<f32>()).collect();
-    let sky = match values.as_deref() {
-        Ok([r, g, b]) => Vec3::new(*r, *g, *b),
-        _ => return Err(CliError::usage(format!("--sky '{}': expected R,G,B (three numbers)", args.sky))),
+    let sky = match super::finite_numbers(&args.sky).as_deref() {
+        Some([r, g, b]) => Vec3::new(*r, *g, *b),
+        _ => return Err(CliError::usage(format!("--sky '{}': expected R,G,B (three finite numbers)", args.sky))),
     };
     if args.denoise && args.bounces == 0 {
         return Err(CliError::usage("--denoise filters bounce light: it needs --bounces"));

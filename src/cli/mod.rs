@@ -582,3 +582,9 @@ impl RenderArgs {
         Wrapper::parse_from(["raylit"]).args
     }
 }
+
+/// The comma-separated numbers of a flag's value (`1, 2.5,3`), or `None` unless every one is a
+/// finite number.
+pub(crate) fn finite_numbers(spec: &str) -> Option<Vec<f32>> {
+    spec.split(',').map(|v| v.trim().parse::<f32>().ok().filter(|x| x.is_finite())).collect()
+}

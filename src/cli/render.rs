@@ -336,12 +336,8 @@ fn sequence(
 
 /// Parses `X,Y,Z,I[,R,G,B]` into a position, an intensity and a colour.
 pub fn parse_light(spec: &str) -> Result<(Vec3, f32, Vec3), CliError> {
-    let values: Result<Vec<f32>, _> = spec.split(',').map(|v| v.trim().parse::<f32>()).collect();
     let bad = || CliError::usage(format!("--light '{spec}': expected X,Y,Z,INTENSITY[,R,G,B] (numbers)"));
-    let v = values.map_err(|_| bad())?;
-    if !(v.len() == 4 || v.len() == 7) || v.iter().any(|x| !x.is_finite()) {
-        return Err(bad());
-    }
+    let v = super::finite_numbers(spec).filter(|v| v.len() == 4 || v.len() == 7).ok_or_else(bad)?;
     let color = if v.len() == 7 { Vec3::new(v[4], v[5], v[6]) } else { Vec3::ONE };
     Ok((Vec3::new(v[0], v[1], v[2]), v[3], color))
 }

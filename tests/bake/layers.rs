@@ -240,3 +240,14 @@ fn an_atlas_page_carries_the_layers_of_its_rectangles() {
         }
     }
 }
+
+#[test]
+fn a_bake_without_lightmaps_reports_no_layers_and_no_filtering() {
+    let mut world = hecs::World::new();
+    spawn_mesh(&mut world, floor(1.0), grey(0.8));
+    spawn_point_light(&mut world, Vec3::new(0.0, 2.0, 0.0), 4.0);
+    let s = BakeSettings { mode: BakeMode::Vertex, denoise: true, bounce: Some(BounceLight { bounces: 1, samples: 4, sky: Vec3::ZERO }), ..layered(8) };
+    let out = bake(&world, &s, &mut go).unwrap();
+    assert!(matches!(out.entities[0].result, Baked::Vertex(_)));
+    assert!(!out.denoised && !out.directional && out.shadow_mask_lights.is_none());
+}
