@@ -349,7 +349,7 @@ mod glb_tests {
         cut[12..16].copy_from_slice(&1000u32.to_le_bytes());
         let dir = std::env::temp_dir().join(format!("raylit-glb-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let empty = BakeOutput { kind: BakeKind::Irradiance, bounce: None, denoised: false, entities: Vec::new(), pages: Vec::new(), warnings: Vec::new(), stats: BakeStats::default() };
+        let empty = BakeOutput { kind: BakeKind::Irradiance, bounce: None, denoised: false, entities: Vec::new(), pages: Vec::new(), warnings: Vec::new(), stats: BakeStats::default(), probes: None };
         // Short header, version 1, a length past the end, a chunk past the end, a buffer longer than
         // the BIN chunk.
         for (k, bytes) in [&good[..10], &v1[..], &long[..], &cut[..], &good[..]].into_iter().enumerate() {

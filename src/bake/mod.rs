@@ -70,6 +70,7 @@ mod leak;
 mod light_points;
 mod lightmap;
 mod output;
+mod probes;
 mod raster;
 mod scene;
 mod validate;
@@ -90,6 +91,10 @@ pub use atlas::{AtlasLayout, AtlasPlacement, AtlasSettings, Unwrap};
 pub use bounce::BounceLight;
 pub use gltf_colors::{write_vertex_colors_gltf, VertexGltfReport, BAKED_LIGHT};
 pub use output::{bake_to_dir, bake_to_dir_with_progress, write_bake, BakeSummary, Manifest, ManifestBounce, ManifestEntry, ManifestPage, WriteOptions};
+pub use probes::{
+    bake_probes, check_probe_settings, probes_bin, sh_basis, write_probes, ManifestProbes, Probe, ProbeOutput, ProbePlacement, ProbeSettings, ProbesJson,
+    COSINE_LOBE, MAX_PROBES, MAX_PROBE_SAMPLES, PROBES_BIN, PROBES_JSON, SH_ORDER,
+};
 pub use validate::{validate_lightmap_uvs, UvProblem, UvReport};
 
 /// How large each entity's lightmap is.
@@ -184,6 +189,9 @@ pub struct BakeSettings {
     /// The shadow-terminator fix for the lights' shadow rays, as `RenderSettings::shadow_terminator`
     /// (default on): smooth-shaded meshes do not shadow themselves where their normals face the light.
     pub shadow_terminator: bool,
+    /// Light probes baked with the same scene and lights ([`ProbeSettings`]; written as
+    /// `probes.json` + `probes.bin` by [`write_bake`]). `None` (the default): no probes.
+    pub probes: Option<ProbeSettings>,
 }
 
 impl Default for BakeSettings {
@@ -209,6 +217,7 @@ impl Default for BakeSettings {
             path: TracePath::Packet,
             shadow_order: ShadowOrder::default(),
             shadow_terminator: true,
+            probes: None,
         }
     }
 }
@@ -222,6 +231,18 @@ impl BakeSettings {
     /// Whether lightmaps' bounce light is filtered: `denoise` with bounce light.
     pub fn denoises(&self) -> bool {
         self.denoise && self.bounce_light().is_some()
+    }
+
+    /// The thread pool of [`BakeSettings::threads`] (`None`: the caller's).
+    pub(crate) fn pool(&self) -> Result<Option<rayon::ThreadPool>, BakeError> {
+        match self.threads {
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map(Some)
+                .map_err(|e| BakeError::InvalidSettings(format!("could not start {n} threads: {e}"))),
+            None => Ok(None),
+        }
     }
 }
 
@@ -402,6 +423,8 @@ pub struct BakeOutput {
     pub warnings: Vec<BakeWarning>,
     /// Summed over entities, with `seconds` the wall time of the whole bake.
     pub stats: BakeStats,
+    /// The light probes of [`BakeSettings::probes`] (`None` without).
+    pub probes: Option<ProbeOutput>,
 }
 
 /// Why a bake failed.
@@ -470,10 +493,7 @@ pub fn bake_with_cache(
 ) -> Result<BakeOutput, BakeError> {
     let start = Instant::now();
     check_settings(settings)?;
-    let pool = match settings.threads {
-        Some(n) => Some(rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| BakeError::InvalidSettings(format!("could not start {n} threads: {e}")))?),
-        None => None,
-    };
+    let pool = settings.pool()?;
     let pool = pool.as_ref();
     let prepared = on(pool, || scene::prepare(world, settings, cache))?;
     let mut warnings = prepared.warnings.clone();
@@ -546,9 +566,19 @@ pub fn bake_with_cache(
         total += baked.stats;
         entities.push(baked);
     }
+    // The probes reuse the prepared scene and its BVH; a cancel before them stops the bake too.
+    let probes = match &settings.probes {
+        Some(p) => {
+            if progress(report).is_break() {
+                return Err(BakeError::Cancelled { samples_traced: report.samples_done });
+            }
+            Some(on(pool, || probes::bake_prepared(&prepared, settings, p))?)
+        }
+        None => None,
+    };
     total.seconds = start.elapsed().as_secs_f64();
     let denoised = settings.denoises() && settings.mode != BakeMode::Vertex;
-    Ok(BakeOutput { kind: settings.kind, bounce: settings.bounce_light(), denoised, entities, pages, warnings, stats: total })
+    Ok(BakeOutput { kind: settings.kind, bounce: settings.bounce_light(), denoised, entities, pages, warnings, stats: total, probes })
 }
 
 /// Checks `s` as [`bake`] does before any work (a front end can call it before loading a scene).
@@ -604,6 +634,9 @@ pub fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
         if !(b.sky.is_finite() && b.sky.min_element() >= 0.0) {
             return bad("the sky must be a non-negative colour");
         }
+    }
+    if let Some(p) = &s.probes {
+        check_probe_settings(p)?;
     }
     if let Some(ao) = s.ambient_occlusion {
         if ao.samples == 0 || ao.samples > 4096 {

@@ -1,6 +1,7 @@
 //! Writing a bake to a folder: one linear f32 RGBA EXR per lightmap or atlas page (alpha = 1 on valid
 //! texels), optional sRGB PNG previews, for an atlas a self-contained GLB that shows it, per-vertex
-//! colours (a glTF copy with `_BAKED_LIGHT`, or raw f32 RGB files), and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
+//! colours (a glTF copy with `_BAKED_LIGHT`, or raw f32 RGB files), light probes (`probes.json` +
+//! `probes.bin`, [`super::write_probes`]), and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
 //! have been written ([`Staged`]); on any failure the temporary files (and files already renamed) are
 //! removed, so a failed or cancelled bake leaves no new file behind.
 
@@ -83,6 +84,9 @@ pub struct Manifest {
     pub pages: Vec<ManifestPage>,
     /// The self-contained glTF copy of an atlas bake (see the module doc of `atlas_glb`).
     pub gltf: Option<String>,
+    /// The light probes' files (absent without probes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub probes: Option<ManifestProbes>,
     pub warnings: Vec<String>,
     /// Totals (seconds: wall time of the bake).
     pub stats: BakeStats,
@@ -251,6 +255,10 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         }
         stage(dir, name, staged, |w| w.write_all(&bytes).map_err(ImageOrIo::Io))?;
     }
+    let probes = match &output.probes {
+        Some(p) => Some(super::probes::stage_probes(p, dir, staged)?),
+        None => None,
+    };
     let manifest = Manifest {
         version: 1,
         kind: output.kind,
@@ -260,6 +268,7 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         entries,
         pages,
         gltf: atlas_gltf,
+        probes,
         warnings,
         stats: output.stats,
     };

@@ -34,6 +34,8 @@ pub(crate) struct Prepared<'c> {
     cache: &'c BvhCache,
     /// World position of render space's origin.
     pub origin: DVec3,
+    /// World-space bounds of the meshes (`None`: no mesh).
+    pub bounds: Option<(DVec3, DVec3)>,
     pub lights: LightSet,
     pub targets: Vec<Target>,
     pub warnings: Vec<BakeWarning>,
@@ -103,7 +105,8 @@ pub(crate) fn prepare<'c>(world: &World, settings: &BakeSettings, cache: &'c mut
     }
 
     // Render space is centred on the meshes' bounds (the renderer centres it on the camera).
-    let origin = world_bounds(&scratch).map(|(lo, hi)| (lo + hi) * 0.5).unwrap_or(DVec3::ZERO);
+    let bounds = world_bounds(&scratch);
+    let origin = bounds.map(|(lo, hi)| (lo + hi) * 0.5).unwrap_or(DVec3::ZERO);
     cache.preset = settings.build_preset;
     let lights = prepare_scene(&scratch, origin, cache).lights;
 
@@ -140,7 +143,7 @@ pub(crate) fn prepare<'c>(world: &World, settings: &BakeSettings, cache: &'c mut
         let source = world.get::<&SourcePrimitive>(e).ok().map(|s| *s);
         targets.push(Target { entity: e, instance, name, node_name, mesh_name, source });
     }
-    Ok(Prepared { cache, origin, lights, targets, warnings })
+    Ok(Prepared { cache, origin, bounds, lights, targets, warnings })
 }
 
 /// (report name, node name, mesh name) of a mesh entity.
