@@ -1,11 +1,11 @@
-//! `raylit bake`: lightmaps (or vertex colours) of direct light and shadows, and bounce light on
-//! request, written to a folder.
+//! `raylit bake`: lightmaps (or vertex colours) of direct light and shadows, and bounce light and
+//! light probes on request, written to a folder.
 
 use std::ops::ControlFlow;
 
 use raylit::bake::{
-    bake_to_dir_with_progress, AmbientOcclusion, AtlasSettings, BakeKind, BakeMode, BakeSettings, BounceLight, Resolution, Unwrap,
-    WriteOptions,
+    bake_to_dir_with_progress, AmbientOcclusion, AtlasSettings, BakeKind, BakeMode, BakeSettings, BounceLight, ProbePlacement,
+    ProbeSettings, Resolution, Unwrap, WriteOptions, MAX_PROBES, MAX_PROBE_SAMPLES,
 };
 use glam::Vec3;
 use raylit::scene::load_scene;
@@ -32,7 +32,8 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         unwrap: if args.unwrap { Unwrap::Always } else { Unwrap::WhereMissing },
     });
     let bounce = parse_bounce(&args)?;
-    let probe = BakeSettings { atlas, bounce, resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
+    let probes = parse_probes(&args)?;
+    let probe = BakeSettings { atlas, bounce, probes: probes.clone(), resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
     if let Err(e) = raylit::bake::check_settings(&probe) {
         return Err(CliError::usage(e));
     }
@@ -58,6 +59,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         shadow_terminator: !args.no_terminator_fix,
         bounce,
         denoise: args.denoise,
+        probes,
         ..Default::default()
     };
     let options = WriteOptions {
@@ -106,4 +108,42 @@ fn parse_bounce(args: &BakeArgs) -> Result<Option<BounceLight>, CliError> {
         return Err(CliError::usage("--denoise filters bounce light: it needs --bounces"));
     }
     Ok((args.bounces > 0).then_some(BounceLight { bounces: args.bounces, samples: args.bounce_samples, sky }))
+}
+
+/// `--probe-grid`, `--probe-points` and `--probe-samples` as the library's setting (`None` without
+/// either placement). The points file is read here, before the scene.
+fn parse_probes(args: &BakeArgs) -> Result<Option<ProbeSettings>, CliError> {
+    let placement = match (&args.probe_grid, &args.probe_points) {
+        (Some(grid), _) => {
+            let counts: Result<Vec<u32>, _> = grid.split(',').map(|v| v.trim().parse::<u32>()).collect();
+            let counts = match counts.as_deref() {
+                Ok(&[x, y, z]) => [x, y, z],
+                _ => return Err(CliError::usage(format!("--probe-grid '{grid}': expected NX,NY,NZ (three whole numbers)"))),
+            };
+            if counts.contains(&0) {
+                return Err(CliError::usage(format!("--probe-grid '{grid}': every count must be at least 1")));
+            }
+            if counts.iter().map(|&c| c as u64).product::<u64>() > MAX_PROBES as u64 {
+                return Err(CliError::usage(format!("--probe-grid '{grid}': at most {MAX_PROBES} probes")));
+            }
+            ProbePlacement::Grid { counts, bounds: None }
+        }
+        (None, Some(file)) => {
+            let bytes = std::fs::read(file).map_err(|e| CliError::usage(format!("--probe-points {}: {e}", file.display())))?;
+            let points: Vec<[f32; 3]> = serde_json::from_slice(&bytes)
+                .map_err(|e| CliError::usage(format!("--probe-points {}: expected a JSON array of [x, y, z]: {e}", file.display())))?;
+            if points.is_empty() || points.len() > MAX_PROBES {
+                return Err(CliError::usage(format!("--probe-points {}: 1 to {MAX_PROBES} points", file.display())));
+            }
+            if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+                return Err(CliError::usage(format!("--probe-points {}: point {i} is not finite", file.display())));
+            }
+            ProbePlacement::Points(points.into_iter().map(Vec3::from).collect())
+        }
+        (None, None) => return Ok(None),
+    };
+    if args.probe_samples == 0 || args.probe_samples > MAX_PROBE_SAMPLES {
+        return Err(CliError::usage(format!("--probe-samples must be 1..={MAX_PROBE_SAMPLES}")));
+    }
+    Ok(Some(ProbeSettings { placement, samples: args.probe_samples }))
 }

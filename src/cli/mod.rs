@@ -415,6 +415,16 @@ pub struct BakeArgs {
     /// surface the vertex normals describe (the shadow-terminator fix, Hanika 2021; on by default).
     #[arg(long = "no-terminator-fix")]
     pub no_terminator_fix: bool,
+    /// Also bake light probes (L2 spherical harmonics, probes.json + probes.bin) at the cell centres
+    /// of an NX×NY×NZ grid over the scene's bounds.
+    #[arg(long = "probe-grid", value_name = "NX,NY,NZ", conflicts_with = "probe_points")]
+    pub probe_grid: Option<String>,
+    /// Also bake light probes at the points of FILE: a JSON array of [x, y, z] (world space, metres).
+    #[arg(long = "probe-points", value_name = "FILE")]
+    pub probe_points: Option<PathBuf>,
+    /// With --probe-grid or --probe-points: sample directions per probe.
+    #[arg(long = "probe-samples", value_name = "N", default_value_t = 256)]
+    pub probe_samples: u32,
 }
 
 #[derive(Args, Debug, Clone)]

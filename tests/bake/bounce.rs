@@ -11,7 +11,7 @@ use super::{bits, go, lightmap, settings};
 
 /// The box `[-1, 1]³` seen from inside: `cuboid`'s faces with their winding reversed, so every
 /// face's front side is the inside. Its corners are exact (±1), so its edges have no cracks.
-fn room() -> MeshData {
+pub(crate) fn room() -> MeshData {
     let mut m = cuboid("room", Vec3::splat(-1.0), Vec3::ONE, 0.02);
     for t in m.indices.chunks_exact_mut(3) {
         t.swap(1, 2);
@@ -19,7 +19,7 @@ fn room() -> MeshData {
     m
 }
 
-fn glowing(albedo: f32, emission: f32) -> Material {
+pub(crate) fn glowing(albedo: f32, emission: f32) -> Material {
     Material { emissive: Vec3::splat(emission), ..grey(albedo) }
 }
 

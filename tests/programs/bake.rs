@@ -168,6 +168,12 @@ fn bad_atlas_and_bounce_flags_are_usage_errors_before_loading() {
         vec!["--bounces", "99"],
         vec!["--bounces", "1", "--bounce-samples", "0"],
         vec!["--denoise"],
+        vec!["--probe-grid", "2,0,2"],
+        vec!["--probe-grid", "2,2"],
+        vec!["--probe-grid", "2,x,2"],
+        vec!["--probe-grid", "1024,1024,2"],
+        vec!["--probe-grid", "2,2,2", "--probe-samples", "0"],
+        vec!["--probe-grid", "2,2,2", "--probe-points", "points.json"],
     ] {
         // A scene that does not exist: a usage error must come before it is looked for.
         let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "-o"]).arg(&d).args(&args).output().unwrap();
@@ -227,4 +233,53 @@ fn a_vertex_bake_of_a_glb_writes_a_self_contained_gltf_copy() {
     assert!(o.status.success(), "the copy loads: {}", stderr(&o));
     let _ = std::fs::remove_dir_all(&d);
     let _ = std::fs::remove_dir_all(&moved);
+}
+
+#[test]
+fn a_probe_grid_bake_writes_the_probe_files_and_names_them_in_the_manifest() {
+    let d = temp_dir("bake-probes");
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--probe-grid", "2,2,2", "--probe-samples", "16", "-o"]).arg(&d).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: Value = serde_json::from_slice(&std::fs::read(d.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["probes"], serde_json::json!({"file": "probes.json", "binary": "probes.bin", "count": 8}), "{manifest}");
+    let probes: Value = serde_json::from_slice(&std::fs::read(d.join("probes.json")).unwrap()).unwrap();
+    assert_eq!((probes["count"].as_u64(), probes["samples"].as_u64()), (Some(8), Some(16)));
+    assert_eq!(probes["positions"].as_array().unwrap().len(), 8);
+    assert_eq!(probes["validity"].as_array().unwrap().len(), 8);
+    assert_eq!(std::fs::metadata(d.join("probes.bin")).unwrap().len(), 8 * 27 * 4);
+    let _ = std::fs::remove_dir_all(&d);
+
+    // Given points; and a bake without probe flags writes no probe file.
+    let d = temp_dir("bake-probe-points");
+    std::fs::create_dir_all(&d).unwrap();
+    let points = d.join("points.json");
+    std::fs::write(&points, "[[0, 1, 0], [0.5, 0.5, -0.5], [1, 2, 3]]").unwrap();
+    let out = d.join("out");
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--probe-samples", "16", "--probe-points"]).arg(&points).arg("-o").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::metadata(out.join("probes.bin")).unwrap().len(), 3 * 27 * 4);
+    let plain = d.join("plain");
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "-o"]).arg(&plain).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!plain.join("probes.json").exists() && !plain.join("probes.bin").exists());
+    let manifest: Value = serde_json::from_slice(&std::fs::read(plain.join("manifest.json")).unwrap()).unwrap();
+    assert!(manifest.get("probes").is_none(), "{manifest}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_bad_probe_points_file_is_a_usage_error_naming_it_before_loading() {
+    let d = temp_dir("bake-probe-file");
+    std::fs::create_dir_all(&d).unwrap();
+    for (name, text) in [("absent.json", None), ("object.json", Some(r#"{"x": 1}"#)), ("pairs.json", Some("[[1, 2]]")), ("empty.json", Some("[]")), ("huge.json", Some("[[1e39, 0, 0]]"))] {
+        let file = d.join(name);
+        if let Some(text) = text {
+            std::fs::write(&file, text).unwrap();
+        }
+        let o = Command::new(raylit_exe()).args(["bake", "missing.glb", "--probe-points"]).arg(&file).arg("-o").arg(d.join("out")).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(name) && stderr(&o).contains("--probe-points"), "{name}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("missing.glb"), "{name}: {}", stderr(&o));
+    }
+    let _ = std::fs::remove_dir_all(&d);
 }
