@@ -396,7 +396,8 @@ pub struct ProbesJson {
     pub count: usize,
     /// Sample directions per probe.
     pub samples: u32,
-    /// The bounce light in the sampled part (absent: one bounce, black sky).
+    /// The bounce light setting of the bake (absent: one bounce, black sky). Its `samples` are the
+    /// lightmaps' paths per point; the probes trace one path per sample direction.
     pub bounce: Option<super::ManifestBounce>,
     pub basis: &'static str,
     /// `[l, m]` of the 9 coefficients in storage order.
@@ -494,16 +495,17 @@ mod tests {
                 }
             }
         }
-        for a in 0..9 {
-            for b in 0..9 {
+        for (a, row) in gram.iter().enumerate() {
+            for (b, g) in row.iter().enumerate() {
                 let want = if a == b { 1.0 } else { 0.0 };
-                assert!((gram[a][b] - want).abs() < 2e-3, "<Y{a}, Y{b}> = {}", gram[a][b]);
+                assert!((g - want).abs() < 2e-3, "<Y{a}, Y{b}> = {g}");
             }
         }
     }
 
     /// A delta light of value l from ω, projected and convolved, gives l·max(n·ω, 0) up to the L2
-    /// truncation of the clamped cosine (Ramamoorthi & Hanrahan bound its error by 9 % at worst).
+    /// truncation of the clamped cosine: `E(t) = l·(1/4 + t/2 + 5/16·(3t² − 1)/2)` at `t = n·ω`, at
+    /// most `3l/32` (at `t = 0`) from the clamped cosine.
     #[test]
     fn irradiance_of_a_delta_light_is_the_clamped_cosine_up_to_l2_truncation() {
         let w = Vec3::new(0.3, 0.8, -0.52).normalize();
