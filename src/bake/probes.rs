@@ -65,8 +65,9 @@ pub const PROBES_BIN: &str = "probes.bin";
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProbeSettings {
     pub placement: ProbePlacement,
-    /// Sample directions per probe for everything but the lights (`1..=65536`); the error of the
-    /// sampled part falls about as `1/samples` for smooth light (a low-discrepancy set).
+    /// Sample directions per probe for everything but the lights (`1..=65536`). They are a
+    /// low-discrepancy set: for smooth light the error falls faster than the `1/√samples` of random
+    /// directions.
     pub samples: u32,
 }
 
