@@ -45,6 +45,7 @@ use raylit_systems::stats::{PacketStats, SkipCounters, TraversalCounts, Traversa
 use raylit_systems::TracePath;
 
 use super::ao::{cosine_hemisphere, hash32, uniform2};
+use super::environment::sky_seen;
 use super::light_points::{directed, Context};
 use super::BakeStats;
 
@@ -219,8 +220,7 @@ impl Context<'_> {
                 }
                 let leaving = if b == 0 { ray.direction } else { p.leaving };
                 if !hit.is_hit() {
-                    let sky = self.environment.map_or(bounce.sky, |e| e.look_up(ray.direction));
-                    wave.add(p.point, leaving, p.weight * sky);
+                    wave.add(p.point, leaving, p.weight * sky_seen(self.environment, bounce.sky, ray.direction));
                     continue;
                 }
                 let inst = &self.scene.instances[hit.instance as usize];

@@ -113,6 +113,12 @@ impl Environment {
     }
 }
 
+/// What a path or probe ray that leaves the scene along `d` sees: `environment` if there is one,
+/// else the constant `colour`.
+pub(crate) fn sky_seen(environment: Option<&Environment>, colour: Vec3, d: Vec3) -> Vec3 {
+    environment.map_or(colour, |e| e.look_up(d))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

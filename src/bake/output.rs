@@ -1,6 +1,7 @@
 //! Writing a bake to a folder: one linear f32 RGBA EXR per lightmap or atlas page (alpha = 1 on valid
 //! texels), optional sRGB PNG previews, for an atlas a self-contained GLB that shows it, per-vertex
-//! colours (a glTF copy with `_BAKED_LIGHT`, or raw f32 RGB files), and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
+//! colours (a glTF copy with `_BAKED_LIGHT`, or raw f32 RGB files), light probes (`probes.json` +
+//! `probes.bin`, [`super::write_probes`]), and `manifest.json`. Every file is written under a temporary name and renamed only once all of them
 //! have been written ([`Staged`]); on any failure the temporary files (and files already renamed) are
 //! removed, so a failed or cancelled bake leaves no new file behind.
 
@@ -92,6 +93,9 @@ pub struct Manifest {
     pub pages: Vec<ManifestPage>,
     /// The self-contained glTF copy of an atlas bake (see the module doc of `atlas_glb`).
     pub gltf: Option<String>,
+    /// The light probes' files (absent without probes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub probes: Option<ManifestProbes>,
     pub warnings: Vec<String>,
     /// Totals (seconds: wall time of the bake).
     pub stats: BakeStats,
@@ -107,6 +111,14 @@ pub struct ManifestBounce {
     /// The environment map that replaced the sky colour, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub environment: Option<ManifestEnvironment>,
+}
+
+impl ManifestBounce {
+    /// The manifest's record of bounce light `b` seeing `environment` (if any) instead of its sky.
+    pub(crate) fn of(b: BounceLight, environment: Option<&Environment>) -> Self {
+        let environment = environment.map(|e| ManifestEnvironment { name: e.name.clone(), resolution: [e.width, e.height] });
+        Self { bounces: b.bounces, samples: b.samples, sky: b.sky.to_array(), environment }
+    }
 }
 
 /// An environment map in `manifest.json`: its file name and size (equirectangular, see
@@ -287,15 +299,14 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         }
         stage(dir, name, staged, |w| w.write_all(&bytes).map_err(ImageOrIo::Io))?;
     }
+    let probes = match &output.probes {
+        Some(p) => Some(super::probes::stage_probes(p, dir, staged)?),
+        None => None,
+    };
     let manifest = Manifest {
         version: 1,
         kind: output.kind,
-        bounce: output.bounce.map(|b| ManifestBounce {
-            bounces: b.bounces,
-            samples: b.samples,
-            sky: b.sky.to_array(),
-            environment: output.environment.as_ref().map(|e| ManifestEnvironment { name: e.name.clone(), resolution: [e.width, e.height] }),
-        }),
+        bounce: output.bounce.map(|b| ManifestBounce::of(b, output.environment.as_deref())),
         denoised: output.denoised,
         layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
         directional: output.directional.then_some(DIRECTION_ENCODING),
@@ -306,6 +317,7 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         entries,
         pages,
         gltf: atlas_gltf,
+        probes,
         warnings,
         stats: output.stats,
     };

@@ -7,6 +7,7 @@ mod atlas;
 mod bounce;
 mod environment;
 mod layers;
+mod probes;
 
 use std::ops::ControlFlow;
 use std::path::PathBuf;
