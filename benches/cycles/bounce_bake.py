@@ -1,0 +1,283 @@
+#!/usr/bin/env python3
+"""raylit's bounce-light bake against Blender Cycles' bake: run time and error against a reference.
+
+A tool run by hand; the build and the tests never need Blender. It needs a Python with numpy and
+OpenEXR, and Blender as a Python module for the Cycles side; the same interpreter serves both:
+
+  python3.11 -m venv "$TMPDIR/bpy-venv"
+  "$TMPDIR/bpy-venv/bin/pip" install bpy==5.0.1 OpenEXR "numpy<2"
+  cargo build --release
+  "$TMPDIR/bpy-venv/bin/python" benches/cycles/bounce_bake.py --out "$TMPDIR/cycles-bake"
+
+Options: --scene (assets/cornell/cornell_box.gltf), --raylit (target/release/raylit), --resolution
+(64), --samples (16,64,256,1024), --rounds (2: timed rounds for samples up to 256; larger counts run
+once), --reference (4096 raylit paths), --bounces (2), --threads (2), --skip-checks.
+
+Per run, one process: `raylit bake SCENE -o DIR --resolution R --bounces B --bounce-samples N`
+(RAYON_NUM_THREADS=THREADS: `raylit bake` has no --threads flag; without one it uses every core)
+and `bl_bounce_bake.py SCENE --outdir DIR --samples N --bounces B --resolution R --threads THREADS`
+(set-up and bounce-count equivalence in its doc). Within a round raylit and Cycles alternate, the
+first of the pair alternating too, so that load from other processes falls on both alike.
+
+Texels compared: those whose centre lies inside one of the mesh's TEXCOORD_1 triangles (both bakers
+sample those; dilated margins are left out) and whose world point is not inside the bounding box of
+another mesh with volume, or on its faces (floor texels under the block: raylit's leak probes give some of them their
+neighbours' light, Cycles bakes them black). The error of a bake against the reference is the RMS,
+over those texels and the three channels where the reference exceeds 1e-4, of (value - ref) / ref,
+as examples/bounce_light.rs computes it.
+
+Checks before the timed runs (unless --skip-checks):
+- direct light: raylit --bounces 0 against Cycles bounces 0 at 1 sample (both at the texel centre);
+  and raylit --bounces 0 --supersample 8 (the texel's mean) against Cycles bounces 0 at 256 samples
+  (Cycles jitters its samples over the texel);
+- bounce count: raylit and Cycles at bounces 1 and 2 (256 samples), per-object means.
+
+Writes OUT/runs.jsonl (one line per run: tool, settings, wall and CPU seconds, Cycles' own times,
+per-object mean and error), OUT/summary.md (the tables), and the maps under OUT/maps/.
+"""
+import argparse
+import base64
+import json
+import math
+import os
+import resource
+import struct
+import subprocess
+import sys
+import time
+
+import numpy as np
+import OpenEXR
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+
+
+# --- the texels to compare: TEXCOORD_1 coverage and world positions from the glTF file -------------
+def read_gltf(path):
+    with open(path, "rb") as f:
+        doc = json.load(f)
+    blobs = []
+    for b in doc["buffers"]:
+        uri = b["uri"]
+        if uri.startswith("data:"):
+            blobs.append(base64.b64decode(uri.split(",", 1)[1]))
+        else:
+            with open(os.path.join(os.path.dirname(path), uri), "rb") as f:
+                blobs.append(f.read())
+    return doc, blobs
+
+
+def accessor(doc, blobs, i):
+    acc = doc["accessors"][i]
+    view = doc["bufferViews"][acc["bufferView"]]
+    dtype = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}[acc["componentType"]]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
+    if view.get("byteStride", 0) not in (0, width * np.dtype(dtype).itemsize):
+        raise SystemExit("interleaved accessors are not read by this script")
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    a = np.frombuffer(blobs[view["buffer"]], dtype, acc["count"] * width, start)
+    return a.reshape(acc["count"], width) if width > 1 else a
+
+
+def node_matrices(doc):
+    """World matrix per node index (translation / rotation / scale or matrix, through the scene)."""
+    def local(n):
+        if "matrix" in n:
+            return np.array(n["matrix"], float).reshape(4, 4).T
+        t, (x, y, z, w), s = n.get("translation", [0, 0, 0]), n.get("rotation", [0, 0, 0, 1]), n.get("scale", [1, 1, 1])
+        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        m = np.eye(4)
+        m[:3, :3] = r * np.array(s)
+        m[:3, 3] = t
+        return m
+    out = {}
+    def walk(i, parent):
+        m = parent @ local(doc["nodes"][i])
+        out[i] = m
+        for c in doc["nodes"][i].get("children", []):
+            walk(c, m)
+    for i in doc["scenes"][doc.get("scene", 0)]["nodes"]:
+        walk(i, np.eye(4))
+    return out
+
+
+def texel_masks(scene, resolution):
+    """Per mesh node name: (mask of texels to compare, world position per texel)."""
+    doc, blobs = read_gltf(scene)
+    worlds = node_matrices(doc)
+    c = (np.arange(resolution) + 0.5) / resolution
+    u, v = np.meshgrid(c, c)  # row = v (row 0 = v 0), column = u
+    maps, boxes = {}, {}
+    for i, world in worlds.items():
+        node = doc["nodes"][i]
+        if "mesh" not in node:
+            continue
+        covered = np.zeros((resolution, resolution), bool)
+        position = np.zeros((resolution, resolution, 3))
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for prim in doc["meshes"][node["mesh"]]["primitives"]:
+            att = prim["attributes"]
+            p = accessor(doc, blobs, att["POSITION"]).astype(float)
+            p = p @ world[:3, :3].T + world[:3, 3]
+            t = accessor(doc, blobs, att["TEXCOORD_1"]).astype(float)
+            idx = accessor(doc, blobs, prim["indices"]).reshape(-1, 3)
+            lo, hi = np.minimum(lo, p.min(0)), np.maximum(hi, p.max(0))
+            for a, b, d in idx:
+                (ua, va), (ub, vb), (ud, vd) = t[a], t[b], t[d]
+                den = (vb - vd) * (ua - ud) + (ud - ub) * (va - vd)
+                if abs(den) < 1e-12:
+                    continue
+                l1 = ((vb - vd) * (u - ud) + (ud - ub) * (v - vd)) / den
+                l2 = ((vd - va) * (u - ud) + (ua - ud) * (v - vd)) / den
+                l3 = 1 - l1 - l2
+                inside = (l1 >= -1e-9) & (l2 >= -1e-9) & (l3 >= -1e-9) & ~covered
+                covered |= inside
+                position[inside] = (l1[inside, None] * p[a] + l2[inside, None] * p[b] + l3[inside, None] * p[d])
+        name = node.get("name", f"node{i}")
+        maps[name] = (covered, position)
+        if np.all(hi - lo > 1e-6):
+            boxes[name] = (lo, hi)
+    for name, (covered, position) in maps.items():
+        for other, (lo, hi) in boxes.items():
+            if other != name:
+                within = np.all((position > lo - 1e-4) & (position < hi + 1e-4), axis=2)
+                strictly = ((position > lo + 1e-4) & (position < hi - 1e-4)).sum(axis=2) >= 2
+                covered &= ~(within & strictly)  # inside, or on a face of, the box
+    return {k: m for k, (m, _) in maps.items()}
+
+
+def read_map(path):
+    with OpenEXR.File(path) as f:
+        return np.array(f.channels()["RGBA"].pixels[..., :3], dtype=np.float64)
+
+
+# --- runs --------------------------------------------------------------------------------------------
+def run(cmd, env=None):
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stdout[-3000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return p.stdout, wall, cpu
+
+
+def raylit(a, out, bounces, samples, supersample=1):
+    cmd = [a.raylit, "bake", a.scene, "-o", out, "--resolution", str(a.resolution), "--bounces", str(bounces)]
+    if bounces:
+        cmd += ["--bounce-samples", str(samples)]
+    if supersample > 1:
+        cmd += ["--supersample", str(supersample)]
+    env = dict(os.environ, RAYON_NUM_THREADS=str(a.threads))
+    _, wall, cpu = run(cmd, env)
+    return {"tool": "raylit", "bounces": bounces, "samples": samples, "supersample": supersample,
+            "wall_s": wall, "cpu_s": cpu, "dir": out, "command": " ".join(cmd[1:])}
+
+
+def cycles(a, out, bounces, samples, seed=0):
+    cmd = [sys.executable, os.path.join(HERE, "bl_bounce_bake.py"), a.scene, "--outdir", out, "--samples", str(samples),
+           "--bounces", str(bounces), "--resolution", str(a.resolution), "--threads", str(a.threads), "--seed", str(seed)]
+    text, wall, cpu = run(cmd)
+    line = next(l for l in text.splitlines() if l.startswith("CYCLES_BAKE "))
+    res = json.loads(line[len("CYCLES_BAKE "):])
+    return {"tool": "cycles", "bounces": bounces, "samples": samples, "seed": seed, "wall_s": wall, "cpu_s": cpu,
+            "bake_s": res["bake_s"], "gltf_import_s": res["gltf_import_s"], "bpy_import_s": res["bpy_import_s"],
+            "dir": out, "command": "bl_bounce_bake.py " + " ".join(cmd[3:])}
+
+
+class Compare:
+    def __init__(self, masks):
+        self.masks = masks
+
+    def stats(self, d, ref=None):
+        """Per object and overall: mean texel (channel mean) and RMS relative error against ref."""
+        out, all_v, all_sq = {}, [], []
+        for name, m in self.masks.items():
+            x = read_map(os.path.join(d, name + ".exr"))[m]
+            s = {"texels": int(m.sum()), "mean": float(x.mean())}
+            all_v.append(x)
+            if ref is not None:
+                r = read_map(os.path.join(ref, name + ".exr"))[m]
+                ok = r > 1e-4
+                rel = ((x - r)[ok] / r[ok])
+                s["rms_rel"] = float(np.sqrt(np.mean(rel ** 2)))
+                s["max_rel"] = float(np.abs(rel).max())
+                s["rms_abs"] = float(np.sqrt(np.mean((x - r) ** 2)))
+                all_sq.append(rel ** 2)
+            out[name] = s
+        tot = {"texels": int(sum(len(v) for v in all_v)), "mean": float(np.concatenate(all_v).mean())}
+        if all_sq:
+            sq = np.concatenate(all_sq)
+            tot["rms_rel"] = float(np.sqrt(sq.mean()))
+        out["all"] = tot
+        return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--scene", default=os.path.join(REPO, "assets/cornell/cornell_box.gltf"))
+    ap.add_argument("--raylit", default=os.path.join(REPO, "target/release/raylit"))
+    ap.add_argument("--resolution", type=int, default=64)
+    ap.add_argument("--samples", default="16,64,256,1024")
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--reference", type=int, default=4096)
+    ap.add_argument("--cycles-reference", type=int, default=0, help="also a Cycles bake at this many samples")
+    ap.add_argument("--bounces", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--skip-checks", action="store_true")
+    a = ap.parse_args()
+    os.makedirs(os.path.join(a.out, "maps"), exist_ok=True)
+    log = open(os.path.join(a.out, "runs.jsonl"), "a")
+    cmp = Compare(texel_masks(a.scene, a.resolution))
+    maps = lambda name: os.path.join(a.out, "maps", name)
+
+    def record(r, ref=None, kind="timed", **extra):
+        r.update(kind=kind, stats=cmp.stats(r["dir"], ref), loadavg=open("/proc/loadavg").read().split()[:3], **extra)
+        log.write(json.dumps(r) + "\n")
+        log.flush()
+        s = r["stats"]["all"]
+        print(f"{kind:>10} {r['tool']:>6} B={r['bounces']} N={r['samples']:>5} wall {r['wall_s']:7.2f} s"
+              f" cpu {r['cpu_s']:7.2f} s {('bake %.2f s' % r['bake_s']) if 'bake_s' in r else ''}"
+              f" mean {s['mean']:.4f} err {100 * s.get('rms_rel', float('nan')):.2f} %", flush=True)
+        return r
+
+    ref_dir = maps(f"raylit_B{a.bounces}_N{a.reference}")
+    record(raylit(a, ref_dir, a.bounces, a.reference), kind="reference")
+
+    if not a.skip_checks:
+        rd, cd = maps("raylit_B0"), maps("cycles_B0_N1")
+        record(raylit(a, rd, 0, 0), kind="check")
+        record(cycles(a, cd, 0, 1), rd, kind="check", against="raylit_B0")
+        rd8, cd256 = maps("raylit_B0_ss8"), maps("cycles_B0_N256")
+        record(raylit(a, rd8, 0, 0, supersample=8), rd, kind="check", against="raylit_B0")
+        record(cycles(a, cd256, 0, 256), rd8, kind="check", against="raylit_B0_ss8")
+        for b in (1, 2):
+            if b == a.bounces:
+                continue
+            record(raylit(a, maps(f"raylit_B{b}_N256"), b, 256), kind="check")
+            record(cycles(a, maps(f"cycles_B{b}_N256"), b, 256), maps(f"raylit_B{b}_N256"), kind="check",
+                   against=f"raylit_B{b}_N256")
+
+    counts = [int(s) for s in a.samples.split(",")]
+    for rnd in range(a.rounds):
+        for n in counts:
+            if rnd > 0 and n > 256:
+                continue
+            pair = [("raylit", lambda d: raylit(a, d, a.bounces, n)), ("cycles", lambda d: cycles(a, d, a.bounces, n))]
+            if (rnd + counts.index(n)) % 2:
+                pair.reverse()
+            for tool, f in pair:
+                record(f(maps(f"{tool}_B{a.bounces}_N{n}_r{rnd}")), ref_dir, round=rnd)
+    if a.cycles_reference:
+        record(cycles(a, maps(f"cycles_B{a.bounces}_N{a.cycles_reference}"), a.bounces, a.cycles_reference),
+               ref_dir, kind="reference")
+
+
+if __name__ == "__main__":
+    main()
