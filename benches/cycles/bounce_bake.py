@@ -11,7 +11,9 @@ OpenEXR, and Blender as a Python module for the Cycles side; the same interprete
 
 Options: --scene (assets/cornell/cornell_box.gltf), --raylit (target/release/raylit), --resolution
 (64), --samples (16,64,256,1024), --rounds (2: timed rounds for samples up to 256; larger counts run
-once), --reference (4096 raylit paths), --bounces (2), --threads (2), --skip-checks.
+once), --reference (4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many
+samples, for the bias check), --bounces (2), --threads (2), --parts (reference,checks,timed,
+cycles-reference: which runs to do; a later call appends to the same OUT).
 
 Per run, one process: `raylit bake SCENE -o DIR --resolution R --bounces B --bounce-samples N`
 (RAYON_NUM_THREADS=THREADS: `raylit bake` has no --threads flag; without one it uses every core)
@@ -26,11 +28,13 @@ neighbours' light, Cycles bakes them black). The error of a bake against the ref
 over those texels and the three channels where the reference exceeds 1e-4, of (value - ref) / ref,
 as examples/bounce_light.rs computes it.
 
-Checks before the timed runs (unless --skip-checks):
+Checks before the timed runs (part "checks"):
 - direct light: raylit --bounces 0 against Cycles bounces 0 at 1 sample (both at the texel centre);
   and raylit --bounces 0 --supersample 8 (the texel's mean) against Cycles bounces 0 at 256 samples
   (Cycles jitters its samples over the texel);
 - bounce count: raylit and Cycles at bounces 1 and 2 (256 samples), per-object means.
+
+--summary rewrites OUT/summary.md from the runs already in OUT.
 
 Writes OUT/runs.jsonl (one line per run: tool, settings, wall and CPU seconds, Cycles' own times,
 per-object mean and error), OUT/summary.md (the tables), and the maps under OUT/maps/.
@@ -218,6 +222,102 @@ class Compare:
         return out
 
 
+# --- the tables -------------------------------------------------------------------------------------
+def summarize(a):
+    """OUT/summary.md from OUT/runs.jsonl and the maps (the runs are not repeated)."""
+    runs = [json.loads(l) for l in open(os.path.join(a.out, "runs.jsonl"))]
+    masks = texel_masks(a.scene, a.resolution)
+    cmp = Compare(masks)
+    maps = lambda name: os.path.join(a.out, "maps", name)
+    ref = next(r for r in runs if r["kind"] == "reference" and r["tool"] == "raylit")
+    ref_dir, ref_n, B = ref["dir"], ref["samples"], ref["bounces"]
+    L = [f"Scene {os.path.relpath(a.scene, REPO)}, {a.resolution}x{a.resolution} per object, bounces {B}, "
+         f"{a.threads} threads; reference: raylit at {ref_n} paths ({ref['wall_s']:.0f} s wall, "
+         f"{ref['cpu_s']:.0f} s CPU). Errors: RMS relative error over the compared texels and channels.", ""]
+
+    checks = [r for r in runs if r["kind"] == "check" and "against" in r]
+    if checks:
+        L += ["| check | compared with | mean | other's mean | RMS rel. difference | max rel. difference |",
+              "|---|---|---:|---:|---:|---:|"]
+        for r in checks:
+            st = cmp.stats(r["dir"], maps(r["against"]))
+            o = cmp.stats(maps(r["against"]))
+            mx = max(v.get("max_rel", 0) for k, v in st.items() if k != "all")
+            name = f"{r['tool']} B={r['bounces']} N={r['samples']}" + (f" ss{r['supersample']}" if r.get("supersample", 1) > 1 else "")
+            L.append(f"| {name} | {r['against']} | {st['all']['mean']:.4f} | {o['all']['mean']:.4f} | "
+                     f"{100 * st['all']['rms_rel']:.3f} % | {100 * mx:.3f} % |")
+        L.append("")
+
+    timed = [r for r in runs if r["kind"] == "timed"]
+    counts = sorted({r["samples"] for r in timed})
+    med = lambda xs: float(np.median(xs)) if xs else float("nan")
+    rng = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}" if len(xs) > 1 else f"{xs[0]:.2f}"
+    L += ["| samples | raylit wall s | raylit CPU s | raylit error | Cycles bake call s | Cycles wall s | Cycles CPU s | "
+          "Cycles error | bake-call / raylit wall | runs |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for n in counts:
+        rl = [r for r in timed if r["samples"] == n and r["tool"] == "raylit"]
+        cy = [r for r in timed if r["samples"] == n and r["tool"] == "cycles"]
+        ratios = [c["bake_s"] / r["wall_s"] for r, c in zip(rl, cy)]
+        L.append(f"| {n} | {rng([r['wall_s'] for r in rl])} | {rng([r['cpu_s'] for r in rl])} | "
+                 f"{100 * rl[0]['stats']['all']['rms_rel']:.1f} % | {rng([c['bake_s'] for c in cy])} | "
+                 f"{rng([c['wall_s'] for c in cy])} | {rng([c['cpu_s'] for c in cy])} | "
+                 f"{100 * cy[0]['stats']['all']['rms_rel']:.1f} % | {rng(ratios)} | {len(rl)} |")
+    L.append("")
+
+    # Per object: means, errors at each count, and the converged means with their standard errors.
+    top = max(counts)
+    cyref = [r for r in runs if r["kind"] == "reference" and r["tool"] == "cycles"]
+    cy_conv = cyref[0] if cyref else next(r for r in timed if r["samples"] == top and r["tool"] == "cycles")
+    rl_top = next(r for r in timed if r["samples"] == top and r["tool"] == "raylit")
+    objects = list(masks)
+
+    def channel_mean(d, name):
+        return read_map(os.path.join(d, name + ".exr"))[masks[name]].mean(axis=1)
+
+    def standard_error(d_low, n_low, d_high, n_high, name):
+        """Standard error of the object's mean texel in the n_high bake: from the per-texel noise of
+        the same tool's n_low bake (its difference from the n_high one), scaled by sqrt(n_low/n_high)."""
+        dx = channel_mean(d_low, name) - channel_mean(d_high, name)
+        sigma_low = math.sqrt(np.mean(dx ** 2) / (1 + n_low / n_high))
+        return sigma_low * math.sqrt(n_low / n_high) / math.sqrt(len(dx))
+
+    low = 256 if 256 in counts else counts[-1]
+    rl_low = next(r for r in timed if r["samples"] == low and r["tool"] == "raylit")
+    cy_low = next(r for r in timed if r["samples"] == low and r["tool"] == "cycles")
+    direct_rl, direct_cy = maps("raylit_B0"), maps("cycles_B0_N256")
+    have_direct = os.path.isdir(direct_rl) and os.path.isdir(direct_cy)
+    L += [f"| object | texels | raylit {ref_n} mean | Cycles {cy_conv['samples']} mean | difference | "
+          f"standard error of the difference | direct light only: Cycles 256 − raylit |"
+          + "".join(f" raylit / Cycles error at {n} |" for n in counts),
+          "|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(counts)]
+    for name in objects + ["all"]:
+        if name == "all":
+            pick = lambda d: np.concatenate([channel_mean(d, o) for o in objects])
+            texels = sum(int(masks[o].sum()) for o in objects)
+            se_r = math.sqrt(sum((standard_error(rl_low["dir"], low, ref_dir, ref_n, o) * masks[o].sum()) ** 2 for o in objects)) / texels
+            se_c = math.sqrt(sum((standard_error(cy_low["dir"], low, cy_conv["dir"], cy_conv["samples"], o) * masks[o].sum()) ** 2 for o in objects)) / texels
+        else:
+            pick = lambda d: channel_mean(d, name)
+            texels = int(masks[name].sum())
+            se_r = standard_error(rl_low["dir"], low, ref_dir, ref_n, name)
+            se_c = standard_error(cy_low["dir"], low, cy_conv["dir"], cy_conv["samples"], name)
+        mr, mc = pick(ref_dir).mean(), pick(cy_conv["dir"]).mean()
+        se = math.hypot(se_r, se_c)
+        dd = (pick(direct_cy).mean() - pick(direct_rl).mean()) if have_direct else float("nan")
+        errs = ""
+        for n in counts:
+            rl = next(r for r in timed if r["samples"] == n and r["tool"] == "raylit")["stats"][name]["rms_rel"]
+            cy = next(r for r in timed if r["samples"] == n and r["tool"] == "cycles")["stats"][name]["rms_rel"]
+            errs += f" {100 * rl:.1f} / {100 * cy:.1f} % |"
+        L.append(f"| {name} | {texels} | {mr:.4f} | {mc:.4f} | {mc - mr:+.4f} ({100 * (mc - mr) / mr:+.2f} %) | "
+                 f"{se:.4f} ({(mc - mr) / se:+.1f} σ) | {dd:+.4f} |" + errs)
+    L.append("")
+    text = "\n".join(L)
+    with open(os.path.join(a.out, "summary.md"), "w") as f:
+        f.write(text)
+    print(text)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", required=True)
@@ -230,8 +330,12 @@ def main():
     ap.add_argument("--cycles-reference", type=int, default=0, help="also a Cycles bake at this many samples")
     ap.add_argument("--bounces", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--skip-checks", action="store_true")
+    ap.add_argument("--parts", default="reference,checks,timed,cycles-reference",
+                    help="which runs to do (a later call with other parts appends to the same OUT)")
+    ap.add_argument("--summary", action="store_true", help="only write OUT/summary.md from the runs already in OUT")
     a = ap.parse_args()
+    if a.summary:
+        return summarize(a)
     os.makedirs(os.path.join(a.out, "maps"), exist_ok=True)
     log = open(os.path.join(a.out, "runs.jsonl"), "a")
     cmp = Compare(texel_masks(a.scene, a.resolution))
@@ -247,10 +351,12 @@ def main():
               f" mean {s['mean']:.4f} err {100 * s.get('rms_rel', float('nan')):.2f} %", flush=True)
         return r
 
+    parts = set(a.parts.split(","))
     ref_dir = maps(f"raylit_B{a.bounces}_N{a.reference}")
-    record(raylit(a, ref_dir, a.bounces, a.reference), kind="reference")
+    if "reference" in parts:
+        record(raylit(a, ref_dir, a.bounces, a.reference), kind="reference")
 
-    if not a.skip_checks:
+    if "checks" in parts:
         rd, cd = maps("raylit_B0"), maps("cycles_B0_N1")
         record(raylit(a, rd, 0, 0), kind="check")
         record(cycles(a, cd, 0, 1), rd, kind="check", against="raylit_B0")
@@ -265,7 +371,7 @@ def main():
                    against=f"raylit_B{b}_N256")
 
     counts = [int(s) for s in a.samples.split(",")]
-    for rnd in range(a.rounds):
+    for rnd in range(a.rounds if "timed" in parts else 0):
         for n in counts:
             if rnd > 0 and n > 256:
                 continue
@@ -274,9 +380,11 @@ def main():
                 pair.reverse()
             for tool, f in pair:
                 record(f(maps(f"{tool}_B{a.bounces}_N{n}_r{rnd}")), ref_dir, round=rnd)
-    if a.cycles_reference:
+    if a.cycles_reference and "cycles-reference" in parts:
         record(cycles(a, maps(f"cycles_B{a.bounces}_N{a.cycles_reference}"), a.bounces, a.cycles_reference),
                ref_dir, kind="reference")
+    log.close()
+    summarize(a)
 
 
 if __name__ == "__main__":
