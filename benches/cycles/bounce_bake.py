@@ -11,7 +11,7 @@ OpenEXR, and Blender as a Python module for the Cycles side; the same interprete
 
 Options: --scene (assets/cornell/cornell_box.gltf), --raylit (target/release/raylit), --resolution
 (64), --samples (16,64,256,1024), --rounds (2: timed rounds for samples up to 256; larger counts run
-once), --reference (4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many
+once), --first-round (0; more rounds into the same OUT), --reference (4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many
 samples, for the bias check), --bounces (2), --threads (2), --parts (reference,checks,timed,
 cycles-reference: which runs to do; a later call appends to the same OUT).
 
@@ -264,9 +264,23 @@ def summarize(a):
                  f"{100 * cy[0]['stats']['all']['rms_rel']:.1f} % | {rng(ratios)} | {len(rl)} |")
     L.append("")
 
+    cyref = [r for r in runs if r["kind"] == "reference" and r["tool"] == "cycles"]
+    if cyref:
+        # Noise alone: each tool against its own converged bake (no texel-filter or bias difference).
+        c_dir, c_n = cyref[0]["dir"], cyref[0]["samples"]
+        L += [f"| samples | raylit against raylit {ref_n} | Cycles against Cycles {c_n} | "
+              f"Cycles against raylit {ref_n} |", "|---:|---:|---:|---:|"]
+        for n in counts:
+            rl = next(r for r in timed if r["samples"] == n and r["tool"] == "raylit")
+            cy = next(r for r in timed if r["samples"] == n and r["tool"] == "cycles")
+            L.append(f"| {n} | {100 * rl['stats']['all']['rms_rel']:.1f} % | "
+                     f"{100 * cmp.stats(cy['dir'], c_dir)['all']['rms_rel']:.1f} % | {100 * cy['stats']['all']['rms_rel']:.1f} % |")
+        L.append(f"| {c_n} (the other's reference) | {100 * cmp.stats(ref_dir, c_dir)['all']['rms_rel']:.1f} % "
+                 f"(raylit {ref_n} against Cycles {c_n}) | | |")
+        L.append("")
+
     # Per object: means, errors at each count, and the converged means with their standard errors.
     top = max(counts)
-    cyref = [r for r in runs if r["kind"] == "reference" and r["tool"] == "cycles"]
     cy_conv = cyref[0] if cyref else next(r for r in timed if r["samples"] == top and r["tool"] == "cycles")
     rl_top = next(r for r in timed if r["samples"] == top and r["tool"] == "raylit")
     objects = list(masks)
@@ -326,6 +340,7 @@ def main():
     ap.add_argument("--resolution", type=int, default=64)
     ap.add_argument("--samples", default="16,64,256,1024")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--first-round", type=int, default=0, help="number of the first timed round (more rounds into the same OUT)")
     ap.add_argument("--reference", type=int, default=4096)
     ap.add_argument("--cycles-reference", type=int, default=0, help="also a Cycles bake at this many samples")
     ap.add_argument("--bounces", type=int, default=2)
@@ -371,7 +386,7 @@ def main():
                    against=f"raylit_B{b}_N256")
 
     counts = [int(s) for s in a.samples.split(",")]
-    for rnd in range(a.rounds if "timed" in parts else 0):
+    for rnd in range(a.first_round, a.first_round + a.rounds if "timed" in parts else 0):
         for n in counts:
             if rnd > 0 and n > 256:
                 continue
