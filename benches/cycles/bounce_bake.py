@@ -11,7 +11,7 @@ OpenEXR, and Blender as a Python module for the Cycles side; the same interprete
 
 Options: --scene (assets/cornell/cornell_box.gltf), --raylit (target/release/raylit), --resolution
 (64), --samples (16,64,256,1024), --rounds (2: timed rounds for samples up to 256; larger counts run
-once), --first-round (0; more rounds into the same OUT), --reference (4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many
+in the first round of a call only), --first-round (0; more rounds into the same OUT), --reference (4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many
 samples, for the bias check), --bounces (2), --threads (2), --parts (reference,checks,timed,
 cycles-reference: which runs to do; a later call appends to the same OUT).
 
@@ -251,17 +251,21 @@ def summarize(a):
     timed = [r for r in runs if r["kind"] == "timed"]
     counts = sorted({r["samples"] for r in timed})
     med = lambda xs: float(np.median(xs)) if xs else float("nan")
-    rng = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}" if len(xs) > 1 else f"{xs[0]:.2f}"
-    L += ["| samples | raylit wall s | raylit CPU s | raylit error | Cycles bake call s | Cycles wall s | Cycles CPU s | "
-          "Cycles error | bake-call / raylit wall | runs |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    rng = lambda xs: f"{med(xs):.2f} ({min(xs):.2f}–{max(xs):.2f})" if len(xs) > 1 else f"{xs[0]:.2f}"
+    L += ["Times: median (min–max) over the rounds; ratios are per round (raylit and Cycles run back to back), "
+          "then the median and range.", "",
+          "| samples | raylit wall s | raylit CPU s | raylit error | Cycles bake call s | Cycles wall s | Cycles CPU s | "
+          "Cycles error | Cycles bake call / raylit wall | Cycles CPU / raylit CPU | rounds |",
+          "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for n in counts:
-        rl = [r for r in timed if r["samples"] == n and r["tool"] == "raylit"]
-        cy = [r for r in timed if r["samples"] == n and r["tool"] == "cycles"]
+        rl = sorted((r for r in timed if r["samples"] == n and r["tool"] == "raylit"), key=lambda r: r["round"])
+        cy = sorted((r for r in timed if r["samples"] == n and r["tool"] == "cycles"), key=lambda r: r["round"])
         ratios = [c["bake_s"] / r["wall_s"] for r, c in zip(rl, cy)]
+        cpu_ratios = [c["cpu_s"] / r["cpu_s"] for r, c in zip(rl, cy)]
         L.append(f"| {n} | {rng([r['wall_s'] for r in rl])} | {rng([r['cpu_s'] for r in rl])} | "
                  f"{100 * rl[0]['stats']['all']['rms_rel']:.1f} % | {rng([c['bake_s'] for c in cy])} | "
                  f"{rng([c['wall_s'] for c in cy])} | {rng([c['cpu_s'] for c in cy])} | "
-                 f"{100 * cy[0]['stats']['all']['rms_rel']:.1f} % | {rng(ratios)} | {len(rl)} |")
+                 f"{100 * cy[0]['stats']['all']['rms_rel']:.1f} % | {rng(ratios)} | {rng(cpu_ratios)} | {len(rl)} |")
     L.append("")
 
     cyref = [r for r in runs if r["kind"] == "reference" and r["tool"] == "cycles"]
@@ -388,7 +392,7 @@ def main():
     counts = [int(s) for s in a.samples.split(",")]
     for rnd in range(a.first_round, a.first_round + a.rounds if "timed" in parts else 0):
         for n in counts:
-            if rnd > 0 and n > 256:
+            if rnd > a.first_round and n > 256:
                 continue
             pair = [("raylit", lambda d: raylit(a, d, a.bounces, n)), ("cycles", lambda d: cycles(a, d, a.bounces, n))]
             if (rnd + counts.index(n)) % 2:
