@@ -4,7 +4,7 @@
 A tool run by hand, never by the build or the tests (raylit does not depend on Blender):
 
   $BLENDER_PY bl_bounce_bake.py SCENE.gltf --outdir DIR --samples N --bounces B
-              [--resolution 64] [--threads 2] [--seed 0] [--margin 2] [--json FILE]
+              [--resolution 64] [--threads 2] [--seed 0] [--margin 2] [--clamp-indirect 0] [--json FILE]
 
 BLENDER_PY is a CPython 3.11 with `pip install bpy==5.0.1 OpenEXR "numpy<2"` (bounce_bake.py
 beside this file drives it; see there).
@@ -24,7 +24,8 @@ What it sets up, so that a texel holds what `raylit bake --kind irradiance --bou
   B surfaces after the bake point, each with its direct light: raylit's --bounces B. B = 0 is
   direct light only. Glossy, transmission, volume and transparent bounces 0; min_light_bounces = B
   (no Russian roulette within the B bounces); clamping off (sample_clamp_direct/indirect 0, where
-  Blender's default clamps indirect samples at 10); light_sampling_threshold 0.
+  Blender's default clamps indirect samples at 10: --clamp-indirect 10 shows what that costs);
+  light_sampling_threshold 0.
 - Samples N, no adaptive sampling, no denoiser, CPU, FIXED threads, seed fixed, no world (black sky).
   Cycles' bake takes sample 0 at the texel centre and jitters later samples uniformly over the texel
   (a box average); raylit samples the texel centre (--supersample 1).
@@ -105,9 +106,10 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--margin", type=int, default=2)
+    ap.add_argument("--clamp-indirect", type=float, default=0.0, help="Cycles' indirect sample clamp (0: off; Blender's default is 10)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    res = {"blender": bpy.app.version_string, "samples": a.samples, "bounces": a.bounces,
+    res = {"blender": bpy.app.version_string, "samples": a.samples, "bounces": a.bounces, "clamp_indirect": a.clamp_indirect,
            "resolution": a.resolution, "threads": a.threads, "seed": a.seed, "bpy_import_s": BPY_IMPORT_S}
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -163,7 +165,7 @@ def main():
     cy.glossy_bounces = cy.transmission_bounces = cy.volume_bounces = cy.transparent_max_bounces = 0
     cy.min_light_bounces = a.bounces
     cy.sample_clamp_direct = 0.0
-    cy.sample_clamp_indirect = 0.0
+    cy.sample_clamp_indirect = a.clamp_indirect
     cy.light_sampling_threshold = 0.0
     sc.render.threads_mode = "FIXED"
     sc.render.threads = a.threads
