@@ -7,13 +7,19 @@ OpenEXR, and Blender as a Python module for the Cycles side; the same interprete
   python3.11 -m venv "$TMPDIR/bpy-venv"
   "$TMPDIR/bpy-venv/bin/pip" install bpy==5.0.1 OpenEXR "numpy<2"
   cargo build --release
-  "$TMPDIR/bpy-venv/bin/python" benches/cycles/bounce_bake.py --out "$TMPDIR/cycles-bake"
+  "$TMPDIR/bpy-venv/bin/python" benches/cycles/bounce_bake.py --out "$TMPDIR/cycles-bake" --cycles-reference 4096
+  "$TMPDIR/bpy-venv/bin/python" benches/cycles/bounce_bake.py --out "$TMPDIR/cycles-bake" \
+      --parts timed --first-round 2 --rounds 2
+
+(the figures of docs/baking-cycles.md: the reference, the checks, two timed rounds and a 4096-sample
+Cycles bake; then two more timed rounds into the same folder).
 
 Options: --scene (assets/cornell/cornell_box.gltf), --raylit (target/release/raylit), --resolution
 (64), --samples (16,64,256,1024), --rounds (2: timed rounds for samples up to 256; larger counts run
-in the first round of a call only), --first-round (0; more rounds into the same OUT), --reference (4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many
-samples, for the bias check), --bounces (2), --threads (2), --parts (reference,checks,timed,
-cycles-reference: which runs to do; a later call appends to the same OUT).
+in the first round of a call only), --first-round (0; more rounds into the same OUT), --reference
+(4096 raylit paths), --cycles-reference (0: none; else a Cycles bake at that many samples, for the
+bias check), --bounces (2), --threads (2), --parts (reference,checks,timed,cycles-reference: which
+runs to do; a later call appends to the same OUT).
 
 Per run, one process: `raylit bake SCENE -o DIR --resolution R --bounces B --bounce-samples N`
 (RAYON_NUM_THREADS=THREADS: `raylit bake` has no --threads flag; without one it uses every core)
@@ -23,8 +29,8 @@ first of the pair alternating too, so that load from other processes falls on bo
 
 Texels compared: those whose centre lies inside one of the mesh's TEXCOORD_1 triangles (both bakers
 sample those; dilated margins are left out) and whose world point is not inside the bounding box of
-another mesh with volume, or on its faces (floor texels under the block: raylit's leak probes give some of them their
-neighbours' light, Cycles bakes them black). The error of a bake against the reference is the RMS,
+another mesh with volume, or on its faces (floor texels under the block: raylit's leak probes give
+some of them their neighbours' light, Cycles bakes them black). The error of a bake against the reference is the RMS,
 over those texels and the three channels where the reference exceeds 1e-4, of (value - ref) / ref,
 as examples/bounce_light.rs computes it.
 
@@ -32,7 +38,8 @@ Checks before the timed runs (part "checks"):
 - direct light: raylit --bounces 0 against Cycles bounces 0 at 1 sample (both at the texel centre);
   and raylit --bounces 0 --supersample 8 (the texel's mean) against Cycles bounces 0 at 256 samples
   (Cycles jitters its samples over the texel);
-- bounce count: raylit and Cycles at bounces 1 and 2 (256 samples), per-object means.
+- bounce count: raylit and Cycles at the bounce counts 1 and 2 other than --bounces, 256 samples
+  (the timed runs give --bounces itself).
 
 --summary rewrites OUT/summary.md from the runs already in OUT.
 
@@ -45,7 +52,6 @@ import json
 import math
 import os
 import resource
-import struct
 import subprocess
 import sys
 import time
