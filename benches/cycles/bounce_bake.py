@@ -334,7 +334,7 @@ def summarize(a):
             cy = next(r for r in timed if r["samples"] == n and r["tool"] == "cycles")["stats"][name]["rms_rel"]
             errs += f" {100 * rl:.1f} / {100 * cy:.1f} % |"
         L.append(f"| {name} | {texels} | {mr:.4f} | {mc:.4f} | {mc - mr:+.4f} ({100 * (mc - mr) / mr:+.2f} %) | "
-                 f"{se:.4f} ({(mc - mr) / se:+.1f} σ) | {dd:+.4f} |" + errs)
+                 + (f"{se:.4f} ({(mc - mr) / se:+.1f} σ)" if se > 0 else "—") + f" | {dd:+.4f} |" + errs)
     L.append("")
     text = "\n".join(L)
     with open(os.path.join(a.out, "summary.md"), "w") as f:
