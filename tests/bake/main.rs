@@ -5,6 +5,7 @@
 mod common;
 mod atlas;
 mod bounce;
+mod cornell;
 mod environment;
 mod layers;
 mod probes;
