@@ -33,7 +33,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
     });
     let bounce = parse_bounce(&args)?;
     let probes = parse_probes(&args)?;
-    let probe = BakeSettings { atlas, bounce, probes: probes.clone(), resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
+    let probe = BakeSettings { atlas, bounce, probes: probes.clone(), threads: args.threads, resolution: resolution.unwrap_or(Resolution::Fixed(256)), ..Default::default() };
     if let Err(e) = raylit::bake::check_settings(&probe) {
         return Err(CliError::usage(e));
     }
@@ -67,6 +67,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         environment,
         directional: args.directional,
         shadow_mask: args.shadow_mask,
+        threads: args.threads,
         probes,
         ..Default::default()
     };

@@ -405,6 +405,9 @@ pub struct BakeArgs {
     /// its top straight up (+Y).
     #[arg(long, value_name = "FILE")]
     pub environment: Option<PathBuf>,
+    /// Worker threads (default: one per core); the result does not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
     /// Directional lightmaps: also write each lightmap's dominant light direction and
     /// directionality (`<map>.direction.exr`), to relight normal-mapped surfaces.
     #[arg(long, conflicts_with = "vertex")]

@@ -171,6 +171,7 @@ fn bad_atlas_and_bounce_flags_are_usage_errors_before_loading() {
         vec!["--directional", "--vertex"],
         vec!["--shadow-mask", "--vertex"],
         vec!["--environment", "sky.hdr"],
+        vec!["--threads", "0"],
         vec!["--probe-grid", "2,0,2"],
         vec!["--probe-grid", "2,2"],
         vec!["--probe-grid", "2,x,2"],
