@@ -1,11 +1,14 @@
 //! Lightmap baking of one entity: texel tiles are rasterised over the `TEXCOORD_1` triangles, each
 //! sub-sample becomes a surface point (the same barycentrics on the 3D triangle, reconstructed by the
 //! renderer's `surface_point`), points inside geometry are dropped, the rest are lit, and each texel is
-//! the mean of its valid points. The whole map is then completed by [`super::dilate`].
+//! the mean of its valid points. The whole map is then completed by [`super::dilate`] and stitched
+//! across its UV seams by [`super::seams`].
 //!
 //! Sub-sample `(i, j)` of texel `(x, y)` sits at `(x + (i + ½)/n, y + (j + ½)/n)` texels (a fixed
 //! `n × n` grid; with `n = 1`, the texel centre). The lightmap is baked for the triangles' front side
 //! (counter-clockwise in glTF, whatever the sign of the transform's determinant).
+
+use std::time::Instant;
 
 use glam::{DVec2, Vec3};
 use raylit_systems::accel::bvh::Instance;
@@ -28,6 +31,8 @@ pub(crate) struct LightmapPlan {
     leak_distance_texels: f32,
     /// The UV chart of each triangle, when the bounce light is to be filtered ([`super::denoise`]).
     charts: Option<Vec<u32>>,
+    /// The map's UV seams, when they are to be stitched ([`BakeSettings::stitch_seams`]).
+    seams: Option<Vec<seams::SeamEdge>>,
 }
 
 /// Unit front-face normal of an instance's triangle in render space (glTF: counter-clockwise in local
@@ -87,7 +92,8 @@ impl LightmapPlan {
             .collect();
         let raster = UvRaster::from_corners(&corners, width, height, settings.tile_size);
         let charts = settings.denoises().then(|| denoise::charts(&corners));
-        Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels, charts }
+        let seams = settings.stitch_seams.then(|| seams::find(&inst.mesh, &corners));
+        Self { target, raster, n: settings.supersample, texel_metres, leak_distance_texels: settings.leak_distance_texels, charts, seams }
     }
 
     pub fn jobs(&self, plan: usize, _settings: &BakeSettings) -> Vec<Job> {
@@ -234,6 +240,15 @@ impl LightmapPlan {
         stats.filled_texels = fill_unresolved(width, height, &mut texels, &mut mask);
         stats.unresolved_texels = count(&mask, TEXEL_UNRESOLVED);
         stats.dilated_texels = dilate(width, height, &mut texels, &mut mask, settings.dilation);
+        // Last, so that the texels the lookups along a seam read are final.
+        if let Some(seams) = &self.seams {
+            let t0 = Instant::now();
+            let r = seams::stitch(width, height, &mut texels, &mask, seams);
+            stats.seam_samples = r.samples;
+            stats.seam_step_before = r.step_before;
+            stats.seam_step_after = r.step_after;
+            stats.seam_seconds = t0.elapsed().as_secs_f64();
+        }
         stats.texels = mask.iter().filter(|&&m| m != TEXEL_EMPTY && m != TEXEL_DILATED).count() as u64;
         let t = self.target;
         BakedEntity {

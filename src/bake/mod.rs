@@ -12,7 +12,7 @@
 //!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
 //!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays;
 //!           with bounce light, paths in waves (bounce) ─▶ their shadow rays ─▶ trace_shadow_rays)
-//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
+//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ stitch UV seams (seams) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
 //!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb)
 //! ```
 //!
@@ -72,6 +72,7 @@ mod lightmap;
 mod output;
 mod raster;
 mod scene;
+mod seams;
 mod validate;
 mod vertex;
 
@@ -184,6 +185,11 @@ pub struct BakeSettings {
     /// The shadow-terminator fix for the lights' shadow rays, as `RenderSettings::shadow_terminator`
     /// (default on): smooth-shaded meshes do not shadow themselves where their normals face the light.
     pub shadow_terminator: bool,
+    /// Stitch lightmaps across their UV seams (default on): where one edge of a smooth surface appears
+    /// at two places of a map, the texels along both are adjusted (the least-squares seam erasure of
+    /// Liu et al., "Seamless", 2017; docs/baking.md) so that bilinear lookups on either side agree and
+    /// no line shows. Off: the texels are as baked.
+    pub stitch_seams: bool,
 }
 
 impl Default for BakeSettings {
@@ -209,6 +215,7 @@ impl Default for BakeSettings {
             path: TracePath::Packet,
             shadow_order: ShadowOrder::default(),
             shadow_terminator: true,
+            stitch_seams: true,
         }
     }
 }
@@ -321,6 +328,14 @@ pub struct BakeStats {
     pub bounce_rays: u64,
     pub bounce_shadow_rays: u64,
     pub bounce_shadow_occluded: u64,
+    /// Seam stitching ([`BakeSettings::stitch_seams`]): sample points along the UV seams (each a pair of
+    /// bilinear lookups, one per side), and the largest difference of a pair (largest over RGB, in
+    /// the baked units) before and after stitching (summed stats: the largest of any entity).
+    pub seam_samples: u64,
+    pub seam_step_before: f32,
+    pub seam_step_after: f32,
+    /// Wall time of the stitching.
+    pub seam_seconds: f64,
 }
 
 impl std::ops::AddAssign for BakeStats {
@@ -341,6 +356,10 @@ impl std::ops::AddAssign for BakeStats {
         self.bounce_rays += o.bounce_rays;
         self.bounce_shadow_rays += o.bounce_shadow_rays;
         self.bounce_shadow_occluded += o.bounce_shadow_occluded;
+        self.seam_samples += o.seam_samples;
+        self.seam_step_before = self.seam_step_before.max(o.seam_step_before);
+        self.seam_step_after = self.seam_step_after.max(o.seam_step_after);
+        self.seam_seconds += o.seam_seconds;
     }
 }
 

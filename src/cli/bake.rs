@@ -56,6 +56,7 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         mode: if args.vertex { BakeMode::Vertex } else { BakeMode::LightmapOrVertex },
         falloff: args.falloff.into(),
         shadow_terminator: !args.no_terminator_fix,
+        stitch_seams: !args.no_seam_stitch,
         bounce,
         denoise: args.denoise,
         ..Default::default()

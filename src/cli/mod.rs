@@ -415,6 +415,10 @@ pub struct BakeArgs {
     /// surface the vertex normals describe (the shadow-terminator fix, Hanika 2021; on by default).
     #[arg(long = "no-terminator-fix")]
     pub no_terminator_fix: bool,
+    /// Leave the texels along UV seams as baked (by default they are stitched, least squares, so that
+    /// bilinear lookups on the two sides of a seam agree).
+    #[arg(long = "no-seam-stitch")]
+    pub no_seam_stitch: bool,
 }
 
 #[derive(Args, Debug, Clone)]
