@@ -6,8 +6,8 @@
 //! The method is the seam erasure of Liu, Ferguson, Jacobson and Gingold ("Seamless: Seam erasure
 //! and seam-aware decoupling of shape from mesh resolution", SIGGRAPH Asia 2017), the formulation
 //! lightmapper.h's seam fixing uses too (this is an implementation from the paper's equations, not
-//! from either code): along each seam, sample points `s` at about two per texel of the longer side
-//! give the bilinear lookups `A_s · t` and `B_s · t` of the texels `t` on the two sides, and
+//! from either code): along each seam, sample points `s` (four per texel of the longer side, ends
+//! included) give the bilinear lookups `A_s · t` and `B_s · t` of the texels `t` on the two sides, and
 //!
 //! ```text
 //! minimise  Σ_s (A_s · t − B_s · t)²  +  λ Σ_i (t_i − t₀_i)²     (per RGB channel)
@@ -16,11 +16,11 @@
 //! over the texels the lookups touch, `t₀` the baked values. With `t = t₀ + d` the normal equations
 //! are `(CᵀC + λI) d = −Cᵀ C t₀` (`C` the rows `A_s − B_s`): symmetric, positive definite, sparse and
 //! small (only texels within one texel of a seam), solved by conjugate gradients without forming the
-//! matrix. `λ` keeps the texels near their baked values; smaller leaves less of a step and moves the
+//! matrix (Jacobi-preconditioned). `λ` keeps the texels near their baked values; smaller leaves less of a step and moves the
 //! texels more.
 //!
-//! What counts as a seam: two triangle edges whose endpoints are the same 3D points (vertex index, or
-//! the exact bits of the positions, since glTF splits vertices along UV seams) but whose texel-space
+//! What counts as a seam: two triangle edges whose endpoints are the same 3D points (the same bits of
+//! the positions: one vertex, or copies of it, as glTF splits vertices along UV seams) but whose texel-space
 //! edges differ, and whose shading normals agree at both ends (vertex normals, or the triangles'
 //! geometric normals for flat meshes). Where the normals differ (a hard edge), the light really
 //! changes across the edge and the step is kept. Edges shared by more than two triangles are left
@@ -37,18 +37,22 @@ use raylit_systems::MeshData;
 use super::Lightmap;
 
 /// Weight of keeping a texel at its baked value, relative to one sample point's step (see the module
-/// doc).
+/// doc). With 2 samples per texel, 0.01 left 3.3 % of the unit test's step, 0.001 under 2 %.
 const LAMBDA: f64 = 1e-3;
 /// Texel-space distance under which two UV endpoints are the same (the edge is then no seam).
 const SAME_UV_TEXELS: f64 = 1e-4;
 /// Least cosine between the shading normals of the two sides of a seam (about 2.6°).
 const SAME_NORMAL_COS: f32 = 0.999;
-/// Sample points per texel of the longer side of a seam.
-const SAMPLES_PER_TEXEL: f64 = 2.0;
+/// Sample points per texel of the longer side of a seam (both ends included). Along a seam each
+/// lookup is quadratic between the lines of texel centres it crosses, and the two sides cross
+/// different lines, so the step between sample points is not zero. On the sphere of
+/// `tests/bake/seams.rs`, measured 16 points per texel: 2 per texel at the middles of their
+/// intervals (ends not sampled) left 14 % of the largest step, 4 per texel with the ends 3.4 %.
+const SAMPLES_PER_TEXEL: f64 = 4.0;
 /// Conjugate-gradient iterations at most, and the residual (relative to the right-hand side) that
 /// stops them earlier.
-const MAX_ITERATIONS: usize = 2000;
-const TOLERANCE: f64 = 1e-10;
+const MAX_ITERATIONS: usize = 1000;
+const TOLERANCE: f64 = 1e-6;
 
 /// One seam: the same 3D edge at two places of the map, in texel coordinates; `a[k]` and `b[k]` are
 /// the same point of the surface.
@@ -154,8 +158,8 @@ pub(crate) fn stitch(width: u32, height: u32, texels: &mut [Vec3], mask: &[u8], 
     for s in seams {
         let length = s.a[0].distance(s.a[1]).max(s.b[0].distance(s.b[1]));
         let n = (SAMPLES_PER_TEXEL * length).ceil().max(1.0) as usize;
-        for k in 0..n {
-            let f = (k as f64 + 0.5) / n as f64;
+        for k in 0..=n {
+            let f = k as f64 / n as f64;
             let (qa, qb) = (s.a[0].lerp(s.a[1], f), s.b[0].lerp(s.b[1], f));
             let (ta, tb) = (bilinear(width, height, qa), bilinear(width, height, qb));
             if ta.iter().chain(&tb).any(|&(i, w)| w > 0.0 && !Lightmap::is_valid(mask[i])) {
@@ -174,7 +178,9 @@ pub(crate) fn stitch(width: u32, height: u32, texels: &mut [Vec3], mask: &[u8], 
         return report;
     }
     report.step_before = rows.iter().map(|r| step_of(r, texels)).fold(0.0, f32::max);
-    // The unknowns: the texels the rows read, in first-read order, as indices into them.
+    // The unknowns: the texels the rows read, in first-read order, as indices into them. A tap of
+    // weight 0 (a lookup exactly on a line of texel centres) may name a texel without a value: it is
+    // coupled to nothing, its right-hand side is 0, and it keeps its value exactly.
     let mut unknown: HashMap<usize, usize> = HashMap::new();
     let mut texel_of: Vec<usize> = Vec::new();
     let rows: Vec<[(usize, f64); 8]> = rows
@@ -190,32 +196,37 @@ pub(crate) fn stitch(width: u32, height: u32, texels: &mut [Vec3], mask: &[u8], 
         })
         .collect();
     let m = texel_of.len();
-    // y = (CᵀC + λI) x
-    let apply = |x: &[f64], y: &mut [f64]| {
+    // The diagonal of CᵀC + λI, for Jacobi preconditioning.
+    let mut diagonal = vec![LAMBDA; m];
+    for r in &rows {
+        for &(u, w) in r {
+            diagonal[u] += w * w;
+        }
+    }
+    // y = (CᵀC + λI) x, for the three channels at once.
+    let apply = |x: &[DVec3], y: &mut [DVec3]| {
         for (yi, xi) in y.iter_mut().zip(x) {
-            *yi = LAMBDA * xi;
+            *yi = LAMBDA * *xi;
         }
         for r in &rows {
-            let c: f64 = r.iter().map(|&(u, w)| w * x[u]).sum();
+            let c: DVec3 = r.iter().map(|&(u, w)| w * x[u]).sum();
             for &(u, w) in r {
                 y[u] += w * c;
             }
         }
     };
-    for channel in 0..3 {
-        let t0: Vec<f64> = texel_of.iter().map(|&i| texels[i][channel] as f64).collect();
-        // b = −Cᵀ C t₀
-        let mut b = vec![0.0; m];
-        for r in &rows {
-            let c: f64 = r.iter().map(|&(u, w)| w * t0[u]).sum();
-            for &(u, w) in r {
-                b[u] -= w * c;
-            }
+    let t0: Vec<DVec3> = texel_of.iter().map(|&i| texels[i].as_dvec3()).collect();
+    // b = −Cᵀ C t₀
+    let mut b = vec![DVec3::ZERO; m];
+    for r in &rows {
+        let c: DVec3 = r.iter().map(|&(u, w)| w * t0[u]).sum();
+        for &(u, w) in r {
+            b[u] -= w * c;
         }
-        let d = conjugate_gradients(&apply, &b);
-        for (k, &i) in texel_of.iter().enumerate() {
-            texels[i][channel] = (t0[k] + d[k]) as f32;
-        }
+    }
+    let d = conjugate_gradients(&apply, &diagonal, &b);
+    for (k, &i) in texel_of.iter().enumerate() {
+        texels[i] = (t0[k] + d[k]).as_vec3();
     }
     // The rows again, over texel indices, for the step after.
     let after: Vec<Row> = rows.iter().map(|r| r.map(|(u, w)| (texel_of[u], w))).collect();
@@ -224,34 +235,38 @@ pub(crate) fn stitch(width: u32, height: u32, texels: &mut [Vec3], mask: &[u8], 
 }
 
 /// Solves `A x = b` for a symmetric positive definite `A` given as `apply(x, y): y = A x`, from
-/// `x = 0`.
-fn conjugate_gradients(apply: &dyn Fn(&[f64], &mut [f64]), b: &[f64]) -> Vec<f64> {
+/// `x = 0`, preconditioned by `A`'s diagonal: three systems at once, one per component of the
+/// vectors (each with its own step lengths), until each residual is `TOLERANCE` of its `b`.
+fn conjugate_gradients(apply: &dyn Fn(&[DVec3], &mut [DVec3]), diagonal: &[f64], b: &[DVec3]) -> Vec<DVec3> {
     let n = b.len();
-    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
-    let mut x = vec![0.0; n];
+    let dot = |u: &[DVec3], v: &[DVec3]| u.iter().zip(v).map(|(a, b)| *a * *b).sum::<DVec3>();
+    // A ratio that is 0 where the denominator is (a channel that has converged or has nothing to do).
+    let ratio = |a: DVec3, b: DVec3| DVec3::select(b.cmpne(DVec3::ZERO), a / b, DVec3::ZERO);
+    let mut x = vec![DVec3::ZERO; n];
     let mut r = b.to_vec();
-    let mut p = r.clone();
-    let mut ap = vec![0.0; n];
-    let mut rr = dot(&r, &r);
-    let stop = rr * TOLERANCE * TOLERANCE;
-    if rr == 0.0 {
-        return x;
-    }
-    for _ in 0..MAX_ITERATIONS.min(4 * n + 16) {
+    let mut z: Vec<DVec3> = r.iter().zip(diagonal).map(|(r, d)| *r / *d).collect();
+    let mut p = z.clone();
+    let mut ap = vec![DVec3::ZERO; n];
+    let mut rz = dot(&r, &z);
+    let stop = dot(b, b) * (TOLERANCE * TOLERANCE);
+    for _ in 0..MAX_ITERATIONS {
+        if dot(&r, &r).cmple(stop).all() {
+            break;
+        }
         apply(&p, &mut ap);
-        let alpha = rr / dot(&p, &ap);
+        let alpha = ratio(rz, dot(&p, &ap));
         for k in 0..n {
             x[k] += alpha * p[k];
             r[k] -= alpha * ap[k];
         }
-        let next = dot(&r, &r);
-        if next <= stop {
-            break;
-        }
-        let beta = next / rr;
-        rr = next;
         for k in 0..n {
-            p[k] = r[k] + beta * p[k];
+            z[k] = r[k] / diagonal[k];
+        }
+        let next = dot(&r, &z);
+        let beta = ratio(next, rz);
+        rz = next;
+        for k in 0..n {
+            p[k] = z[k] + beta * p[k];
         }
     }
     x
@@ -300,7 +315,7 @@ mod tests {
         let mut m = two_charts(|_, y| 1.0 + 0.1 * y as f32, |_, y| 0.5 + 0.05 * (7 - y) as f32);
         let start = m.texels.clone();
         let r = stitch(W, H, &mut m.texels, &m.mask, &m.seams);
-        assert_eq!(r.samples, 12, "two per texel of a 6-texel edge");
+        assert_eq!(r.samples, 25, "four per texel of a 6-texel edge, both ends included");
         assert!(r.step_before > 0.9, "{r:?}");
         assert!(r.step_after < 0.02 * r.step_before, "{r:?}");
         // Brute force: the two lookups everywhere along the seam, also between the sample points.
@@ -330,7 +345,7 @@ mod tests {
         let mut c = two_charts(|_, _| 0.7, |_, _| 0.7);
         let start = c.texels.clone();
         let r = stitch(W, H, &mut c.texels, &c.mask, &c.seams);
-        assert_eq!(r.samples, 12);
+        assert_eq!(r.samples, 25);
         assert!(r.step_before < 1e-12 && r.step_after < 1e-12, "{r:?}");
         assert_eq!(c.texels, start);
         // A step but no seam.

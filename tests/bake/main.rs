@@ -5,6 +5,7 @@
 mod common;
 mod atlas;
 mod bounce;
+mod seams;
 
 use std::ops::ControlFlow;
 use std::path::PathBuf;
