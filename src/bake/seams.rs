@@ -80,9 +80,11 @@ pub(crate) fn find(mesh: &MeshData, corners: &[[DVec2; 3]]) -> Vec<SeamEdge> {
         let [a, b, c] = mesh.triangle(t).map(|i| mesh.positions[i as usize]);
         (b - a).cross(c - a).normalize_or_zero()
     };
-    // Each 3D edge (its two keys in ascending order) with the (triangle, vertex, vertex) that use it,
-    // the vertices in the order of the keys.
-    let mut edges: HashMap<([u32; 3], [u32; 3]), Vec<(usize, usize, usize)>> = HashMap::new();
+    // Each 3D edge (its two keys in ascending order) with the (triangle, corner, corner) that use it,
+    // the corners in the order of the keys.
+    type Edge = ([u32; 3], [u32; 3]);
+    type Use = (usize, usize, usize);
+    let mut edges: HashMap<Edge, Vec<Use>> = HashMap::new();
     for (t, p) in corners.iter().enumerate() {
         let area2 = (p[1] - p[0]).perp_dot(p[2] - p[0]);
         if area2 == 0.0 || !area2.is_finite() {
@@ -330,7 +332,7 @@ mod tests {
         for y in 0..H {
             for x in 0..W {
                 let i = (y * W + x) as usize;
-                if !matches!(x, 6 | 7 | 8 | 9) {
+                if !(6..=9).contains(&x) {
                     assert_eq!(m.texels[i], start[i], "({x}, {y}) is far from the seam");
                 }
             }
