@@ -47,12 +47,14 @@ const SAME_NORMAL_COS: f32 = 0.999;
 /// lookup is quadratic between the lines of texel centres it crosses, and the two sides cross
 /// different lines, so the step between sample points is not zero. On the sphere of
 /// `tests/bake/seams.rs`, measured 16 points per texel: 2 per texel at the middles of their
-/// intervals (ends not sampled) left 14 % of the largest step, 4 per texel with the ends 3.4 %.
+/// intervals (ends not sampled) left 14 % of the largest step, 4 per texel with the ends 3.4 %
+/// (conjugate gradients to 10⁻⁶).
 const SAMPLES_PER_TEXEL: f64 = 4.0;
 /// Conjugate-gradient iterations at most, and the residual (relative to the right-hand side) that
-/// stops them earlier.
+/// stops them earlier. On the test sphere 10⁻⁶ left the same largest step (3.4 % against 3.5 %) in
+/// twice the time.
 const MAX_ITERATIONS: usize = 1000;
-const TOLERANCE: f64 = 1e-6;
+const TOLERANCE: f64 = 1e-4;
 
 /// One seam: the same 3D edge at two places of the map, in texel coordinates; `a[k]` and `b[k]` are
 /// the same point of the surface.
@@ -122,7 +124,7 @@ pub(crate) fn find(mesh: &MeshData, corners: &[[DVec2; 3]]) -> Vec<SeamEdge> {
         })
         .collect();
     // Hash-map order is not deterministic; the solve's rounding should not depend on it.
-    let order = |s: &SeamEdge| [s.a[0].x, s.a[0].y, s.a[1].x, s.a[1].y, s.b[0].x, s.b[0].y].map(f64::to_bits);
+    let order = |s: &SeamEdge| [s.a[0], s.a[1], s.b[0], s.b[1]].map(|p| [p.x.to_bits(), p.y.to_bits()]);
     seams.sort_by_key(order);
     seams
 }
