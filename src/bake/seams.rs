@@ -147,7 +147,8 @@ fn bilinear(width: u32, height: u32, q: DVec2) -> [(usize, f64); 4] {
     ]
 }
 
-/// One sample point: `Σ w_k t[texel_k]`, the lookup on side A minus that on side B.
+/// One sample point: `Σ w_k t[texel_k]`, the lookup on side A minus that on side B (texel indices,
+/// or indices of unknowns while solving).
 type Row = [(usize, f64); 8];
 
 fn step_of(row: &Row, texels: &[Vec3]) -> f32 {
@@ -187,7 +188,7 @@ pub(crate) fn stitch(width: u32, height: u32, texels: &mut [Vec3], mask: &[u8], 
     // coupled to nothing, its right-hand side is 0, and it keeps its value exactly.
     let mut unknown: HashMap<usize, usize> = HashMap::new();
     let mut texel_of: Vec<usize> = Vec::new();
-    let rows: Vec<[(usize, f64); 8]> = rows
+    let rows: Vec<Row> = rows
         .iter()
         .map(|r| {
             r.map(|(i, w)| {
@@ -200,7 +201,8 @@ pub(crate) fn stitch(width: u32, height: u32, texels: &mut [Vec3], mask: &[u8], 
         })
         .collect();
     let m = texel_of.len();
-    // The diagonal of CᵀC + λI, for Jacobi preconditioning.
+    // The diagonal of CᵀC + λI, for Jacobi preconditioning (two taps of one row on one texel counted
+    // apart: any positive diagonal is a valid preconditioner, this one is close).
     let mut diagonal = vec![LAMBDA; m];
     for r in &rows {
         for &(u, w) in r {
