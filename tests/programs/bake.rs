@@ -204,6 +204,32 @@ fn bounce_light_brightens_the_default_scene_bake() {
 }
 
 #[test]
+fn the_default_scene_bake_is_stitched_across_its_seams_unless_asked_not_to() {
+    // The built-in scene's spheres are unwrapped into charts: the manifest reports the seams' steps,
+    // and `--no-seam-stitch` leaves them (and reports no seam work); the coverage is the same.
+    let (a, b) = (temp_dir("bake-stitched"), temp_dir("bake-unstitched"));
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "-o"]).arg(&a).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = Command::new(raylit_exe()).args(["bake", "--atlas", "128", "--no-seam-stitch", "-o"]).arg(&b).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stats = |d: &Path| {
+        let m: Value = serde_json::from_slice(&std::fs::read(d.join("manifest.json")).unwrap()).unwrap();
+        m["stats"].clone()
+    };
+    let (on, off) = (stats(&a), stats(&b));
+    let step = |s: &Value, k: &str| s[k].as_f64().unwrap();
+    assert!(on["seam_samples"].as_u64().unwrap() > 100, "{on}");
+    assert!(step(&on, "seam_step_before") > 0.0 && step(&on, "seam_step_after") < 0.1 * step(&on, "seam_step_before"), "{on}");
+    assert_eq!((off["seam_samples"].as_u64(), step(&off, "seam_step_before")), (Some(0), 0.0), "{off}");
+    let page = |d: &Path| image::open(d.join("lightmap-0.exr")).unwrap().into_rgba32f();
+    let (p, q) = (page(&a), page(&b));
+    assert!(p.pixels().zip(q.pixels()).all(|(x, y)| x.0[3] == y.0[3]), "the same texels are valid");
+    assert!(p.as_raw() != q.as_raw(), "stitching changed texels");
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
 fn a_vertex_bake_of_a_glb_writes_a_self_contained_gltf_copy() {
     let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/VertexColorTest/VertexColorTest.glb");
     let d = temp_dir("bake-vertex-glb");
