@@ -12,7 +12,7 @@
 //!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
 //!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays;
 //!           with bounce light, paths in waves (bounce) ─▶ their shadow rays ─▶ trace_shadow_rays)
-//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
+//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ stitch UV seams (seams) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
 //!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb)
 //! ```
 //!
@@ -74,6 +74,7 @@ mod output;
 mod probes;
 mod raster;
 mod scene;
+mod seams;
 mod validate;
 mod vertex;
 
@@ -205,6 +206,11 @@ pub struct BakeSettings {
     /// Light probes baked with the same scene and lights ([`ProbeSettings`]; written as
     /// `probes.json` + `probes.bin` by [`write_bake`]). `None` (the default): no probes.
     pub probes: Option<ProbeSettings>,
+    /// Stitch lightmaps across their UV seams (default on): where one edge of a smooth surface appears
+    /// at two places of a map, the texels along both are adjusted (the least-squares seam erasure of
+    /// Liu et al., "Seamless", 2017; docs/baking.md) so that bilinear lookups on either side agree and
+    /// no line shows. Off: the texels are as baked.
+    pub stitch_seams: bool,
 }
 
 impl Default for BakeSettings {
@@ -234,6 +240,7 @@ impl Default for BakeSettings {
             shadow_order: ShadowOrder::default(),
             shadow_terminator: true,
             probes: None,
+            stitch_seams: true,
         }
     }
 }
@@ -376,6 +383,14 @@ pub struct BakeStats {
     pub bounce_rays: u64,
     pub bounce_shadow_rays: u64,
     pub bounce_shadow_occluded: u64,
+    /// Seam stitching ([`BakeSettings::stitch_seams`]): sample points along the UV seams (each a pair of
+    /// bilinear lookups, one per side), and the largest difference of a pair (largest over RGB, in
+    /// the baked units) before and after stitching (summed stats: the largest of any entity).
+    pub seam_samples: u64,
+    pub seam_step_before: f32,
+    pub seam_step_after: f32,
+    /// Wall time of the stitching.
+    pub seam_seconds: f64,
 }
 
 impl std::ops::AddAssign for BakeStats {
@@ -396,6 +411,10 @@ impl std::ops::AddAssign for BakeStats {
         self.bounce_rays += o.bounce_rays;
         self.bounce_shadow_rays += o.bounce_shadow_rays;
         self.bounce_shadow_occluded += o.bounce_shadow_occluded;
+        self.seam_samples += o.seam_samples;
+        self.seam_step_before = self.seam_step_before.max(o.seam_step_before);
+        self.seam_step_after = self.seam_step_after.max(o.seam_step_after);
+        self.seam_seconds += o.seam_seconds;
     }
 }
 

@@ -441,6 +441,10 @@ pub struct BakeArgs {
     /// With --probe-grid or --probe-points: sample directions per probe.
     #[arg(long = "probe-samples", value_name = "N", default_value_t = 256)]
     pub probe_samples: u32,
+    /// Leave the texels along UV seams as baked (by default they are stitched, least squares, so that
+    /// bilinear lookups on the two sides of a seam agree).
+    #[arg(long = "no-seam-stitch")]
+    pub no_seam_stitch: bool,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -9,6 +9,7 @@ mod cornell;
 mod environment;
 mod layers;
 mod probes;
+mod seams;
 
 use std::ops::ControlFlow;
 use std::path::PathBuf;
