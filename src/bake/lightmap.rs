@@ -271,17 +271,29 @@ impl LightmapPlan {
             fill_unresolved(width, height, layer, &mut m);
             dilate(width, height, layer, &mut m, settings.dilation);
         }
-        for d in &mut direction {
-            *d = direction_texel(*d);
-        }
-        // Last, so that the texels the lookups along a seam read are final.
+        // Last, so that the texels the lookups along a seam read are final. The layers are stitched
+        // as the light is (the directions as sums, before they are made unit vectors), so that a
+        // texel the stitch brightens has the direction of the light it took.
         if let Some(seams) = &self.seams {
             let t0 = Instant::now();
             let r = seams::stitch(width, height, &mut texels, &mask, seams);
             stats.seam_samples = r.samples;
             stats.seam_step_before = r.step_before;
             stats.seam_step_after = r.step_after;
+            // The least-squares solve may take a dark texel beside a bright one a little below zero.
+            for t in &mut texels {
+                *t = t.max(Vec3::ZERO);
+            }
+            for layer in [&mut direction, &mut shadow_mask].into_iter().filter(|l| !l.is_empty()) {
+                stitch_layer(width, height, layer, &mask, seams);
+            }
+            for m in &mut shadow_mask {
+                *m = m.clamp(Vec4::ZERO, Vec4::ONE);
+            }
             stats.seam_seconds = t0.elapsed().as_secs_f64();
+        }
+        for d in &mut direction {
+            *d = direction_texel(*d);
         }
         stats.texels = mask.iter().filter(|&&m| m != TEXEL_EMPTY && m != TEXEL_DILATED).count() as u64;
         let t = self.target;
@@ -294,6 +306,18 @@ impl LightmapPlan {
             result: Baked::Lightmap(Lightmap { width, height, texels, mask, direction, shadow_mask }),
             stats,
         }
+    }
+}
+
+/// [`seams::stitch`] of a four-channel layer: its `xyz` and its `w` as two three-channel maps (the
+/// stitch solves each channel on its own).
+fn stitch_layer(width: u32, height: u32, layer: &mut [Vec4], mask: &[u8], seams: &[seams::SeamEdge]) {
+    let mut xyz: Vec<Vec3> = layer.iter().map(|v| v.truncate()).collect();
+    let mut w: Vec<Vec3> = layer.iter().map(|v| Vec3::new(v.w, 0.0, 0.0)).collect();
+    seams::stitch(width, height, &mut xyz, mask, seams);
+    seams::stitch(width, height, &mut w, mask, seams);
+    for ((v, a), b) in layer.iter_mut().zip(&xyz).zip(&w) {
+        *v = a.extend(b.x);
     }
 }
 

@@ -208,9 +208,10 @@ fn directional_and_shadow_mask_layers_are_written_beside_each_page_and_named_in_
     // Where light arrives, the direction is a unit vector; the mask's values are fractions.
     let mut lit = 0;
     for ((l, dir), m) in light.pixels().zip(direction.pixels()).zip(mask.pixels()) {
-        if l.0[3] > 0.0 && l.0[0] > 0.0 {
+        // (Texels the seam stitch takes from 0 to a trace of light may have no direction.)
+        if l.0[3] > 0.0 && l.0[0] > 1e-3 {
             let len = (dir.0[0].powi(2) + dir.0[1].powi(2) + dir.0[2].powi(2)).sqrt();
-            assert!((len - 1.0).abs() < 1e-3 && dir.0[3] > 0.0 && dir.0[3] <= 1.0, "{dir:?}");
+            assert!((len - 1.0).abs() < 1e-3 && dir.0[3] > 0.0 && dir.0[3] <= 1.0, "{dir:?} at light {l:?}");
             lit += 1;
         }
         assert!(m.0.iter().all(|v| (0.0..=1.0).contains(v)), "{m:?}");
