@@ -21,8 +21,8 @@ in the first round of a call only), --first-round (0; more rounds into the same 
 bias check), --bounces (2), --threads (2), --parts (reference,checks,timed,cycles-reference: which
 runs to do; a later call appends to the same OUT).
 
-Per run, one process: `raylit bake SCENE -o DIR --resolution R --bounces B --bounce-samples N`
-(RAYON_NUM_THREADS=THREADS: `raylit bake` has no --threads flag; without one it uses every core)
+Per run, one process: `raylit bake SCENE -o DIR --resolution R --bounces B --bounce-samples N
+--threads THREADS`
 and `bl_bounce_bake.py SCENE --outdir DIR --samples N --bounces B --resolution R --threads THREADS`
 (set-up and bounce-count equivalence in its doc). Within a round raylit and Cycles alternate, the
 first of the pair alternating too, so that load from other processes falls on both alike.
@@ -183,8 +183,8 @@ def raylit(a, out, bounces, samples, supersample=1):
         cmd += ["--bounce-samples", str(samples)]
     if supersample > 1:
         cmd += ["--supersample", str(supersample)]
-    env = dict(os.environ, RAYON_NUM_THREADS=str(a.threads))
-    _, wall, cpu = run(cmd, env)
+    cmd += ["--threads", str(a.threads)]
+    _, wall, cpu = run(cmd, dict(os.environ))
     return {"tool": "raylit", "bounces": bounces, "samples": samples, "supersample": supersample,
             "wall_s": wall, "cpu_s": cpu, "dir": out, "command": " ".join(cmd[1:])}
 
