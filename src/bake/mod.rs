@@ -11,9 +11,13 @@
 //!   ─▶ texel tiles / vertex chunks in parallel, batch by batch (progress + cancel between batches):
 //!        rasterise UV triangles (raster) ─▶ surface points ─▶ leak test (leak)
 //!        ─▶ light the points (light_points: emit_light_rays + AO rays ─▶ trace_shadow_rays;
-//!           with bounce light, paths in waves (bounce) ─▶ their shadow rays ─▶ trace_shadow_rays)
-//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ stitch UV seams (seams) ─▶ (atlas: copy into the pages) ─▶ BakeOutput
-//!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb)
+//!           with bounce light, paths in waves (bounce), escaping ones seeing the sky or a map
+//!           (environment) ─▶ their shadow rays ─▶ trace_shadow_rays; per point, the layers of
+//!           directional lightmaps and shadow masks from the same rays)
+//!   ─▶ fill leaked texels from neighbours, dilate (dilate) ─▶ stitch UV seams (seams) ─▶ (atlas: copy into the pages)
+//!   ─▶ (optional) light probes at grid or given points, L2 SH (probes) ─▶ BakeOutput
+//!   ─▶ (optional) EXR / PNG / manifest / glTF with _BAKED_LIGHT (output, gltf_colors), atlas GLB (atlas_glb),
+//!      probes.json + probes.bin (probes)
 //! ```
 //!
 //! What a texel holds, per RGB channel, with `V_j` the visibility of light `j` (the renderer's shadow
