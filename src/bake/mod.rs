@@ -289,7 +289,8 @@ pub const MAX_BOUNCES: u32 = 16;
 /// Where a bake stands; passed to the progress callback before any work and after every batch.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BakeProgress {
-    /// Sample points (texel sub-samples or vertices) lit so far, and in all.
+    /// Sample points (texel sub-samples or vertices) lit so far, and in all; with light probes, their
+    /// sample rays too ([`ProbeSettings::sample_rays`]), counted after the lightmaps'.
     pub samples_done: u64,
     pub samples_total: u64,
     /// Entities being baked, and of them those whose every sample is lit (entities are baked in
@@ -579,7 +580,7 @@ pub fn bake_with_cache(
     let mut warnings = prepared.warnings.clone();
     let (plans, atlas) = on(pool, || plan(&prepared, settings, &mut warnings))?;
     let jobs: Vec<Job> = plans.iter().enumerate().flat_map(|(i, p)| p.jobs(i, settings)).collect();
-    let samples_total: u64 = jobs.iter().map(|j| j.samples).sum();
+    let samples_total: u64 = jobs.iter().map(|j| j.samples).sum::<u64>() + settings.probes.as_ref().map_or(0, ProbeSettings::sample_rays);
     // The index one past each plan's last job (jobs are in plan order), for `entities_done`.
     let mut plan_end = vec![0usize; plans.len()];
     for (i, job) in jobs.iter().enumerate() {
@@ -650,13 +651,20 @@ pub fn bake_with_cache(
         total += baked.stats;
         entities.push(baked);
     }
-    // The probes reuse the prepared scene and its BVH; a cancel before them stops the bake too.
+    // The probes reuse the prepared scene and its BVH, and report their sample rays as samples.
     let probes = match &settings.probes {
         Some(p) => {
-            if progress(report).is_break() {
-                return Err(BakeError::Cancelled { samples_traced: report.samples_done });
+            let mut on_batch = |rays: u64| {
+                report.samples_done += rays;
+                report.elapsed_seconds = start.elapsed().as_secs_f64();
+                let lit = lighting_start.elapsed().as_secs_f64();
+                report.eta_seconds = Some(lit * (report.samples_total - report.samples_done.min(report.samples_total)) as f64 / report.samples_done.max(1) as f64);
+                progress(report)
+            };
+            match probes::bake_prepared(&prepared, settings, p, pool, &mut on_batch) {
+                Err(BakeError::Cancelled { .. }) => return Err(BakeError::Cancelled { samples_traced: report.samples_done }),
+                r => Some(r?),
             }
-            Some(on(pool, || probes::bake_prepared(&prepared, settings, p))?)
         }
         None => None,
     };

@@ -33,6 +33,7 @@
 //! the thread count or on how probes are grouped into jobs.
 
 use std::io::Write;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use glam::{DVec3, Quat, Vec3};
@@ -69,6 +70,22 @@ pub struct ProbeSettings {
     /// low-discrepancy set: for smooth light the error falls faster than the `1/√samples` of random
     /// directions.
     pub samples: u32,
+}
+
+impl ProbeSettings {
+    /// How many probes the placement asks for.
+    pub fn count(&self) -> u64 {
+        match &self.placement {
+            ProbePlacement::Grid { counts, .. } => counts.iter().map(|&c| c as u64).product(),
+            ProbePlacement::Points(p) => p.len() as u64,
+        }
+    }
+
+    /// Sample rays the probes trace besides their light rays: [`ProbeSettings::count`] × `samples`
+    /// (what [`super::BakeProgress`] counts for them).
+    pub fn sample_rays(&self) -> u64 {
+        self.count() * self.samples as u64
+    }
 }
 
 impl Default for ProbeSettings {
@@ -201,7 +218,7 @@ pub fn bake_probes(world: &World, settings: &BakeSettings, probes: &ProbeSetting
     let pool = pool.as_ref();
     let mut cache = BvhCache::new(settings.build_preset);
     let prepared = on(pool, || super::scene::prepare(world, settings, &mut cache))?;
-    on(pool, || bake_prepared(&prepared, settings, probes))
+    bake_prepared(&prepared, settings, probes, pool, &mut |_| ControlFlow::Continue(()))
 }
 
 /// The probes' world positions.
@@ -230,8 +247,17 @@ fn positions(prepared: &Prepared, placement: &ProbePlacement) -> Result<Vec<Vec3
     }
 }
 
-/// Bakes the probes of `probes` in a prepared scene (in the caller's thread pool).
-pub(crate) fn bake_prepared(prepared: &Prepared, settings: &BakeSettings, probes: &ProbeSettings) -> Result<ProbeOutput, BakeError> {
+/// Bakes the probes of `probes` in a prepared scene, in `pool` (or the caller's), batch by batch:
+/// after each batch `progress` gets the sample rays it traced (see [`ProbeSettings::sample_rays`]),
+/// and a `Break` stops the bake with [`BakeError::Cancelled`] (its count: the probes' sample rays
+/// traced so far).
+pub(crate) fn bake_prepared(
+    prepared: &Prepared,
+    settings: &BakeSettings,
+    probes: &ProbeSettings,
+    pool: Option<&rayon::ThreadPool>,
+    progress: &mut dyn FnMut(u64) -> ControlFlow<()>,
+) -> Result<ProbeOutput, BakeError> {
     let start = std::time::Instant::now();
     let world_positions = positions(prepared, &probes.placement)?;
     let bounce = settings.bounce_light();
@@ -250,20 +276,31 @@ pub(crate) fn bake_prepared(prepared: &Prepared, settings: &BakeSettings, probes
     let directions = sphere_directions(probes.samples);
     // Probes per job: about 16k sample rays each (a function of the sample count only).
     let per_job = (16_384 / probes.samples as usize).max(1);
-    let jobs: Vec<(Vec<Probe>, BakeStats)> = world_positions
-        .par_chunks(per_job)
-        .enumerate()
-        .with_max_len(1)
-        .map(|(j, chunk)| {
-            let first = (j * per_job) as u32;
-            bake_chunk(&ctx, prepared.origin, first, chunk, &directions, (environment.map(|e| &**e), sky), ambient)
-        })
-        .collect();
+    let chunks: Vec<(usize, &[Vec3])> = world_positions.chunks(per_job).enumerate().collect();
+    let threads = pool.map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
     let mut out = Vec::with_capacity(world_positions.len());
     let mut stats = BakeStats::default();
-    for (p, s) in jobs {
-        out.extend(p);
-        stats += s;
+    let mut traced = 0u64;
+    for batch in chunks.chunks((threads * 4).max(4)) {
+        let jobs: Vec<(Vec<Probe>, BakeStats)> = on(pool, || {
+            batch
+                .par_iter()
+                .with_max_len(1)
+                .map(|&(j, chunk)| {
+                    let first = (j * per_job) as u32;
+                    bake_chunk(&ctx, prepared.origin, first, chunk, &directions, (environment.map(|e| &**e), sky), ambient)
+                })
+                .collect()
+        });
+        for (p, s) in jobs {
+            out.extend(p);
+            stats += s;
+        }
+        let rays: u64 = batch.iter().map(|(_, c)| c.len() as u64 * probes.samples as u64).sum();
+        traced += rays;
+        if progress(rays).is_break() {
+            return Err(BakeError::Cancelled { samples_traced: traced });
+        }
     }
     stats.seconds = start.elapsed().as_secs_f64();
     Ok(ProbeOutput { probes: out, samples: probes.samples, bounce, environment: environment.cloned(), stats })

@@ -4,9 +4,8 @@
 //! line along it.
 //!
 //! The method is the seam erasure of Liu, Ferguson, Jacobson and Gingold ("Seamless: Seam erasure
-//! and seam-aware decoupling of shape from mesh resolution", SIGGRAPH Asia 2017), the formulation
-//! lightmapper.h's seam fixing uses too (this is an implementation from the paper's equations, not
-//! from either code): along each seam, sample points `s` (four per texel of the longer side, ends
+//! and seam-aware decoupling of shape from mesh resolution", SIGGRAPH Asia 2017), written from the
+//! paper's equations: along each seam, sample points `s` (four per texel of the longer side, ends
 //! included) give the bilinear lookups `A_s · t` and `B_s · t` of the texels `t` on the two sides, and
 //!
 //! ```text

@@ -232,3 +232,32 @@ fn a_probe_sees_the_environment_map_in_place_of_the_sky() {
     assert!(sh[1].x.abs() <= 0.01 * want11 && sh[2].x.abs() <= 0.01 * want11, "{} {}", sh[1], sh[2]);
     assert!(out.environment.is_some());
 }
+
+/// With probes, the progress counts their sample rays after the lightmaps' samples, ends at its
+/// total, and a cancel while they are baked stops the bake.
+#[test]
+fn probes_report_progress_and_can_be_cancelled_while_they_bake() {
+    let (world, s) = lit_scene();
+    // Enough probes for several batches (about 16k sample rays a job, 4 jobs a thread a batch).
+    let grid = ProbeSettings { placement: ProbePlacement::Grid { counts: [16, 8, 16], bounds: None }, samples: 1024 };
+    let s = BakeSettings { threads: Some(1), probes: Some(grid.clone()), ..s };
+    let mut seen = Vec::new();
+    let out = bake(&world, &s, &mut |p| {
+        seen.push((p.samples_done, p.samples_total));
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let total = seen[0].1;
+    assert!(out.probes.is_some() && total > grid.sample_rays(), "{total}: the lightmaps' samples and the probes' rays");
+    assert_eq!(seen.last().unwrap().0, total);
+    assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0));
+    let probe_steps = seen.iter().filter(|(done, _)| *done > total - grid.sample_rays()).count();
+    assert!(probe_steps >= 4, "{probe_steps} progress calls while the probes bake");
+    // Cancel once the probes are half done: an error, and no output.
+    let mut calls = 0;
+    let r = bake(&world, &s, &mut |p| {
+        calls += 1;
+        if p.samples_done > total - grid.sample_rays() / 2 { std::ops::ControlFlow::Break(()) } else { std::ops::ControlFlow::Continue(()) }
+    });
+    assert!(matches!(r, Err(BakeError::Cancelled { samples_traced }) if samples_traced < total), "{calls} calls");
+}
