@@ -83,6 +83,9 @@ pub struct Manifest {
     pub denoised: bool,
     /// EXR channel layout and the meaning of alpha.
     pub layout: &'static str,
+    /// The colour space of the values, and what they measure, in which units (for `kind`).
+    pub color_space: &'static str,
+    pub units: &'static str,
     /// Directional bakes: how the direction files are read ([`DIRECTION_ENCODING`]).
     pub directional: Option<&'static str>,
     /// Bakes with a shadow mask: the light of each channel (R, G, B, A in order), and how the mask
@@ -309,6 +312,15 @@ fn stage_all(output: &BakeOutput, dir: &Path, options: &WriteOptions, staged: &m
         bounce: output.bounce.map(|b| ManifestBounce::of(b, output.environment.as_deref())),
         denoised: output.denoised,
         layout: "EXR: linear RGBA f32, rows top to bottom (row 0 = v 0), alpha 1 where the texel is valid",
+        color_space: "linear, Rec. 709 primaries (not sRGB-encoded; the PNG previews are sRGB-encoded and clamped)",
+        units: match output.kind {
+            BakeKind::Irradiance => {
+                "irradiance on the renderer's scale: a point light of intensity I (candela) at distance d (metres) gives I*cos/d^2, a directional light of illuminance E (lux) gives E*cos; no albedo; the scene's ambient only with --ambient"
+            }
+            BakeKind::Radiance => {
+                "diffuse outgoing radiance on the renderer's scale: albedo times the irradiance (see irradiance) plus emission, pi times the physical radiance of a Lambertian surface"
+            }
+        },
         directional: output.directional.then_some(DIRECTION_ENCODING),
         shadow_mask: output.shadow_mask_lights.clone().map(|lights| ManifestShadowMask {
             lights,

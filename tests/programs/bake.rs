@@ -196,6 +196,7 @@ fn directional_and_shadow_mask_layers_are_written_beside_each_page_and_named_in_
     let page = &manifest["pages"][0];
     assert_eq!((page["direction_file"].as_str(), page["shadow_mask_file"].as_str()), (Some("lightmap-0.direction.exr"), Some("lightmap-0.shadowmask.exr")), "{page}");
     assert!(manifest["directional"].as_str().is_some_and(|s| s.contains("directionality")), "{manifest}");
+    assert!(manifest["color_space"].as_str().is_some_and(|s| s.starts_with("linear")) && manifest["units"].as_str().is_some_and(|s| s.starts_with("irradiance")), "{manifest}");
     let lights = manifest["shadow_mask"]["lights"].as_array().expect("the mask's lights");
     assert!(!lights.is_empty() && lights.len() <= 4, "{lights:?}");
     for entry in manifest["entries"].as_array().unwrap() {
