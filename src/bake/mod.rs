@@ -639,8 +639,9 @@ pub fn bake_with_cache(
         pages = vec![blank; a.pages as usize];
         slots = a.slots.into_iter().map(Some).collect();
     }
-    for (i, (plan, results)) in plans.into_iter().zip(per_plan).enumerate() {
-        let mut baked = plan.finish(results, settings);
+    // Completing each map (fill, denoise, dilate, stitch) is independent of the others.
+    let finished: Vec<BakedEntity> = on(pool, || plans.into_par_iter().zip(per_plan).with_max_len(1).map(|(plan, results)| plan.finish(results, settings)).collect());
+    for (i, mut baked) in finished.into_iter().enumerate() {
         if baked.stats.unresolved_texels > 0 {
             warnings.push(BakeWarning::UnresolvedTexels { name: baked.name.clone(), count: baked.stats.unresolved_texels });
         }
