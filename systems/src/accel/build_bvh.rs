@@ -22,7 +22,7 @@ use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
-use crate::accel::bvh::{flatten_bvh2, preorder, Blas, Instance, SceneBvh};
+use crate::accel::bvh::{flatten_bvh2, preorder, Blas, BvhNode, Instance, SceneBvh};
 use crate::scene::components::{is_degenerate_triangle, DeformingMesh, Material, Mesh, MeshData, WorldTransform};
 
 /// obvhs build presets (quality against build time). None of them changes what a ray hits.
@@ -85,12 +85,30 @@ fn raylit_leaves(params: BvhBuildParams) -> BvhBuildParams {
     BvhBuildParams { max_prims_per_leaf: LEAF_PRIMITIVES, collapse_traversal_cost: LEAF_TRAVERSAL_COST, ..params }
 }
 
+/// Meshes with more triangles than this are built in pieces of at most this many ([`build_blas`]).
+pub const BUILD_CHUNK_TRIANGLES: usize = 1 << 17;
+
 /// Builds the bottom-level BVH of one mesh. Degenerate triangles ([`is_degenerate_triangle`]: a
 /// non-finite vertex or zero area) are left out of the tree: they can never be hit, and a NaN vertex
 /// makes obvhs's builder panic. `mesh.triangle_count() - blas.distinct_triangles` says how many went.
 /// A mesh with no other triangle gives an empty `Blas` (its instance is then left out of the frame).
 /// The mesh must pass [`MeshData::validate`] (`build_bvh` checks).
+///
+/// A mesh of more than [`BUILD_CHUNK_TRIANGLES`] triangles is built in pieces
+/// ([`build_blas_in_chunks`]), so that the builder's working memory (about 300 bytes a triangle
+/// while obvhs's PLOC builder runs) is that of one piece, not of the whole mesh.
 pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
+    build_blas_in_chunks(mesh, preset, BUILD_CHUNK_TRIANGLES)
+}
+
+/// [`build_blas`] with pieces of at most `chunk` triangles: the triangles are sorted along a Morton
+/// curve of their centroids, cut into equal runs of at most `chunk`, each run gets its own obvhs
+/// tree, and a balanced binary tree over the runs (in curve order, so neighbouring runs are
+/// neighbours in space) joins them. Within a run the tree is obvhs's; above the runs it is the
+/// curve's halving, as the top levels of an LBVH (Lauterbach et al., "Fast BVH Construction on
+/// GPUs", Eurographics 2009). What a ray hits does not depend on the tree (ties are broken by
+/// instance and triangle, [`crate::accel::bvh::CULL_PAD`]).
+pub fn build_blas_in_chunks(mesh: &MeshData, preset: BuildPreset, chunk: usize) -> Blas {
     let ids: Vec<u32> = (0..mesh.triangle_count() as u32)
         .filter(|&t| !is_degenerate_triangle(mesh.triangle(t as usize).map(|i| mesh.positions[i as usize])))
         .collect();
@@ -98,26 +116,110 @@ pub fn build_blas(mesh: &MeshData, preset: BuildPreset) -> Blas {
         return Blas::default();
     }
     let origin = blas_origin(mesh, &ids);
+    // The vertices as the tree holds them: mesh-space positions less the origin.
+    let vertices = |t: u32| mesh.triangle(t as usize).map(|i| mesh.positions[i as usize] - origin);
+    let (nodes, slots) = if ids.len() <= chunk.max(1) {
+        binary_tree(&ids, &vertices, preset)
+    } else {
+        let sorted = morton_order(ids, &vertices);
+        let pieces = sorted.len().div_ceil(chunk.max(1));
+        let run = sorted.len().div_ceil(pieces);
+        let parts: Vec<(Vec<BvhNode>, Vec<u32>)> = sorted.chunks(run).map(|c| binary_tree(c, &vertices, preset)).collect();
+        drop(sorted);
+        join_trees(parts)
+    };
+    let triangles: Vec<[Vec3; 3]> = slots.iter().map(|&t| vertices(t)).collect();
+    Blas { origin, ..Blas::new(nodes, &triangles, slots) }
+}
+
+/// obvhs's binary tree over the mesh triangles `ids`, flattened: its nodes and, per leaf slot, the
+/// mesh triangle it holds.
+fn binary_tree(ids: &[u32], vertices: &dyn Fn(u32) -> [Vec3; 3], preset: BuildPreset) -> (Vec<BvhNode>, Vec<u32>) {
     let tris: Vec<Triangle> = ids
         .iter()
         .map(|&t| {
-            let [a, b, c] = mesh.triangle(t as usize).map(|i| Vec3A::from(mesh.positions[i as usize] - origin));
+            let [a, b, c] = vertices(t).map(Vec3A::from);
             Triangle { v0: a, v1: b, v2: c }
         })
         .collect();
     let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, preset.params(), &mut Duration::default());
-    let (nodes, order, _) = flatten_bvh2(&bvh);
-    // What is no longer needed goes before the next copy is made: the builder's tree (about 70 bytes
-    // a triangle) and its input (48) would otherwise be alive while the wide tree is collapsed.
-    drop(bvh);
-    let triangles: Vec<[Vec3; 3]> = order.iter().map(|&i| {
-        let t = &tris[i as usize];
-        [t.v0.into(), t.v1.into(), t.v2.into()]
-    }).collect();
+    // What is no longer needed goes before the next allocation: the builder's input (48 bytes a
+    // triangle) and its tree (about 70).
     drop(tris);
-    let triangle_ids = order.iter().map(|&i| ids[i as usize]).collect();
-    drop((order, ids));
-    Blas { origin, ..Blas::new(nodes, &triangles, triangle_ids) }
+    let (nodes, order, _) = flatten_bvh2(&bvh);
+    drop(bvh);
+    let slots = order.iter().map(|&i| ids[i as usize]).collect();
+    (nodes, slots)
+}
+
+/// `ids` sorted along a 30-bit Morton curve of the triangles' centroids in the cube over their bounds
+/// (ties by triangle index, so the order is deterministic).
+fn morton_order(ids: Vec<u32>, vertices: &dyn Fn(u32) -> [Vec3; 3]) -> Vec<u32> {
+    let centroid = |t: u32| {
+        let [a, b, c] = vertices(t);
+        (a + b + c) / 3.0
+    };
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for &t in &ids {
+        let c = centroid(t);
+        lo = lo.min(c);
+        hi = hi.max(c);
+    }
+    // One scale for the three axes (the largest extent), so that the curve's first cuts halve the
+    // longest side: per-axis scaling would also cut a flat scene across its thin axis first, where
+    // the two halves' boxes overlap almost entirely.
+    let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
+    let spread = |v: u32| {
+        // The 10 bits of `v` at every third bit (Karras, "Maximizing Parallelism in the Construction
+        // of BVHs, Octrees, and k-d Trees", HPG 2012).
+        let mut x = v & 0x3ff;
+        x = (x | (x << 16)) & 0x0300_00ff;
+        x = (x | (x << 8)) & 0x0300_f00f;
+        x = (x | (x << 4)) & 0x030c_30c3;
+        (x | (x << 2)) & 0x0924_9249
+    };
+    let mut keyed: Vec<(u32, u32)> = ids
+        .into_iter()
+        .map(|t| {
+            let q = ((centroid(t) - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+            ((spread(q.x as u32) << 2) | (spread(q.y as u32) << 1) | spread(q.z as u32), t)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, t)| t).collect()
+}
+
+/// One binary tree over `parts` (each a flattened tree and its leaf slots, in Morton order): a
+/// balanced binary tree over the parts' roots, each part's root taking the place of a top leaf and its
+/// other nodes appended with their indices shifted (children stay side by side, at `first` and
+/// `first + 1`).
+fn join_trees(parts: Vec<(Vec<BvhNode>, Vec<u32>)>) -> (Vec<BvhNode>, Vec<u32>) {
+    let bounds: Vec<(Vec3, Vec3)> = parts.iter().map(|(n, _)| (n[0].lo, n[0].hi)).collect();
+    let mut parts: Vec<Option<(Vec<BvhNode>, Vec<u32>)>> = parts.into_iter().map(Some).collect();
+    let mut nodes = vec![BvhNode::default()];
+    let mut slots = Vec::new();
+    // (node to fill, the parts below it); a stack as deep as log₂ of the number of parts.
+    let mut stack = vec![(0usize, 0..bounds.len())];
+    while let Some((at, range)) = stack.pop() {
+        if range.len() == 1 {
+            let (part, part_slots) = parts[range.start].take().expect("each part is placed once");
+            let (base, slot_base) = (nodes.len() as u32, slots.len() as u32);
+            // Part node k ≥ 1 goes to base + k − 1; the root (k = 0, never a child) goes to `at`.
+            let shift = |n: BvhNode| if n.is_leaf() { BvhNode { first: n.first + slot_base, ..n } } else { BvhNode { first: base + n.first - 1, ..n } };
+            nodes[at] = shift(part[0]);
+            nodes.extend(part[1..].iter().map(|&n| shift(n)));
+            slots.extend(part_slots);
+            continue;
+        }
+        let (lo, hi) = bounds[range.clone()].iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), b| (l.min(b.0), h.max(b.1)));
+        let first = nodes.len();
+        nodes.extend([BvhNode::default(); 2]);
+        nodes[at] = BvhNode { lo, count: 0, hi, first: first as u32 };
+        let mid = range.start + range.len() / 2;
+        stack.push((first + 1, mid..range.end));
+        stack.push((first, range.start..mid));
+    }
+    (nodes, slots)
 }
 
 /// The mesh-space point a mesh's tree is built around ([`Blas::origin`]): per axis, the centre of the
@@ -563,6 +665,60 @@ fn instance_bounds(inst: &Instance) -> Aabb {
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    /// A tree built in pieces holds every triangle once per leaf slot, each node's box holds its
+    /// children's, and rays hit exactly what they hit in the tree built whole.
+    #[test]
+    fn a_tree_built_in_pieces_hits_what_the_whole_tree_hits() {
+        use crate::accel::intersect::TraversalRay;
+        use crate::accel::ray::{Hit, Ray};
+        use crate::stats::TraversalCounts;
+        let mesh = crate::testing::scenes::triangle_soup(12_000, 0.08, 7);
+        let whole = build_blas_in_chunks(&mesh, BuildPreset::Medium, usize::MAX);
+        let pieces = build_blas_in_chunks(&mesh, BuildPreset::Medium, 1000);
+        assert!(pieces.nodes.len() > whole.nodes.len() / 2);
+        let sorted = |ids: &[u32]| {
+            let mut v = ids.to_vec();
+            v.sort_unstable();
+            v.dedup();
+            v
+        };
+        assert_eq!(sorted(&pieces.triangle_ids), sorted(&whole.triangle_ids));
+        assert_eq!(pieces.distinct_triangles, whole.distinct_triangles);
+        // Every node reached from the root, its children inside its box, every slot in one leaf.
+        let mut slots = vec![0u32; pieces.triangle_ids.len()];
+        let order = preorder(&pieces.nodes);
+        assert_eq!(order.len(), pieces.nodes.len(), "no node is left unreachable");
+        for &i in &order {
+            let n = pieces.nodes[i];
+            if n.is_leaf() {
+                for s in n.first..n.first + n.count {
+                    slots[s as usize] += 1;
+                }
+            } else {
+                for c in [n.first, n.first + 1] {
+                    let c = pieces.nodes[c as usize];
+                    assert!(c.lo.cmpge(n.lo).all() && c.hi.cmple(n.hi).all(), "child box outside its parent");
+                }
+            }
+        }
+        assert!(slots.iter().all(|&k| k == 1));
+        let mut rng = crate::testing::rng::Rng(3);
+        let mut hits = 0;
+        for _ in 0..4000 {
+            let o = rng.vec(-1.5, 1.5);
+            let d = (rng.vec(-1.0, 1.0) - o).normalize();
+            let ray = TraversalRay::new(&Ray::new(o - whole.origin, d, 0.0, f32::INFINITY));
+            let (mut a, mut b) = (Hit::MISS, Hit::MISS);
+            let mut counts = TraversalCounts::default();
+            whole.intersect_closest(&ray, 0, &mut a, &mut counts);
+            pieces.intersect_closest(&ray, 0, &mut b, &mut counts);
+            assert_eq!((a.t.to_bits(), a.triangle), (b.t.to_bits(), b.triangle));
+            assert_eq!(whole.occluded(&ray, &mut counts), pieces.occluded(&ray, &mut counts));
+            hits += a.is_hit() as u32;
+        }
+        assert!(hits > 1000, "{hits} hits");
+    }
 
     /// A strip of `n` quads along x (2n triangles).
     fn strip(n: usize, bend: f32) -> MeshData {
