@@ -26,13 +26,32 @@ pub(crate) struct Parsed {
 /// are on), so those reports are dropped from its validation: raylit's own check has run. The parsed
 /// JSON is then pre-validated ([`super::prevalidate`]) before the crate's validation, which itself
 /// panics on some of the faults the pre-validation reports.
-pub(crate) fn parse(bytes: &[u8], file: &str) -> Result<Parsed, ImportError> {
+///
+/// Given the file's bytes to own, a GLB's binary chunk becomes the blob in place (the bytes before
+/// and after it are cut off; nothing is copied but the JSON chunk).
+pub(crate) fn parse(bytes: Cow<'_, [u8]>, file: &str) -> Result<Parsed, ImportError> {
     let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let (json, blob): (Cow<[u8]>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
-        let glb = gltf::Glb::from_slice(bytes).map_err(gltf_error)?;
-        (glb.json, glb.bin.map(Cow::into_owned))
+        let (json, bin) = {
+            let glb = gltf::Glb::from_slice(&bytes).map_err(gltf_error)?;
+            // Where the binary chunk lies in `bytes` (the crate's chunk borrows them).
+            let bin = glb.bin.as_deref().map(|b| {
+                let start = b.as_ptr() as usize - bytes.as_ptr() as usize;
+                start..start + b.len()
+            });
+            (glb.json.into_owned(), bin)
+        };
+        let blob = bin.map(|range| match bytes {
+            Cow::Owned(mut owned) => {
+                owned.truncate(range.end);
+                owned.drain(..range.start);
+                owned
+            }
+            Cow::Borrowed(b) => b[range].to_vec(),
+        });
+        (Cow::Owned(json), blob)
     } else {
-        (Cow::Borrowed(bytes), None)
+        (bytes, None)
     };
     let outline = Outline::read(&json).unwrap_or_default();
     outline.check_required(file)?;

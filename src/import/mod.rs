@@ -41,6 +41,7 @@ mod report;
 mod tangents;
 pub(crate) mod transform;
 
+use std::borrow::Cow;
 use std::cell::Cell;
 use std::collections::HashMap;
 use std::panic::{self, AssertUnwindSafe};
@@ -117,7 +118,9 @@ pub fn load_gltf(path: &Path, options: &LoadOptions) -> Result<LoadedScene, Impo
         Some(parent) if !parent.as_os_str().is_empty() => parent,
         _ => Path::new("."),
     };
-    let mut scene = load_gltf_slice(&bytes, Some(base_dir), &file, options)?;
+    // The file's bytes are handed over: a GLB's binary chunk becomes its buffer where it lies, not as
+    // a copy (a copy kept the file twice in memory while the scene was built).
+    let mut scene = load(Cow::Owned(bytes), Some(base_dir), &file, options)?;
     if let Ok(me) = path.canonicalize() {
         scene.report.files_read.insert(0, me);
     }
@@ -133,6 +136,10 @@ pub fn load_gltf_slice(
     name: &str,
     options: &LoadOptions,
 ) -> Result<LoadedScene, ImportError> {
+    load(Cow::Borrowed(bytes), base_dir, name, options)
+}
+
+fn load(bytes: Cow<'_, [u8]>, base_dir: Option<&Path>, name: &str, options: &LoadOptions) -> Result<LoadedScene, ImportError> {
     let files = files::FilePolicy::new(base_dir, &options.allow_paths);
     let mut scene = match catch_quietly(|| import(bytes, &files, name, options)) {
         Ok(result) => result?,
@@ -173,7 +180,7 @@ pub(crate) fn catch_quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 
 /// Parses the document and loads its buffers (decoding compressed views), the first steps of an
 /// import. Run it inside [`catch_quietly`].
-fn read_document(bytes: &[u8], files: &files::FilePolicy, file: &str, budget: &mut crate::budget::MemoryBudget) -> Result<GltfData, ImportError> {
+fn read_document(bytes: Cow<'_, [u8]>, files: &files::FilePolicy, file: &str, budget: &mut crate::budget::MemoryBudget) -> Result<GltfData, ImportError> {
     let document::Parsed { document, blob, pointer_channels } = document::parse(bytes, file)?;
     check_version(&document, file)?;
     let (document, buffers) = buffers::load(document, files, blob, file, budget)?;
@@ -206,7 +213,7 @@ fn animates(report: &ImportReport) -> bool {
 }
 
 fn import(
-    bytes: &[u8],
+    bytes: Cow<'_, [u8]>,
     files: &files::FilePolicy,
     file: &str,
     options: &LoadOptions,

@@ -128,8 +128,9 @@ pub fn build_blas_in_chunks(mesh: &MeshData, preset: BuildPreset, chunk: usize) 
         drop(sorted);
         join_trees(parts)
     };
-    let triangles: Vec<[Vec3; 3]> = slots.iter().map(|&t| vertices(t)).collect();
-    Blas { origin, ..Blas::new(nodes, &triangles, slots) }
+    // The wide tree reads the vertices from the mesh (a copy in slot order would be 36 bytes a slot
+    // more at the build's peak).
+    Blas { origin, ..Blas::new(nodes, &vertices, slots) }
 }
 
 /// obvhs's binary tree over the mesh triangles `ids`, flattened: its nodes and, per leaf slot, the
@@ -453,7 +454,8 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
         nodes[i].lo = lo;
         nodes[i].hi = hi;
     }
-    Blas { origin, ..Blas::new(nodes, &triangles, old.triangle_ids.clone()) }
+    let vertices = |id: u32| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize] - origin);
+    Blas { origin, ..Blas::new(nodes, &vertices, old.triangle_ids.clone()) }
 }
 
 /// Brings a deforming entity's BLAS up to date with `mesh`: kept (same mesh), refitted (same

@@ -125,8 +125,8 @@ pub struct Blas {
 impl Blas {
     /// A BLAS from a flattened binary tree (see [`flatten_bvh2`]) and the vertices of each primitive
     /// slot (`triangles[i]` is triangle `triangle_ids[i]`); collapses the wide tree.
-    pub fn new(nodes: Vec<BvhNode>, triangles: &[[Vec3; 3]], triangle_ids: Vec<u32>) -> Blas {
-        let wide = WideBvh::from_binary(&nodes, triangles, &triangle_ids);
+    pub fn new(nodes: Vec<BvhNode>, vertices: &dyn Fn(u32) -> [Vec3; 3], triangle_ids: Vec<u32>) -> Blas {
+        let wide = WideBvh::from_binary(&nodes, vertices, &triangle_ids);
         let mut seen = vec![false; triangle_ids.iter().max().map_or(0, |&m| m as usize + 1)];
         let distinct_triangles = triangle_ids.iter().filter(|&&id| !std::mem::replace(&mut seen[id as usize], true)).count();
         Blas { origin: Vec3::ZERO, nodes, triangle_ids, wide, distinct_triangles }

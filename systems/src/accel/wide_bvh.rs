@@ -236,11 +236,11 @@ impl WideBvh {
     }
 
     /// Collapses a binary tree (children of inner node `i` at `first`, `first + 1`; leaf primitives
-    /// contiguous in `triangles` / `ids`, in BVH order) into a 4-wide one. Each inner node takes its
+    /// contiguous in `ids`, in BVH order; `vertices` gives a mesh triangle's three vertices) into a 4-wide one. Each inner node takes its
     /// children's children, largest surface area first, until it has N; a subtree of at most M
     /// triangles becomes one leaf block, and larger binary leaves keep their triangles (in several
     /// blocks). Triangles are laid out leaf by leaf in depth-first order.
-    pub fn from_binary(nodes: &[BvhNode], triangles: &[[Vec3; 3]], ids: &[u32]) -> WideBvh {
+    pub fn from_binary(nodes: &[BvhNode], vertices: &dyn Fn(u32) -> [Vec3; 3], ids: &[u32]) -> WideBvh {
         let mut w = WideBvh::default();
         if nodes.is_empty() {
             return w;
@@ -262,11 +262,11 @@ impl WideBvh {
         let mut work: Vec<WorkItem> = vec![(0, None, 1)];
         let mut scratch = (Vec::new(), Vec::new());
         w.nodes.reserve(nodes.len() / 3 + 1);
-        w.blocks.reserve(triangles.len() / M + 1);
-        w.ids.reserve(triangles.len() + triangles.len() / 2);
+        w.blocks.reserve(ids.len() / M + 1);
+        w.ids.reserve(ids.len() + ids.len() / 2);
         while let Some((i, parent, depth)) = work.pop() {
             let r = if is_leaf(i) {
-                w.push_leaf(nodes, triangles, ids, i, &mut scratch)
+                w.push_leaf(nodes, vertices, ids, i, &mut scratch)
             } else {
                 w.depth = w.depth.max(depth);
                 let mut kids = [nodes[i].first as usize, nodes[i].first as usize + 1, 0, 0];
@@ -310,7 +310,7 @@ impl WideBvh {
     fn push_leaf(
         &mut self,
         nodes: &[BvhNode],
-        triangles: &[[Vec3; 3]],
+        vertices: &dyn Fn(u32) -> [Vec3; 3],
         ids: &[u32],
         i: usize,
         (slots, stack): &mut (Vec<usize>, Vec<usize>),
@@ -332,7 +332,7 @@ impl WideBvh {
             let mut block = Triangle4::default();
             for lane in 0..M {
                 let s = chunk[lane.min(chunk.len() - 1)];
-                for (j, p) in triangles[s].iter().enumerate() {
+                for (j, p) in vertices(ids[s]).iter().enumerate() {
                     for axis in 0..3 {
                         block.v[j][axis][lane] = p[axis];
                     }
