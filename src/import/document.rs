@@ -32,22 +32,30 @@ pub(crate) struct Parsed {
 pub(crate) fn parse(bytes: Cow<'_, [u8]>, file: &str) -> Result<Parsed, ImportError> {
     let gltf_error = |source| ImportError::Gltf { file: file.to_string(), source };
     let (json, blob): (Cow<[u8]>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
+        // Where the binary chunk lies in `bytes` when the crate's chunk borrows them, else its copy.
+        enum Chunk {
+            At(std::ops::Range<usize>),
+            Copied(Vec<u8>),
+        }
         let (json, bin) = {
             let glb = gltf::Glb::from_slice(&bytes).map_err(gltf_error)?;
-            // Where the binary chunk lies in `bytes` (the crate's chunk borrows them).
-            let bin = glb.bin.as_deref().map(|b| {
-                let start = b.as_ptr() as usize - bytes.as_ptr() as usize;
-                start..start + b.len()
+            let bin = glb.bin.map(|b| match b {
+                Cow::Borrowed(b) => {
+                    let start = b.as_ptr() as usize - bytes.as_ptr() as usize;
+                    Chunk::At(start..start + b.len())
+                }
+                Cow::Owned(copy) => Chunk::Copied(copy),
             });
             (glb.json.into_owned(), bin)
         };
-        let blob = bin.map(|range| match bytes {
-            Cow::Owned(mut owned) => {
+        let blob = bin.map(|bin| match (bin, bytes) {
+            (Chunk::Copied(copy), _) => copy,
+            (Chunk::At(range), Cow::Owned(mut owned)) => {
                 owned.truncate(range.end);
                 owned.drain(..range.start);
                 owned
             }
-            Cow::Borrowed(b) => b[range].to_vec(),
+            (Chunk::At(range), Cow::Borrowed(b)) => b[range].to_vec(),
         });
         (Cow::Owned(json), blob)
     } else {
