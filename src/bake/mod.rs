@@ -262,14 +262,8 @@ impl BakeSettings {
 
     /// The thread pool of [`BakeSettings::threads`] (`None`: the caller's).
     pub(crate) fn pool(&self) -> Result<Option<rayon::ThreadPool>, BakeError> {
-        match self.threads {
-            Some(n) => rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map(Some)
-                .map_err(|e| BakeError::InvalidSettings(format!("could not start {n} threads: {e}"))),
-            None => Ok(None),
-        }
+        let start = |n: usize| crate::threads::pool(Some(n)).map_err(|e| BakeError::InvalidSettings(format!("could not start {n} threads: {e}")));
+        self.threads.map(start).transpose()
     }
 }
 

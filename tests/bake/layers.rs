@@ -192,8 +192,8 @@ fn layers_leave_the_light_unchanged_and_do_not_depend_on_threads() {
     spawn_point_light(&mut world, Vec3::new(1.0, 2.5, 0.3), 10.0);
     let base = BakeSettings { bounce: Some(BounceLight { bounces: 2, samples: 8, sky: Vec3::splat(0.1) }), dilation: 2, ..settings(24) };
     let plain = bake(&world, &base, &mut go).unwrap();
-    let one = bake(&world, &BakeSettings { threads: Some(1), ..layered(24).with_bounce(&base) }, &mut go).unwrap();
-    let two = bake(&world, &BakeSettings { threads: Some(2), ..layered(24).with_bounce(&base) }, &mut go).unwrap();
+    let one = bake(&world, &BakeSettings { threads: Some(1), bounce: base.bounce, dilation: base.dilation, ..layered(24) }, &mut go).unwrap();
+    let two = bake(&world, &BakeSettings { threads: Some(2), bounce: base.bounce, dilation: base.dilation, ..layered(24) }, &mut go).unwrap();
     let (p, a, b) = (lightmap(&plain, floor), lightmap(&one, floor), lightmap(&two, floor));
     assert_eq!(bits(p), bits(a), "the light does not depend on the layers");
     assert!(p.direction.is_empty() && p.shadow_mask.is_empty());
@@ -203,16 +203,6 @@ fn layers_leave_the_light_unchanged_and_do_not_depend_on_threads() {
     let m = lightmap(&one, block);
     let dilated: Vec<usize> = (0..m.mask.len()).filter(|&i| m.mask[i] == TEXEL_DILATED).collect();
     assert!(!dilated.is_empty() && dilated.iter().any(|&i| m.direction[i].w > 0.0 && m.shadow_mask[i].x > 0.0));
-}
-
-trait WithBounce {
-    fn with_bounce(self, other: &BakeSettings) -> BakeSettings;
-}
-
-impl WithBounce for BakeSettings {
-    fn with_bounce(self, other: &BakeSettings) -> BakeSettings {
-        BakeSettings { bounce: other.bounce, dilation: other.dilation, ..self }
-    }
 }
 
 #[test]
