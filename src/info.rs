@@ -26,6 +26,9 @@ pub fn describe(scene: &LoadedScene, path_name: &str) -> String {
         "  triangles:   {} distinct, {} in the scene ({} dropped as degenerate)",
         r.triangles, r.scene_triangles, r.dropped_triangles
     );
+    if r.welded_vertices > 0 {
+        let _ = writeln!(out, "  vertices:    {} stored twice or more, merged", r.welded_vertices);
+    }
     let _ = writeln!(out, "  materials:   {}", r.materials);
     let _ = writeln!(out, "  textures:    {}", r.textures);
     let l = &r.lights;

@@ -154,6 +154,9 @@ fn deform(job: &Job) -> MeshData {
         name: base.name.clone(),
         positions,
         normals,
+        // Deformed triangles have new face normals: without vertex normals they are shaded flat from
+        // the geometry (skinned and morphed primitives are imported with vertex normals).
+        face_normals: Vec::new(),
         uv0: base.uv0.clone(),
         uv1: base.uv1.clone(),
         colors: base.colors.clone(),

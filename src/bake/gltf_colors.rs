@@ -11,7 +11,9 @@
 //! report and left out. A mesh used by several nodes is duplicated for each baked node (each instance
 //! has its own light). The colours live in one new embedded buffer (base64 data URI), and the buffers
 //! and images the source reads from files are embedded too, so the copy needs no other file. From a
-//! `.glb` the copy is a `.gltf` whose first buffer embeds the source's BIN chunk.
+//! `.glb` the copy is a `.gltf` whose first buffer embeds the source's BIN chunk. The scene must be
+//! loaded with [`crate::import::LoadOptions::keep_duplicate_vertices`], so that each baked primitive
+//! has one colour per vertex the file stores; a primitive whose count differs is skipped.
 
 use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};

@@ -107,17 +107,14 @@ pub(crate) fn find(mesh: &MeshData, corners: &[[DVec2; 3]]) -> Vec<SeamEdge> {
         .filter(|uses| uses.len() == 2)
         .filter_map(|uses| {
             let [(ta, a0, a1), (tb, b0, b1)] = [uses[0], uses[1]];
-            let (ia, ib) = (mesh.triangle(ta), mesh.triangle(tb));
             let a = [corners[ta][a0], corners[ta][a1]];
             let b = [corners[tb][b0], corners[tb][b1]];
             if a[0].distance(b[0]) <= SAME_UV_TEXELS && a[1].distance(b[1]) <= SAME_UV_TEXELS {
                 return None;
             }
-            let smooth = if mesh.normals.is_empty() {
-                face_normal(ta).dot(face_normal(tb)) >= SAME_NORMAL_COS
-            } else {
-                let n = |i: u32| mesh.normals[i as usize];
-                n(ia[a0]).dot(n(ib[b0])) >= SAME_NORMAL_COS && n(ia[a1]).dot(n(ib[b1])) >= SAME_NORMAL_COS
+            let smooth = match (mesh.corner_normals(ta), mesh.corner_normals(tb)) {
+                (Some(na), Some(nb)) => na[a0].dot(nb[b0]) >= SAME_NORMAL_COS && na[a1].dot(nb[b1]) >= SAME_NORMAL_COS,
+                _ => face_normal(ta).dot(face_normal(tb)) >= SAME_NORMAL_COS,
             };
             smooth.then_some(SeamEdge { a, b })
         })

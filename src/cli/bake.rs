@@ -43,7 +43,10 @@ pub fn run(args: BakeArgs) -> Result<(), CliError> {
         None => None,
     };
     let scene_path = args.scene.scene.clone();
-    let scene = load_scene(scene_path.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
+    // The per-vertex bake lines up with the file's own vertices (its copy of the file gets one colour
+    // per stored vertex), so none are merged.
+    let options = raylit::import::LoadOptions { keep_duplicate_vertices: true, ..args.scene.load_options() };
+    let scene = load_scene(scene_path.as_deref(), &options).map_err(CliError::failure)?;
     for w in scene.report.load_warnings() {
         eprintln!("warning: {w}");
     }

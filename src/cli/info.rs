@@ -31,6 +31,7 @@ pub fn run(args: InfoArgs) -> Result<(), CliError> {
         "triangles": r.triangles,
         "scene_triangles": r.scene_triangles,
         "dropped_triangles": r.dropped_triangles,
+        "welded_vertices": r.welded_vertices,
         "materials": r.materials,
         "textures": r.textures,
         "lights": {"point": r.lights.point, "spot": r.lights.spot, "directional": r.lights.directional, "default_light_added": r.default_light_added},

@@ -100,7 +100,12 @@ pub struct SceneArgs {
 
 impl SceneArgs {
     pub fn load_options(&self) -> raylit::import::LoadOptions {
-        raylit::import::LoadOptions { scene: self.scene_index, allow_paths: self.allow_paths.clone(), max_memory: self.max_memory }
+        raylit::import::LoadOptions {
+            scene: self.scene_index,
+            allow_paths: self.allow_paths.clone(),
+            max_memory: self.max_memory,
+            keep_duplicate_vertices: false,
+        }
     }
 }
 

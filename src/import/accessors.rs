@@ -8,6 +8,7 @@
 use gltf::accessor::{Accessor, DataType, Dimensions, Item, Iter};
 use gltf::buffer::{Data, View};
 
+use super::weld::Weld;
 use crate::animation::sample::{decode_i16, decode_i8, decode_u16, decode_u8};
 
 /// The bytes of `buffer`, for the gltf crate's readers.
@@ -86,11 +87,13 @@ pub(crate) fn check(
 /// Reads an accessor of `N` components (checked by [`check`] first) as floats, whatever its component
 /// type: integers are decoded with the glTF spec's rules for normalized values when `normalized`
 /// (`max(c / 127, -1)` for signed bytes, `c / 255` for unsigned bytes, likewise for shorts), and
-/// converted as they are otherwise. `None`: the buffer data is missing, or the type is `U32`.
+/// converted as they are otherwise. With `weld`, only the vertices it keeps are returned. `None`: the
+/// buffer data is missing, or the type is `U32`.
 pub(crate) fn read_floats<const N: usize>(
     accessor: &Accessor<'_>,
     normalized: bool,
     buffers: &[Data],
+    weld: Option<&Weld>,
 ) -> Option<Vec<[f32; N]>>
 where
     [f32; N]: Item,
@@ -102,24 +105,30 @@ where
     fn read<T: Item + Copy, const N: usize>(
         accessor: &Accessor<'_>,
         buffers: &[Data],
+        weld: Option<&Weld>,
         f: impl Fn(T) -> f32,
     ) -> Option<Vec<[f32; N]>>
     where
         [T; N]: Item,
     {
         let iter = Iter::<[T; N]>::new(accessor.clone(), |b| buffer_bytes(buffers, b))?;
-        Some(iter.map(|element| element.map(&f)).collect())
+        let elements = iter.map(|element| element.map(&f));
+        Some(match weld {
+            Some(weld) => weld.select(elements),
+            None => elements.collect(),
+        })
     }
+    let w = weld;
     match (accessor.data_type(), normalized) {
-        (DataType::F32, _) => read::<f32, N>(accessor, buffers, |x| x),
-        (DataType::I8, true) => read::<i8, N>(accessor, buffers, decode_i8),
-        (DataType::U8, true) => read::<u8, N>(accessor, buffers, decode_u8),
-        (DataType::I16, true) => read::<i16, N>(accessor, buffers, decode_i16),
-        (DataType::U16, true) => read::<u16, N>(accessor, buffers, decode_u16),
-        (DataType::I8, false) => read::<i8, N>(accessor, buffers, f32::from),
-        (DataType::U8, false) => read::<u8, N>(accessor, buffers, f32::from),
-        (DataType::I16, false) => read::<i16, N>(accessor, buffers, f32::from),
-        (DataType::U16, false) => read::<u16, N>(accessor, buffers, f32::from),
+        (DataType::F32, _) => read::<f32, N>(accessor, buffers, w, |x| x),
+        (DataType::I8, true) => read::<i8, N>(accessor, buffers, w, decode_i8),
+        (DataType::U8, true) => read::<u8, N>(accessor, buffers, w, decode_u8),
+        (DataType::I16, true) => read::<i16, N>(accessor, buffers, w, decode_i16),
+        (DataType::U16, true) => read::<u16, N>(accessor, buffers, w, decode_u16),
+        (DataType::I8, false) => read::<i8, N>(accessor, buffers, w, f32::from),
+        (DataType::U8, false) => read::<u8, N>(accessor, buffers, w, f32::from),
+        (DataType::I16, false) => read::<i16, N>(accessor, buffers, w, f32::from),
+        (DataType::U16, false) => read::<u16, N>(accessor, buffers, w, f32::from),
         (DataType::U32, _) => None,
     }
 }

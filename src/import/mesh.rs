@@ -78,32 +78,42 @@ impl Importer<'_> {
             return Ok(None);
         };
         let formats = self.formats;
-        let positions: Vec<Vec3> = read_attribute(&position_accessor, &formats.position, buffers)
-            .map_err(|e| invalid("POSITION", e))?
-            .into_iter()
-            .map(Vec3::from)
-            .collect();
         let reader = primitive.reader(|b| buffer_bytes(buffers, b));
         let missing = |attribute: &str| invalid(attribute, "buffer data missing".to_string());
-        let vertex_count = u32::try_from(positions.len())
-            .map_err(|_| invalid("POSITION", format!("{} vertices is more than 2^32", positions.len())))?;
-
-        let vertex_indices: Vec<u32> = match primitive.indices() {
-            Some(accessor) => {
-                check(&accessor, INDEX, buffers).map_err(|e| invalid("indices", e))?;
-                reader.read_indices().ok_or_else(|| missing("indices"))?.into_u32().collect()
+        let file_vertices = position_accessor.count();
+        let vertex_count = u32::try_from(file_vertices)
+            .map_err(|_| invalid("POSITION", format!("{file_vertices} vertices is more than 2^32")))?;
+        // The triangle list in the file's numbering of the vertices.
+        let mut indices: Vec<u32> = {
+            let vertex_indices: Vec<u32> = match primitive.indices() {
+                Some(accessor) => {
+                    check(&accessor, INDEX, buffers).map_err(|e| invalid("indices", e))?;
+                    reader.read_indices().ok_or_else(|| missing("indices"))?.into_u32().collect()
+                }
+                None => (0..vertex_count).collect(),
+            };
+            match mode {
+                Mode::TriangleStrip => strip_to_list(&vertex_indices),
+                Mode::TriangleFan => fan_to_list(&vertex_indices),
+                _ => vertex_indices,
             }
-            None => (0..vertex_count).collect(),
         };
-        let indices = match mode {
-            Mode::TriangleStrip => strip_to_list(&vertex_indices),
-            Mode::TriangleFan => fan_to_list(&vertex_indices),
-            _ => vertex_indices,
-        };
+        // Tangents are read (or generated) only for a normal map, the one thing that uses them.
+        let normal_map_uv = primitive.material().normal_texture().map(|n| n.tex_coord());
+        // The compact forms (`weld`, face normals) are used except where the file's vertices matter
+        // beyond the triangles: skins, morph targets, derived tangents, a caller that asked to keep
+        // them. An index out of range is left for `validate` to report.
+        let compact = !self.keep_duplicate_vertices
+            && primitive.morph_targets().len() == 0
+            && primitive.get(&Semantic::Joints(0)).is_none()
+            && primitive.get(&Semantic::Weights(0)).is_none()
+            && normal_map_uv.is_none()
+            && indices.iter().all(|&i| i < vertex_count);
 
         let mut normals = Vec::new();
+        let mut face_normals = Vec::new();
         if let Some(accessor) = primitive.get(&Semantic::Normals) {
-            let raw: Vec<Vec3> = read_attribute(&accessor, &formats.normal, buffers)
+            let raw: Vec<Vec3> = read_attribute(&accessor, &formats.normal, buffers, None)
                 .map_err(|e| invalid("NORMAL", e))?
                 .into_iter()
                 .map(Vec3::from)
@@ -113,17 +123,50 @@ impl Importer<'_> {
             let mut unit = raw;
             if unit.iter().all(|n| n.try_normalize().is_some()) {
                 unit.iter_mut().for_each(|n| *n = n.normalize());
-                normals = unit;
+                match compact && unit.len() == file_vertices {
+                    true => match super::weld::face_normals(&unit, &indices) {
+                        Some(faces) => face_normals = faces,
+                        None => normals = unit,
+                    },
+                    false => normals = unit,
+                }
             } else {
                 self.warn(format!("mesh '{name}' primitive {p}: zero-length or non-finite NORMAL; normals dropped (flat shading)"));
             }
         }
 
+        // Vertex normals are part of what makes two vertices the same; face normals are not.
+        let weld = compact
+            .then(|| {
+                let mut attributes = vec![position_accessor.clone()];
+                if !normals.is_empty() {
+                    attributes.extend(primitive.get(&Semantic::Normals));
+                }
+                attributes.extend(
+                    [Semantic::TexCoords(0), Semantic::TexCoords(1), Semantic::Colors(0)].iter().filter_map(|s| primitive.get(s)),
+                );
+                super::weld::plan(&attributes, buffers, file_vertices)
+            })
+            .flatten();
+        let weld_ref = weld.as_ref();
+        if let Some(w) = weld_ref {
+            self.report.welded_vertices += file_vertices - w.kept.len();
+            if !normals.is_empty() {
+                normals = w.select(normals);
+            }
+        }
+
+        let positions: Vec<Vec3> = read_attribute(&position_accessor, &formats.position, buffers, weld_ref)
+            .map_err(|e| invalid("POSITION", e))?
+            .into_iter()
+            .map(Vec3::from)
+            .collect();
+
         let mut uv = [Vec::new(), Vec::new()];
         for (set, uvs) in uv.iter_mut().enumerate() {
             if let Some(accessor) = primitive.get(&Semantic::TexCoords(set as u32)) {
                 let attribute = format!("TEXCOORD_{set}");
-                let read = read_attribute(&accessor, &formats.tex_coord, buffers).map_err(|e| invalid(&attribute, e))?;
+                let read = read_attribute(&accessor, &formats.tex_coord, buffers, weld_ref).map_err(|e| invalid(&attribute, e))?;
                 *uvs = read.into_iter().map(Vec2::from).collect();
             }
         }
@@ -132,7 +175,11 @@ impl Importer<'_> {
         let mut colors = Vec::new();
         if let Some(accessor) = primitive.get(&Semantic::Colors(0)) {
             check(&accessor, COLOR, buffers).map_err(|e| invalid("COLOR_0", e))?;
-            colors = reader.read_colors(0).ok_or_else(|| missing("COLOR_0"))?.into_rgba_f32().map(Vec4::from).collect();
+            let all = reader.read_colors(0).ok_or_else(|| missing("COLOR_0"))?.into_rgba_f32().map(Vec4::from);
+            colors = match weld_ref {
+                Some(w) => w.select(all),
+                None => all.collect(),
+            };
             self.feature("vertex colors");
         }
         if !uv1.is_empty() {
@@ -146,11 +193,9 @@ impl Importer<'_> {
         }
 
         let primitive_name = if mesh.primitives().len() > 1 { format!("{name}/{p}") } else { name.clone() };
-        // Tangents are read (or generated) only for a normal map, the one thing that uses them.
-        let normal_map_uv = primitive.material().normal_texture().map(|n| n.tex_coord());
         let mut tangents = Vec::new();
         if let (Some(accessor), Some(_)) = (primitive.get(&Semantic::Tangents), normal_map_uv) {
-            let raw: Vec<Vec4> = read_attribute(&accessor, &formats.tangent, buffers)
+            let raw: Vec<Vec4> = read_attribute(&accessor, &formats.tangent, buffers, None)
                 .map_err(|e| invalid("TANGENT", e))?
                 .into_iter()
                 .map(Vec4::from)
@@ -161,7 +206,14 @@ impl Importer<'_> {
                 self.warn(format!("mesh '{name}' primitive {p}: zero-length or non-finite TANGENT; MikkTSpace tangents used"));
             }
         }
-        let mut data = MeshData { name: primitive_name, positions, normals, uv0, uv1, colors, tangents, indices };
+        if let Some(w) = weld {
+            match (primitive.indices(), mode) {
+                // The file's own order, 0..n: the map is the index list.
+                (None, Mode::Triangles) => indices = w.remap,
+                _ => w.remap_indices(&mut indices),
+            }
+        }
+        let mut data = MeshData { name: primitive_name, positions, normals, face_normals, uv0, uv1, colors, tangents, indices };
         if let (Some(set), true) = (normal_map_uv, data.tangents.is_empty()) {
             if super::tangents::generate_tangents(&mut data, set.min(1)) {
                 self.feature("generated tangents");

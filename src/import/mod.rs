@@ -39,6 +39,7 @@ mod prevalidate;
 mod quantization;
 mod report;
 mod tangents;
+pub(crate) mod weld;
 pub(crate) mod transform;
 
 use std::borrow::Cow;
@@ -70,6 +71,12 @@ pub struct LoadOptions {
     /// The memory budget in bytes for what the file declares ([`crate::budget`]); `None`: the
     /// default, [`crate::budget::default_limit`].
     pub max_memory: Option<u64>,
+    /// Keep every vertex the file stores. By default vertices that are stored twice, equal byte for
+    /// byte in every attribute raylit reads (a triangle soup's shared corners), become one ([`weld`]
+    /// says which primitives are left alone): the scene and its renders are the same, with less
+    /// memory. Set this when something must line up with the file's own vertices, as the per-vertex
+    /// bake's copy of the file does (`raylit bake` sets it).
+    pub keep_duplicate_vertices: bool,
 }
 
 /// An imported scene.
@@ -242,6 +249,7 @@ fn import(
         material_cache: HashMap::new(),
         texture_cache: HashMap::new(),
         budget,
+        keep_duplicate_vertices: options.keep_duplicate_vertices,
     };
     importer.report.unimplemented_extensions = extensions::unimplemented(&extensions_used);
     importer.report.extensions_used = extensions_used;
@@ -338,6 +346,8 @@ pub(crate) struct Importer<'a> {
     pub(crate) texture_cache: HashMap<(usize, material::ColorSpace), Arc<Texture>>,
     /// What the decoded textures have taken of the memory budget.
     pub(crate) budget: crate::budget::MemoryBudget,
+    /// [`LoadOptions::keep_duplicate_vertices`].
+    pub(crate) keep_duplicate_vertices: bool,
 }
 
 impl Importer<'_> {

@@ -18,6 +18,7 @@
 use gltf::accessor::{Accessor, DataType, Dimensions, Item};
 
 use super::accessors::{check, read_floats};
+use super::weld::Weld;
 
 /// The name of the extension.
 pub(crate) const KHR_MESH_QUANTIZATION: &str = "KHR_mesh_quantization";
@@ -102,11 +103,13 @@ pub(crate) fn formats(used: &[String]) -> &'static AttributeFormats {
     }
 }
 
-/// Checks `accessor` against `format` (types, bounds, normalization) and reads it as floats.
+/// Checks `accessor` against `format` (types, bounds, normalization) and reads it as floats (only
+/// the vertices `weld` keeps, with one).
 pub(crate) fn read_attribute<const N: usize>(
     accessor: &Accessor<'_>,
     format: &Format,
     buffers: &[gltf::buffer::Data],
+    weld: Option<&Weld>,
 ) -> Result<Vec<[f32; N]>, String>
 where
     [f32; N]: Item,
@@ -124,5 +127,5 @@ where
         Integers::Normalized | Integers::AlwaysNormalized => true,
         Integers::AsDeclared => accessor.normalized(),
     };
-    read_floats(accessor, normalized, buffers).ok_or_else(|| "buffer data missing".to_string())
+    read_floats(accessor, normalized, buffers, weld).ok_or_else(|| "buffer data missing".to_string())
 }

@@ -108,6 +108,9 @@ pub struct ImportReport {
     pub scene_triangles: usize,
     /// Triangles removed because a vertex was non-finite or the area was zero.
     pub dropped_triangles: usize,
+    /// Vertices merged into an identical one stored earlier in the same primitive
+    /// ([`crate::import::LoadOptions::keep_duplicate_vertices`]).
+    pub welded_vertices: usize,
     /// Primitives not imported (point and line modes, no positions); each has a warning.
     pub skipped_primitives: usize,
     /// Distinct materials used (the default material counts once when used).

@@ -10,3 +10,4 @@ mod extensions;
 mod file_access;
 mod glb;
 mod validator;
+mod weld;

@@ -34,7 +34,7 @@ mod bvh;
 
 use std::sync::Arc;
 
-use glam::{DAffine3, DMat3, DVec2, DVec3, DVec4, Vec2};
+use glam::{DAffine3, DMat3, DVec2, DVec3, DVec4, Vec2, Vec3};
 use hecs::{Entity, World};
 use rayon::prelude::*;
 
@@ -544,7 +544,7 @@ impl RefLight {
 /// II (2021), ch. 4): `−Σ bᵢ·min(0, (p − vᵢ)·nᵢ)·nᵢ` with the unit vertex normals `nᵢ` turned to the
 /// side of the render-space geometric normal `ng`, the formula `shade::surface::terminator_offset`
 /// evaluates in f32 (which also drops terms below its rounding).
-fn terminator_lift_f64(mesh: &MeshData, idx: [usize; 3], b: [f64; 3], normal_matrix: DMat3, ng: DVec3) -> DVec3 {
+fn terminator_lift_f64(mesh: &MeshData, idx: [usize; 3], normals: [Vec3; 3], b: [f64; 3], normal_matrix: DMat3, ng: DVec3) -> DVec3 {
     let v = idx.map(|i| mesh.positions[i].as_dvec3());
     let p = b[0] * v[0] + b[1] * v[1] + b[2] * v[2];
     let mut front = (v[1] - v[0]).cross(v[2] - v[0]);
@@ -553,7 +553,7 @@ fn terminator_lift_f64(mesh: &MeshData, idx: [usize; 3], b: [f64; 3], normal_mat
     }
     let mut lift = DVec3::ZERO;
     for i in 0..3 {
-        let n = mesh.normals[idx[i]].as_dvec3().normalize_or_zero();
+        let n = normals[i].as_dvec3().normalize_or_zero();
         let n = if n.dot(front) < 0.0 { -n } else { n };
         lift -= b[i].max(0.0) * (p - v[i]).dot(n).min(0.0) * n;
     }
@@ -589,15 +589,15 @@ fn shade(scene: &RefScene, r: &RefRay, f: &Found, settings: &RenderSettings, loo
     let mut turned = false;
     // Where shadow rays start: `p`, or with the shadow-terminator fix `p` lifted in local space.
     let mut p_shadow = p;
-    if !mesh.normals.is_empty() {
-        let n = w0 * mesh.normals[i0].as_dvec3() + w1 * mesh.normals[i1].as_dvec3() + w2 * mesh.normals[i2].as_dvec3();
+    if let Some(normals) = mesh.corner_normals(f.triangle as usize) {
+        let n = w0 * normals[0].as_dvec3() + w1 * normals[1].as_dvec3() + w2 * normals[2].as_dvec3();
         let n = (inst.normal_matrix * n).normalize_or_zero();
         if n != DVec3::ZERO {
             turned = n.dot(ng) < 0.0;
             ns = if turned { -n } else { n };
         }
         if settings.shadow_terminator {
-            p_shadow = p + inst.linear * terminator_lift_f64(mesh, [i0, i1, i2], f.w, inst.normal_matrix, ng);
+            p_shadow = p + inst.linear * terminator_lift_f64(mesh, [i0, i1, i2], normals, f.w, inst.normal_matrix, ng);
         }
     }
     let interp2 = |a: &Vec<Vec2>| {

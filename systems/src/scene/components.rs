@@ -88,8 +88,13 @@ pub struct MeshData {
     pub name: String,
     /// Metres, local space.
     pub positions: Vec<Vec3>,
-    /// Unit vectors, local space; empty: flat (geometric) normals are used.
+    /// Unit vectors, local space; empty: `face_normals`, or without those flat (geometric) normals.
     pub normals: Vec<Vec3>,
+    /// One unit normal per triangle (local space), used at all three of its corners: the compact
+    /// form of normals that are the same at every corner of each triangle, as a flat-shaded
+    /// triangle soup stores them. Empty when `normals` holds the normals or there are none.
+    /// [`MeshData::corner_normals`] reads either form.
+    pub face_normals: Vec<Vec3>,
     /// `TEXCOORD_0`: texture coordinates for material textures.
     pub uv0: Vec<Vec2>,
     /// `TEXCOORD_1`: the lightmap UV set used by the baker.
@@ -114,6 +119,8 @@ pub enum MeshError {
     IndexCountNotMultipleOfThree(usize),
     IndexOutOfRange { index: u32, vertex_count: usize },
     AttributeLength { attribute: &'static str, len: usize, vertex_count: usize },
+    /// Face normals that are not one per triangle, or given together with vertex normals.
+    FaceNormals { len: usize, triangles: usize },
 }
 
 impl std::fmt::Display for MeshError {
@@ -125,6 +132,9 @@ impl std::fmt::Display for MeshError {
             }
             MeshError::AttributeLength { attribute, len, vertex_count } => {
                 write!(f, "{attribute} has {len} entries for {vertex_count} vertices")
+            }
+            MeshError::FaceNormals { len, triangles } => {
+                write!(f, "{len} face normals for {triangles} triangles (or with vertex normals too)")
             }
         }
     }
@@ -141,6 +151,7 @@ impl MeshData {
     pub fn shrink_to_fit(&mut self) {
         self.positions.shrink_to_fit();
         self.normals.shrink_to_fit();
+        self.face_normals.shrink_to_fit();
         self.uv0.shrink_to_fit();
         self.uv1.shrink_to_fit();
         self.colors.shrink_to_fit();
@@ -151,13 +162,32 @@ impl MeshData {
     /// Bytes of heap the mesh's arrays hold (their capacities).
     pub fn heap_bytes(&self) -> usize {
         use self::vec_heap_bytes as bytes;
-        bytes(&self.positions) + bytes(&self.normals) + bytes(&self.uv0) + bytes(&self.uv1) + bytes(&self.colors) + bytes(&self.tangents) + bytes(&self.indices)
+        bytes(&self.positions) + bytes(&self.normals) + bytes(&self.face_normals) + bytes(&self.uv0) + bytes(&self.uv1) + bytes(&self.colors) + bytes(&self.tangents) + bytes(&self.indices)
     }
 
     /// The three vertex indices of triangle `t`.
     #[inline]
     pub fn triangle(&self, t: usize) -> [u32; 3] {
         [self.indices[3 * t], self.indices[3 * t + 1], self.indices[3 * t + 2]]
+    }
+
+    /// The normals at the three corners of triangle `t` (vertex or face normals), or `None` when the
+    /// mesh has neither (flat shading from the geometry).
+    #[inline]
+    pub fn corner_normals(&self, t: usize) -> Option<[Vec3; 3]> {
+        if !self.face_normals.is_empty() {
+            let n = self.face_normals[t];
+            Some([n, n, n])
+        } else if !self.normals.is_empty() {
+            Some(self.triangle(t).map(|i| self.normals[i as usize]))
+        } else {
+            None
+        }
+    }
+
+    /// Whether the mesh has normals of its own, per vertex or per face.
+    pub fn has_normals(&self) -> bool {
+        !self.normals.is_empty() || !self.face_normals.is_empty()
     }
 
     /// Checks the invariants the tracer relies on (index range, attribute lengths).
@@ -180,6 +210,10 @@ impl MeshData {
                 return Err(MeshError::AttributeLength { attribute, len, vertex_count: n });
             }
         }
+        let faces = self.face_normals.len();
+        if faces != 0 && (faces != self.triangle_count() || !self.normals.is_empty()) {
+            return Err(MeshError::FaceNormals { len: faces, triangles: self.triangle_count() });
+        }
         Ok(())
     }
 
@@ -189,17 +223,28 @@ impl MeshData {
     pub fn drop_degenerate_triangles(&mut self) -> usize {
         let before = self.triangle_count();
         let positions = &self.positions;
+        let keep = |tri: &[u32]| {
+            tri.iter().any(|&i| i as usize >= positions.len())
+                || !is_degenerate_triangle([tri[0], tri[1], tri[2]].map(|i| positions[i as usize]))
+        };
+        if self.indices.chunks_exact(3).all(keep) {
+            return 0;
+        }
+        let faces = self.face_normals.len() == before;
         let mut kept = Vec::with_capacity(self.indices.len());
-        for tri in self.indices.chunks_exact(3) {
-            if tri.iter().any(|&i| i as usize >= positions.len()) {
+        let mut face_normals = Vec::with_capacity(if faces { before } else { 0 });
+        for (t, tri) in self.indices.chunks_exact(3).enumerate() {
+            if keep(tri) {
                 kept.extend_from_slice(tri);
-                continue;
-            }
-            if !is_degenerate_triangle([tri[0], tri[1], tri[2]].map(|i| positions[i as usize])) {
-                kept.extend_from_slice(tri);
+                if faces {
+                    face_normals.push(self.face_normals[t]);
+                }
             }
         }
         self.indices = kept;
+        if faces {
+            self.face_normals = face_normals;
+        }
         before - self.triangle_count()
     }
 

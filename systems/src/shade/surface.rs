@@ -109,8 +109,7 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     let mut ns = ng;
     let mut turned = false;
     let (mut p_shadow, mut p_shadow_error) = (p, p_error);
-    if !mesh.normals.is_empty() {
-        let normals = [mesh.normals[i0], mesh.normals[i1], mesh.normals[i2]];
+    if let Some(normals) = mesh.corner_normals(triangle as usize) {
         let n = w * normals[0] + u * normals[1] + v * normals[2];
         let n = (inst.render_from_local_normal * n).normalize_or_zero();
         if n != Vec3::ZERO {
