@@ -134,6 +134,30 @@ pub fn parse_size(text: &str) -> Result<u64, String> {
     Ok(bytes as u64)
 }
 
+/// An allocation the system refused: `bytes` could not be reserved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AllocationRefused {
+    pub bytes: u64,
+}
+
+impl std::fmt::Display for AllocationRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "could not allocate {}", human(self.bytes))
+    }
+}
+
+/// `items` in a vector whose room for `len` of them is reserved first, fallibly: a size the input
+/// declares that this process cannot hold is an error instead of the end of the process. The budget
+/// refuses what it knows to be too large before this is reached; this catches what the system
+/// refuses beyond it (address space, a container's limit). Items past `len` grow the vector as usual.
+pub fn try_collect<T>(items: impl IntoIterator<Item = T>, len: usize) -> Result<Vec<T>, AllocationRefused> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)
+        .map_err(|_| AllocationRefused { bytes: (len as u64).saturating_mul(std::mem::size_of::<T>() as u64) })?;
+    v.extend(items);
+    Ok(v)
+}
+
 /// The process's peak resident memory (`VmHWM` of /proc/self/status), where the system reports it.
 pub fn peak_resident_bytes() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -171,6 +195,15 @@ mod tests {
         for bad in ["", "G", "-1G", "0", "1X", "1.2.3M", "1e3"] {
             assert!(parse_size(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn an_impossible_reservation_is_an_error_not_an_abort() {
+        let refused = try_collect(std::iter::empty::<[f32; 3]>(), usize::MAX / 4).unwrap_err();
+        assert_eq!(refused.bytes, u64::MAX);
+        assert!(refused.to_string().starts_with("could not allocate "));
+        assert_eq!(try_collect(0..5u32, 5).unwrap(), vec![0, 1, 2, 3, 4]);
+        assert_eq!(try_collect(0..5u32, 2).unwrap().len(), 5);
     }
 
     #[test]

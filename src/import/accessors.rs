@@ -87,14 +87,14 @@ pub(crate) fn check(
 /// Reads an accessor of `N` components (checked by [`check`] first) as floats, whatever its component
 /// type: integers are decoded with the glTF spec's rules for normalized values when `normalized`
 /// (`max(c / 127, -1)` for signed bytes, `c / 255` for unsigned bytes, likewise for shorts), and
-/// converted as they are otherwise. With `weld`, only the vertices it keeps are returned. `None`: the
-/// buffer data is missing, or the type is `U32`.
+/// converted as they are otherwise. With `weld`, only the vertices it keeps are returned. Errors: the
+/// buffer data is missing, the type is `U32`, or the memory for the values cannot be allocated.
 pub(crate) fn read_floats<const N: usize>(
     accessor: &Accessor<'_>,
     normalized: bool,
     buffers: &[Data],
     weld: Option<&Weld>,
-) -> Option<Vec<[f32; N]>>
+) -> Result<Vec<[f32; N]>, String>
 where
     [f32; N]: Item,
     [i8; N]: Item,
@@ -107,16 +107,17 @@ where
         buffers: &[Data],
         weld: Option<&Weld>,
         f: impl Fn(T) -> f32,
-    ) -> Option<Vec<[f32; N]>>
+    ) -> Result<Vec<[f32; N]>, String>
     where
         [T; N]: Item,
     {
-        let iter = Iter::<[T; N]>::new(accessor.clone(), |b| buffer_bytes(buffers, b))?;
+        let iter = Iter::<[T; N]>::new(accessor.clone(), |b| buffer_bytes(buffers, b)).ok_or("buffer data missing")?;
         let elements = iter.map(|element| element.map(&f));
-        Some(match weld {
+        match weld {
             Some(weld) => weld.select(elements),
-            None => elements.collect(),
-        })
+            None => crate::budget::try_collect(elements, accessor.count()),
+        }
+        .map_err(|refused| format!("accessor {}: {refused}", accessor.index()))
     }
     let w = weld;
     match (accessor.data_type(), normalized) {
@@ -129,7 +130,7 @@ where
         (DataType::U8, false) => read::<u8, N>(accessor, buffers, w, f32::from),
         (DataType::I16, false) => read::<i16, N>(accessor, buffers, w, f32::from),
         (DataType::U16, false) => read::<u16, N>(accessor, buffers, w, f32::from),
-        (DataType::U32, _) => None,
+        (DataType::U32, _) => Err(format!("accessor {} is unsigned int, which is not read as floats", accessor.index())),
     }
 }
 

@@ -26,6 +26,7 @@ use hecs::Entity;
 use raylit_systems::glam::{DAffine3, DMat4, Vec3};
 use raylit_systems::{DeformingMesh, Mesh, Name, Parent, Transform};
 
+use crate::budget::try_collect;
 use super::accessors::{buffer_bytes, check};
 use super::{catch_quietly, GltfData, LoadedScene};
 use crate::animation::morph::MorphTargets;
@@ -152,50 +153,51 @@ fn read(data: &GltfData, scene: &mut LoadedScene) -> Result<AnimationSet, Animat
 }
 
 /// Reads `acc` (already checked) as floats, component by component, decoding normalised integers.
-fn floats(acc: &Accessor<'_>, buffers: &[gltf::buffer::Data]) -> Option<Vec<f32>> {
-    fn flat<T: Item + Copy, const N: usize>(
-        acc: &Accessor<'_>,
-        buffers: &[gltf::buffer::Data],
-        f: impl Fn(T) -> f32,
-    ) -> Option<Vec<f32>>
+fn floats(acc: &Accessor<'_>, buffers: &[gltf::buffer::Data]) -> Result<Vec<f32>, String> {
+    let missing = || format!("accessor {}: buffer data missing", acc.index());
+    // Reserved fallibly (`try_collect`): the key count is the file's word.
+    let collect = |values: &mut dyn Iterator<Item = f32>, per_element: usize| {
+        try_collect(values, acc.count().saturating_mul(per_element)).map_err(|e| format!("accessor {}: {e}", acc.index()))
+    };
+    fn flat<'a, T: Item + Copy + 'a, const N: usize>(
+        acc: &Accessor<'a>,
+        buffers: &'a [gltf::buffer::Data],
+        f: impl Fn(T) -> f32 + 'a,
+    ) -> Option<impl Iterator<Item = f32> + 'a>
     where
         [T; N]: Item,
     {
         let iter = Iter::<[T; N]>::new(acc.clone(), |b| buffer_bytes(buffers, b))?;
-        Some(iter.flat_map(|a| a.map(&f)).collect())
+        Some(iter.flat_map(move |a| a.map(&f)))
     }
-    fn scalar<T: Item + Copy>(
-        acc: &Accessor<'_>,
-        buffers: &[gltf::buffer::Data],
-        f: impl Fn(T) -> f32,
-    ) -> Option<Vec<f32>> {
-        Some(
-            Iter::<T>::new(acc.clone(), |b| buffer_bytes(buffers, b))?
-                .map(f)
-                .collect(),
-        )
+    fn scalar<'a, T: Item + Copy + 'a>(
+        acc: &Accessor<'a>,
+        buffers: &'a [gltf::buffer::Data],
+        f: impl Fn(T) -> f32 + 'a,
+    ) -> Option<impl Iterator<Item = f32> + 'a> {
+        Some(Iter::<T>::new(acc.clone(), |b| buffer_bytes(buffers, b))?.map(f))
     }
     macro_rules! by_dims {
         ($t:ty, $f:expr) => {
             match acc.dimensions() {
-                Dimensions::Scalar => scalar::<$t>(acc, buffers, $f),
-                Dimensions::Vec3 => flat::<$t, 3>(acc, buffers, $f),
-                Dimensions::Vec4 => flat::<$t, 4>(acc, buffers, $f),
-                _ => None,
+                Dimensions::Scalar => collect(&mut scalar::<$t>(acc, buffers, $f).ok_or_else(missing)?, 1),
+                Dimensions::Vec3 => collect(&mut flat::<$t, 3>(acc, buffers, $f).ok_or_else(missing)?, 3),
+                Dimensions::Vec4 => collect(&mut flat::<$t, 4>(acc, buffers, $f).ok_or_else(missing)?, 4),
+                _ => Err(missing()),
             }
         };
     }
     match acc.data_type() {
         DataType::F32 if acc.dimensions() == Dimensions::Mat4 => {
-            let iter = Iter::<[[f32; 4]; 4]>::new(acc.clone(), |b| buffer_bytes(buffers, b))?;
-            Some(iter.flat_map(|m| m.into_iter().flatten()).collect())
+            let iter = Iter::<[[f32; 4]; 4]>::new(acc.clone(), |b| buffer_bytes(buffers, b)).ok_or_else(missing)?;
+            collect(&mut iter.flat_map(|m| m.into_iter().flatten()), 16)
         }
         DataType::F32 => by_dims!(f32, |x| x),
         DataType::I8 => by_dims!(i8, decode_i8),
         DataType::U8 => by_dims!(u8, decode_u8),
         DataType::I16 => by_dims!(i16, decode_i16),
         DataType::U16 => by_dims!(u16, decode_u16),
-        DataType::U32 => None,
+        DataType::U32 => Err(missing()),
     }
 }
 
@@ -209,7 +211,7 @@ fn checked_floats(
     if acc.data_type() != DataType::F32 && !acc.normalized() {
         return Err(format!("accessor {} holds integers but is not normalized", acc.index()));
     }
-    floats(acc, buffers).ok_or_else(|| format!("accessor {}: buffer data missing", acc.index()))
+    floats(acc, buffers)
 }
 
 impl Reader<'_> {

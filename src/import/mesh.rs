@@ -12,6 +12,7 @@ use raylit_systems::glam::{Vec2, Vec3, Vec4};
 use raylit_systems::MeshData;
 
 use super::accessors::{buffer_bytes, check};
+use crate::budget::try_collect;
 use super::quantization::read_attribute;
 use super::{ImportError, Importer};
 
@@ -88,9 +89,10 @@ impl Importer<'_> {
             let vertex_indices: Vec<u32> = match primitive.indices() {
                 Some(accessor) => {
                     check(&accessor, INDEX, buffers).map_err(|e| invalid("indices", e))?;
-                    reader.read_indices().ok_or_else(|| missing("indices"))?.into_u32().collect()
+                    let read = reader.read_indices().ok_or_else(|| missing("indices"))?.into_u32();
+                    try_collect(read, accessor.count()).map_err(|e| invalid("indices", e.to_string()))?
                 }
-                None => (0..vertex_count).collect(),
+                None => try_collect(0..vertex_count, file_vertices).map_err(|e| invalid("indices", e.to_string()))?,
             };
             match mode {
                 Mode::TriangleStrip => strip_to_list(&vertex_indices),
@@ -152,7 +154,7 @@ impl Importer<'_> {
         if let Some(w) = weld_ref {
             self.report.welded_vertices += file_vertices - w.kept.len();
             if !normals.is_empty() {
-                normals = w.select(normals);
+                normals = w.select(normals).map_err(|e| invalid("NORMAL", e.to_string()))?;
             }
         }
 
@@ -178,8 +180,9 @@ impl Importer<'_> {
             let all = reader.read_colors(0).ok_or_else(|| missing("COLOR_0"))?.into_rgba_f32().map(Vec4::from);
             colors = match weld_ref {
                 Some(w) => w.select(all),
-                None => all.collect(),
-            };
+                None => try_collect(all, file_vertices),
+            }
+            .map_err(|e| invalid("COLOR_0", e.to_string()))?;
             self.feature("vertex colors");
         }
         if !uv1.is_empty() {

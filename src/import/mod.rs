@@ -27,6 +27,7 @@
 pub(crate) mod accessors;
 mod animation;
 mod buffers;
+mod declared;
 mod document;
 mod error;
 pub mod files;
@@ -59,6 +60,7 @@ pub use extensions::{is_implemented, ANIMATION_POINTER, IMPLEMENTED_EXTENSIONS};
 pub(crate) use mesh::mesh_name as mesh_display_name;
 pub use lights::{DEFAULT_AMBIENT, DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_ILLUMINANCE, DEFAULT_LIGHT_NAME};
 pub use material::{phong_from_metallic_roughness, texture_transform_matrix, MAX_SHININESS};
+pub use declared::{INSTANCE_BYTES, NODE_BYTES, VERTEX_OVERHEAD_BYTES};
 pub use report::{AnimationInfo, CameraInfo, ImportReport, LightCounts};
 
 /// Which scene of the file to load, and which files it may read.
@@ -192,6 +194,7 @@ fn read_document(bytes: Cow<'_, [u8]>, files: &files::FilePolicy, file: &str, bu
     check_version(&document, file)?;
     let (document, buffers) = buffers::load(document, files, blob, file, budget)?;
     budget_sparse_accessors(&document, file, budget)?;
+    declared::charge(&document, file, budget)?;
     check_node_loops(&document, file)?;
     Ok(GltfData { file: file.to_string(), document, buffers, pointer_channels })
 }

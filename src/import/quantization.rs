@@ -127,5 +127,5 @@ where
         Integers::Normalized | Integers::AlwaysNormalized => true,
         Integers::AsDeclared => accessor.normalized(),
     };
-    read_floats(accessor, normalized, buffers, weld).ok_or_else(|| "buffer data missing".to_string())
+    read_floats(accessor, normalized, buffers, weld)
 }

@@ -27,6 +27,7 @@ use hashbrown::HashTable;
 use raylit_systems::glam::Vec3;
 
 use super::accessors::buffer_bytes;
+use crate::budget::AllocationRefused;
 
 /// Which vertices a primitive keeps.
 #[derive(Debug)]
@@ -39,8 +40,8 @@ pub(crate) struct Weld {
 
 impl Weld {
     /// The entries of `all` (one per vertex of the file) at the kept vertices, in order.
-    pub(crate) fn select<T>(&self, all: impl IntoIterator<Item = T>) -> Vec<T> {
-        let mut out = Vec::with_capacity(self.kept.len());
+    pub(crate) fn select<T>(&self, all: impl IntoIterator<Item = T>) -> Result<Vec<T>, AllocationRefused> {
+        let mut out = crate::budget::try_collect(std::iter::empty(), self.kept.len())?;
         let mut next = self.kept.iter().copied().peekable();
         for (i, item) in all.into_iter().enumerate() {
             if next.peek() == Some(&(i as u32)) {
@@ -48,7 +49,7 @@ impl Weld {
                 next.next();
             }
         }
-        out
+        Ok(out)
     }
 
     /// Maps indices into the file's vertices onto the kept ones, in place.
@@ -112,7 +113,7 @@ pub(crate) fn plan(accessors: &[Accessor<'_>], buffers: &[Data], count: usize) -
     let equal = |a: u32, b: u32| columns.iter().all(|c| c.element(a as usize) == c.element(b as usize));
 
     let mut kept: Vec<u32> = Vec::new();
-    let mut remap: Vec<u32> = Vec::with_capacity(count);
+    let mut remap: Vec<u32> = crate::budget::try_collect(std::iter::empty(), count).ok()?;
     // Entries: (index into `kept`, the vertex's hash). Keeping the hash makes a resize read no
     // vertex bytes; the 32-bit hash is spread over 64 bits (Knuth's multiplicative constant) for the
     // table's bucket and tag bits.
@@ -145,7 +146,7 @@ mod tests {
     #[test]
     fn select_takes_the_kept_entries_in_order() {
         let weld = Weld { kept: vec![0, 2, 3], remap: vec![0, 0, 1, 2, 1] };
-        assert_eq!(weld.select(['a', 'b', 'c', 'd', 'e']), vec!['a', 'c', 'd']);
+        assert_eq!(weld.select(['a', 'b', 'c', 'd', 'e']).unwrap(), vec!['a', 'c', 'd']);
         let mut indices = [4, 3, 2, 1, 0];
         weld.remap_indices(&mut indices);
         assert_eq!(indices, [1, 2, 1, 0, 0]);

@@ -110,15 +110,18 @@ fn the_budget_is_charged_once_per_image_and_refuses_what_does_not_fit() {
     let dir = scratch("charge");
     let scene = textured_scene(&dir, &png(64, 64));
     // 64 × 64 texels: 22 B each kept (level 0 and mips), 54 B at the peak of decoding.
-    // The buffer (quad.bin, 92 bytes) is charged first.
-    let peak = 92 + 64 * 64 * raylit::import::TEXEL_PEAK_BYTES;
+    // The buffer (quad.bin, 92 bytes) is charged first, then what the file declares: one node, one
+    // mesh instance, the quad's 4 vertices (position, UV) and 6 indices.
+    use raylit::import::{INSTANCE_BYTES, NODE_BYTES, VERTEX_OVERHEAD_BYTES};
+    let before = 92 + NODE_BYTES + INSTANCE_BYTES + 4 * (12 + 8 + VERTEX_OVERHEAD_BYTES) + 6 * 4;
+    let peak = before + 64 * 64 * raylit::import::TEXEL_PEAK_BYTES;
     assert_eq!(raylit::import::TEXEL_PEAK_BYTES, 54);
     let s = load(&scene, Some(peak)).expect("fits exactly");
     assert_eq!(s.report.textures, 1, "one image, two textures: decoded once");
     match load(&scene, Some(peak - 1)) {
         Err(ImportError::OverBudget { what, detail, .. }) => {
             assert_eq!(what, "image 0 (64×64)");
-            assert_eq!((detail.requested, detail.used, detail.limit), (peak - 92, 92, peak - 1));
+            assert_eq!((detail.requested, detail.used, detail.limit), (peak - before, before, peak - 1));
         }
         other => panic!("{:?}", other.map(drop)),
     }
@@ -168,4 +171,90 @@ fn a_buffer_file_larger_than_the_budget_is_not_read() {
         }
         other => panic!("{:?}", other.map(drop)),
     }
+}
+
+fn load_glb(bytes: &[u8], max_memory: u64) -> Result<raylit::import::LoadedScene, ImportError> {
+    let options = LoadOptions { max_memory: Some(max_memory), ..Default::default() };
+    raylit::import::load_gltf_slice(bytes, None, "declared.glb", &options)
+}
+
+fn over_budget(result: Result<raylit::import::LoadedScene, ImportError>) -> (String, String) {
+    match result {
+        Err(e @ ImportError::OverBudget { .. }) => {
+            let ImportError::OverBudget { what, .. } = &e else { unreachable!() };
+            (what.clone(), e.to_string())
+        }
+        other => panic!("expected OverBudget, got {:?}", other.map(drop)),
+    }
+}
+
+#[test]
+fn animation_channels_sharing_one_sampler_are_charged_once_each_before_any_key_is_decoded() {
+    // 50,000 keys of time and translation (800 kB of buffer), read by each of 200 channels: 160 MB
+    // decoded. The file is under 1 MB.
+    let keys = 50_000usize;
+    let mut bin: Vec<u8> = (0..keys).flat_map(|k| (k as f32 * 0.01).to_le_bytes()).collect();
+    bin.extend((0..keys * 3).flat_map(|v| (v as f32).to_le_bytes()));
+    let nodes = 200;
+    let channels: Vec<_> = (0..nodes)
+        .map(|n| serde_json::json!({"sampler": 0, "target": {"node": n, "path": "translation"}}))
+        .collect();
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [{"buffer": 0, "byteLength": keys * 4}, {"buffer": 0, "byteOffset": keys * 4, "byteLength": keys * 12}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": keys, "type": "SCALAR", "min": [0.0], "max": [(keys - 1) as f32 * 0.01]},
+            {"bufferView": 1, "componentType": 5126, "count": keys, "type": "VEC3"}
+        ],
+        "animations": [{"samplers": [{"input": 0, "output": 1}], "channels": channels}],
+        "nodes": (0..nodes).map(|_| serde_json::json!({})).collect::<Vec<_>>(),
+        "scenes": [{"nodes": (0..nodes).collect::<Vec<_>>()}],
+        "scene": 0
+    });
+    let bytes = crate::glb::glb(&serde_json::to_string(&doc).unwrap(), &bin);
+    assert!(bytes.len() < 1 << 20);
+    let (what, message) = over_budget(load_glb(&bytes, 64 << 20));
+    assert!(what.starts_with("animation 'animation 0' channel "), "{message}");
+    assert!(message.contains("(50000 keys) needs 781.2 KiB"), "{message}");
+    // With room for every channel's keys it loads.
+    load_glb(&bytes, 1 << 30).unwrap();
+}
+
+#[test]
+fn a_primitive_is_charged_its_decoded_size_and_the_scene_graph_its_node_count() {
+    // 300,000 vertices of positions and normals: 7.2 MB of buffer, more once decoded.
+    let vertices = 300_000usize;
+    let bin: Vec<u8> = (0..vertices * 6).flat_map(|v| ((v % 7) as f32).to_le_bytes()).collect();
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [{"buffer": 0, "byteLength": vertices * 12}, {"buffer": 0, "byteOffset": vertices * 12, "byteLength": vertices * 12}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": vertices, "type": "VEC3", "min": [0, 0, 0], "max": [6, 6, 6]},
+            {"bufferView": 1, "componentType": 5126, "count": vertices, "type": "VEC3"}
+        ],
+        "meshes": [{"name": "soup", "primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0
+    });
+    let bytes = crate::glb::glb(&serde_json::to_string(&doc).unwrap(), &bin);
+    // The buffer fits in 10 MB; its decoded primitive (12 + 12 bytes and 16 of bookkeeping per
+    // vertex, 4 per index) does not.
+    let (what, message) = over_budget(load_glb(&bytes, 10 << 20));
+    assert_eq!(what, "mesh 'soup' primitive 0 (300000 vertices)", "{message}");
+    assert!(message.contains(&format!("needs {}", raylit::budget::human(300_000 * (12 + 12 + 16 + 4)))), "{message}");
+
+    // 100,000 empty nodes: 256 bytes each charged before the scene graph is built.
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "nodes": (0..100_000).map(|_| serde_json::json!({})).collect::<Vec<_>>(),
+        "scenes": [{"nodes": (0..100_000).collect::<Vec<_>>()}],
+        "scene": 0
+    });
+    let bytes = serde_json::to_vec(&doc).unwrap();
+    let (what, _) = over_budget(load_glb(&bytes, 16 << 20));
+    assert_eq!(what, "100000 nodes");
+    load_glb(&bytes, 64 << 20).unwrap();
 }
