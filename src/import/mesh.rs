@@ -3,6 +3,8 @@
 //! Normals: each is normalised; if any normal of a primitive is zero-length or non-finite, the whole
 //! normal set of that primitive is dropped with a warning, so the renderer uses flat (geometric)
 //! normals for it. Triangles with a non-finite vertex or zero area are removed and counted.
+//! Vertices stored twice are merged, and normals equal at a triangle's three corners are kept once
+//! per triangle ([`super::weld`]), which changes no rendered value.
 
 use std::sync::Arc;
 
