@@ -74,7 +74,7 @@ pub struct LoadOptions {
     /// default, [`crate::budget::default_limit`].
     pub max_memory: Option<u64>,
     /// Keep every vertex the file stores. By default vertices that are stored twice, equal byte for
-    /// byte in every attribute raylit reads (a triangle soup's shared corners), become one ([`weld`]
+    /// byte in every attribute raylit reads (a triangle soup's shared corners), become one (`src/import/weld.rs`
     /// says which primitives are left alone): the scene and its renders are the same, with less
     /// memory. Set this when something must line up with the file's own vertices, as the per-vertex
     /// bake's copy of the file does (`raylit bake` sets it).
