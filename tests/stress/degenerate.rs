@@ -178,3 +178,34 @@ fn degenerate_scenes_render_finite_images() {
     assert!(matches!(&err, RenderError::DegenerateCamera(why) if why.contains("yfov NaN")), "{err}");
     assert_eq!(total, 0);
 }
+
+/// An instance scaled by 1e-39 has a finite transform in f64 whose inverse overflows f32: it is left
+/// out of the scene's tree (a ray carried into its space would be infinite), and a ray that is not
+/// finite in an instance's space misses the instance instead of entering its tree's unused children
+/// (which once overran the walk's stack).
+#[test]
+fn an_instance_whose_inverse_overflows_f32_is_left_out_and_non_finite_local_rays_miss() {
+    let mut s = sphere_on_plane();
+    let tiny = Transform { scale: Vec3::splat(1e-39), ..Transform::from_translation(Vec3::new(0.0, 0.5, 0.0)) };
+    s.add(tiny, Arc::new(plane(1.0, 2, false)), matte(Vec3::ONE));
+    let (out, cache) = s.render_keep();
+    assert_eq!(all_finite(&out), 0, "non-finite pixels");
+    assert_eq!(cache.counters.skipped_instances, 1, "the tiny instance is left out");
+
+    let (_, cache) = crate::common::single_mesh_bvh(plane(1.0, 4, false));
+    let blas = &cache.scene.instances[0].blas;
+    for (o, d) in [
+        (Vec3::new(f32::NAN, 1.0, 0.0), Vec3::NEG_Y),
+        (Vec3::new(0.0, f32::INFINITY, 0.0), Vec3::NEG_Y),
+        (Vec3::new(0.1, 1.0, 0.2), Vec3::new(0.0, f32::NEG_INFINITY, 0.0)),
+        (Vec3::new(0.1, 1.0, 0.2), Vec3::new(f32::NAN, -1.0, 0.0)),
+    ] {
+        let ray = raylit_systems::accel::intersect::TraversalRay::new(&Ray::new(o, d, 0.0, f32::INFINITY));
+        assert!(!blas.occluded(&ray, &mut TraversalCounts::default()), "{o} {d}");
+        let mut hit = raylit_systems::accel::ray::Hit::MISS;
+        assert!(!blas.intersect_closest(&ray, 0, &mut hit, &mut TraversalCounts::default()), "{o} {d}");
+    }
+    // The same walk with a finite ray still hits.
+    let ray = raylit_systems::accel::intersect::TraversalRay::new(&Ray::new(Vec3::new(0.1, 1.0, 0.2), Vec3::NEG_Y, 0.0, f32::INFINITY));
+    assert!(blas.occluded(&ray, &mut TraversalCounts::default()));
+}

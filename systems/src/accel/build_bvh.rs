@@ -504,7 +504,9 @@ fn instance_matrices(world_from_mesh: &DAffine3, world_origin: DVec3, blas_origi
     let local_from_render = render_from_local.inverse();
     let normal = render_from_local.matrix3.inverse().transpose();
     let f = |a: DAffine3| Affine3A::from_mat3_translation(a.matrix3.as_mat3(), a.translation.as_vec3());
-    Some((f(render_from_local), f(local_from_render), Mat3A::from(normal.as_mat3())))
+    let (render_from_local, local_from_render, normal) = (f(render_from_local), f(local_from_render), Mat3A::from(normal.as_mat3()));
+    // Finite in f64, the inverse of a tiny scale can still overflow f32.
+    (render_from_local.is_finite() && local_from_render.is_finite() && normal.is_finite()).then_some((render_from_local, local_from_render, normal))
 }
 
 /// Builds or updates the scene BVH for a frame rendered relative to `world_origin` (the camera's

@@ -34,6 +34,18 @@ pub struct TraversalRay {
     pub t_max: f32,
 }
 
+impl TraversalRay {
+    /// Whether the tree walks can take the ray: finite origin and direction, and `t` limits that are
+    /// numbers. A world ray is checked before it is traced ([`crate::accel::ray::Ray::is_traceable`]),
+    /// but carried into an instance's space it can overflow (an instance scaled by 1e-39 sees it 1e39
+    /// times larger): it then misses the instance. A NaN in a box test could enter a node's unused
+    /// children and push more entries than the walk's stack holds.
+    #[inline]
+    pub fn is_walkable(&self) -> bool {
+        self.origin.is_finite() && self.direction.is_finite() && !self.t_min.is_nan() && !self.t_max.is_nan()
+    }
+}
+
 /// Reciprocal with near-zero components clamped to ±[`MIN_DIRECTION_COMPONENT`].
 #[inline]
 pub fn safe_reciprocal(d: f32) -> f32 {

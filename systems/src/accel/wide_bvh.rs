@@ -358,6 +358,9 @@ impl WideBvh {
     /// tested (the caller has: it is the instance's box, or a child box a packet entered).
     #[inline]
     pub fn intersect_closest_from(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
+        if !ray.is_walkable() {
+            return false;
+        }
         #[cfg(target_arch = "x86_64")]
         if has_leaf_pairs() {
             // SAFETY: the CPU has AVX and AVX2.
@@ -480,6 +483,9 @@ impl WideBvh {
     /// measured within noise (spheres1m, slivers).
     #[inline]
     pub fn occluded_from(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+        if !ray.is_walkable() {
+            return false;
+        }
         #[cfg(target_arch = "x86_64")]
         if has_leaf_pairs() {
             // SAFETY: the CPU has AVX and AVX2.
