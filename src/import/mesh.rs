@@ -127,7 +127,9 @@ impl Importer<'_> {
             let mut unit = raw;
             if unit.iter().all(|n| n.try_normalize().is_some()) {
                 unit.iter_mut().for_each(|n| *n = n.normalize());
-                match compact && unit.len() == file_vertices {
+                // Face normals take 12 bytes a triangle against 12 a vertex: only fewer when the
+                // vertices outnumber the triangles (a soup has three per triangle).
+                match compact && unit.len() == file_vertices && indices.len() / 3 < file_vertices {
                     true => match super::weld::face_normals(&unit, &indices) {
                         Some(faces) => face_normals = faces,
                         None => normals = unit,
@@ -139,8 +141,11 @@ impl Importer<'_> {
             }
         }
 
-        // Vertex normals are part of what makes two vertices the same; face normals are not.
-        let weld = compact
+        // Vertex normals are part of what makes two vertices the same; face normals are not. Indices
+        // that use each vertex twice or more on average share the vertices already: the search
+        // would cost time and find little (a soup's indices use each vertex once).
+        let shared_already = indices.len() >= 2 * file_vertices;
+        let weld = (compact && !shared_already)
             .then(|| {
                 let mut attributes = vec![position_accessor.clone()];
                 if !normals.is_empty() {

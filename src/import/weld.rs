@@ -15,6 +15,8 @@
 //! shading reads as three equal corner normals: the same arithmetic on the same values, and the
 //! vertices are then merged on their other attributes.
 //!
+//! Not searched: primitives whose indices already use each vertex twice or more on average (their
+//! vertices are shared; on a 1M-triangle indexed grid the search found nothing and took 20–110 ms).
 //! Not merged: primitives with sparse accessors, and those whose vertex order matters beyond the
 //! triangles (the importer leaves out skinned and morphed primitives and those whose tangents it
 //! derives; [`super::LoadOptions::keep_duplicate_vertices`] turns the merge off for a whole load).

@@ -216,3 +216,25 @@ fn keeping_duplicate_vertices_keeps_the_files_vertices() {
     assert_eq!(mesh.positions.len(), 3 * 2 * n * n);
     assert_eq!(mesh.normals.len(), mesh.positions.len());
 }
+
+#[test]
+fn an_indexed_mesh_that_shares_its_vertices_keeps_its_layout() {
+    // An indexed flat grid: every normal is +Z (so each triangle's corners agree), but the
+    // triangles outnumber the vertices, so face normals would take more memory, and the indices
+    // use each vertex about six times, so there is nothing to merge.
+    let n = 8;
+    let at = |i: usize, j: usize| Vec3::new(-1.0 + 2.0 * i as f32 / n as f32, -1.0 + 2.0 * j as f32 / n as f32, -3.0);
+    let corners: Vec<Corner> =
+        (0..=n).flat_map(|j| (0..=n).map(move |i| (i, j))).map(|(i, j)| Corner { p: at(i, j), n: Vec3::Z, uv: Vec2::new(i as f32, j as f32) }).collect();
+    let v = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+    let indices: Vec<u32> =
+        (0..n).flat_map(|j| (0..n).flat_map(move |i| [v(i, j), v(i + 1, j), v(i + 1, j + 1), v(i, j), v(i + 1, j + 1), v(i, j + 1)])).collect();
+    let bytes = soup_glb(&corners, Some(&indices));
+    let scene = load(&bytes, false);
+    let mesh = only_mesh(&scene);
+    assert_eq!(scene.report.welded_vertices, 0);
+    assert_eq!(mesh.positions.len(), (n + 1) * (n + 1));
+    assert_eq!(mesh.normals.len(), mesh.positions.len(), "vertex normals kept");
+    assert!(mesh.face_normals.is_empty());
+    assert_same_render(&bytes);
+}
