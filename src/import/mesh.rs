@@ -129,12 +129,10 @@ impl Importer<'_> {
                 unit.iter_mut().for_each(|n| *n = n.normalize());
                 // Face normals take 12 bytes a triangle against 12 a vertex: only fewer when the
                 // vertices outnumber the triangles (a soup has three per triangle).
-                match compact && unit.len() == file_vertices && indices.len() / 3 < file_vertices {
-                    true => match super::weld::face_normals(&unit, &indices) {
-                        Some(faces) => face_normals = faces,
-                        None => normals = unit,
-                    },
-                    false => normals = unit,
+                let fewer = compact && unit.len() == file_vertices && indices.len() / 3 < file_vertices;
+                match fewer.then(|| super::weld::face_normals(&unit, &indices)).flatten() {
+                    Some(faces) => face_normals = faces,
+                    None => normals = unit,
                 }
             } else {
                 self.warn(format!("mesh '{name}' primitive {p}: zero-length or non-finite NORMAL; normals dropped (flat shading)"));

@@ -116,8 +116,7 @@ pub fn build_blas_in_chunks(mesh: &MeshData, preset: BuildPreset, chunk: usize) 
         return Blas::default();
     }
     let origin = blas_origin(mesh, &ids);
-    // The vertices as the tree holds them: mesh-space positions less the origin.
-    let vertices = |t: u32| mesh.triangle(t as usize).map(|i| mesh.positions[i as usize] - origin);
+    let vertices = local_vertices(mesh, origin);
     let (nodes, slots) = if ids.len() <= chunk.max(1) {
         binary_tree(&ids, &vertices, preset)
     } else {
@@ -131,6 +130,12 @@ pub fn build_blas_in_chunks(mesh: &MeshData, preset: BuildPreset, chunk: usize) 
     // The wide tree reads the vertices from the mesh (a copy in slot order would be 36 bytes a slot
     // more at the build's peak).
     Blas { origin, ..Blas::new(nodes, &vertices, slots) }
+}
+
+/// The vertices of mesh triangle `t` as a tree around `origin` holds them: mesh-space positions less
+/// the origin.
+fn local_vertices(mesh: &MeshData, origin: Vec3) -> impl Fn(u32) -> [Vec3; 3] + '_ {
+    move |t| mesh.triangle(t as usize).map(|i| mesh.positions[i as usize] - origin)
 }
 
 /// obvhs's binary tree over the mesh triangles `ids`, flattened: its nodes and, per leaf slot, the
@@ -437,8 +442,8 @@ pub fn sah_cost(blas: &Blas) -> f32 {
 /// visits children before parents).
 pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
     let origin = blas_origin(mesh, &old.triangle_ids);
-    let triangles: Vec<[Vec3; 3]> =
-        old.triangle_ids.iter().map(|&id| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize] - origin)).collect();
+    let vertices = local_vertices(mesh, origin);
+    let triangles: Vec<[Vec3; 3]> = old.triangle_ids.iter().map(|&id| vertices(id)).collect();
     let mut nodes = old.nodes.clone();
     for i in preorder(&nodes).into_iter().rev() {
         let n = nodes[i];
@@ -454,7 +459,6 @@ pub fn refit_blas(old: &Blas, mesh: &MeshData) -> Blas {
         nodes[i].lo = lo;
         nodes[i].hi = hi;
     }
-    let vertices = |id: u32| mesh.triangle(id as usize).map(|i| mesh.positions[i as usize] - origin);
     Blas { origin, ..Blas::new(nodes, &vertices, old.triangle_ids.clone()) }
 }
 

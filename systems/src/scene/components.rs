@@ -222,28 +222,26 @@ impl MeshData {
     /// [`MeshData::validate`] to report (they are never dereferenced here).
     pub fn drop_degenerate_triangles(&mut self) -> usize {
         let before = self.triangle_count();
-        let positions = &self.positions;
-        let keep = |tri: &[u32]| {
-            tri.iter().any(|&i| i as usize >= positions.len())
-                || !is_degenerate_triangle([tri[0], tri[1], tri[2]].map(|i| positions[i as usize]))
-        };
-        if self.indices.chunks_exact(3).all(keep) {
-            return 0;
-        }
+        // Compacted in place: a triangle that stays moves down to the next free place (with its face
+        // normal), so nothing is allocated and nothing moves when no triangle goes.
         let faces = self.face_normals.len() == before;
-        let mut kept = Vec::with_capacity(self.indices.len());
-        let mut face_normals = Vec::with_capacity(if faces { before } else { 0 });
-        for (t, tri) in self.indices.chunks_exact(3).enumerate() {
-            if keep(tri) {
-                kept.extend_from_slice(tri);
-                if faces {
-                    face_normals.push(self.face_normals[t]);
+        let mut kept = 0;
+        for t in 0..before {
+            let tri = [self.indices[3 * t], self.indices[3 * t + 1], self.indices[3 * t + 2]];
+            let out_of_range = tri.iter().any(|&i| i as usize >= self.positions.len());
+            if out_of_range || !is_degenerate_triangle(tri.map(|i| self.positions[i as usize])) {
+                if kept != t {
+                    self.indices.copy_within(3 * t..3 * t + 3, 3 * kept);
+                    if faces {
+                        self.face_normals[kept] = self.face_normals[t];
+                    }
                 }
+                kept += 1;
             }
         }
-        self.indices = kept;
+        self.indices.truncate(3 * kept);
         if faces {
-            self.face_normals = face_normals;
+            self.face_normals.truncate(kept);
         }
         before - self.triangle_count()
     }
