@@ -41,6 +41,16 @@ impl ShadowRays {
         self.light.clear();
         self.visible.clear();
     }
+    /// Room for `n` more rays in every column, `visible` included.
+    pub fn reserve(&mut self, n: usize) {
+        self.origin.reserve(n);
+        self.direction.reserve(n);
+        self.t_max.reserve(n);
+        self.pixel.reserve(n);
+        self.contribution.reserve(n);
+        self.light.reserve(n);
+        self.visible.reserve(n);
+    }
     pub fn len(&self) -> usize {
         self.origin.len()
     }

@@ -8,9 +8,25 @@
 
 use crate::accel::streams::RayBatch;
 use crate::render::tiles::{sample_offset, Tile};
-use crate::render::view::View;
+use crate::render::view::{View, LANES};
 
 pub fn generate_camera_rays(view: &View, tile: &Tile, sample: u32, spp: u32, block: (u32, u32), batch: &mut RayBatch) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { generate_avx2(view, tile, sample, spp, block, batch) };
+    }
+    generate(view, tile, sample, spp, block, batch)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn generate_avx2(view: &View, tile: &Tile, sample: u32, spp: u32, block: (u32, u32), batch: &mut RayBatch) {
+    generate(view, tile, sample, spp, block, batch)
+}
+
+#[inline(always)]
+fn generate(view: &View, tile: &Tile, sample: u32, spp: u32, block: (u32, u32), batch: &mut RayBatch) {
     batch.rays.clear();
     batch.pixel.clear();
     batch.weight.clear();
@@ -22,27 +38,30 @@ pub fn generate_camera_rays(view: &View, tile: &Tile, sample: u32, spp: u32, blo
     batch.rays.reserve(n);
     batch.pixel.reserve(n);
     batch.blocks.reserve(n.div_ceil((bw * bh) as usize));
-    // Each column's part of the ray once per tile, then each tile row's rays at once (see
-    // `RayGenerator`); rays are emitted block by block from the rows.
+    // Each column's and each row's part of the ray once per tile (see `RayGenerator`); then the
+    // pixels in emission order, LANES rays at a time, straight into the batch.
     let g = view.ray_generator();
     let columns: Vec<f32> = (tile.x0..tile.x1).map(|x| g.column(x, offset.x)).collect();
-    let mut rows = vec![Vec::new(); bh as usize];
-    for by in (tile.y0..tile.y1).step_by(bh as usize) {
-        let y_end = (by + bh).min(tile.y1);
-        for y in by..y_end {
-            g.row_rays(&columns, g.row(y, offset.y), &mut rows[(y - by) as usize]);
-        }
+    let rows: Vec<f32> = (tile.y0..tile.y1).map(|y| g.row(y, offset.y)).collect();
+    let (mut xs, mut ys, mut lanes) = ([0.0f32; LANES], [0.0f32; LANES], 0);
+    for by in (0..tile.y1 - tile.y0).step_by(bh as usize) {
+        let y_end = (by + bh).min(tile.y1 - tile.y0);
         for bx in (0..w).step_by(bw as usize) {
-            batch.blocks.push(batch.rays.len() as u32);
+            batch.blocks.push((batch.pixel.len()) as u32);
             for y in by..y_end {
-                let row = &rows[(y - by) as usize];
-                let base = (y - tile.y0) * w;
-                let xs = bx..(bx + bw).min(w);
-                batch.rays.extend_from_slice(&row[xs.start as usize..xs.end as usize]);
-                batch.pixel.extend(xs.map(|x| base + x));
+                for x in bx..(bx + bw).min(w) {
+                    (xs[lanes], ys[lanes]) = (columns[x as usize], rows[y as usize]);
+                    batch.pixel.push(y * w + x);
+                    lanes += 1;
+                    if lanes == LANES {
+                        g.lane_rays(&xs, &ys, LANES, &mut batch.rays);
+                        lanes = 0;
+                    }
+                }
             }
         }
     }
+    g.lane_rays(&xs, &ys, lanes, &mut batch.rays);
 }
 
 #[cfg(test)]

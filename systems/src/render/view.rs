@@ -59,6 +59,9 @@ impl View {
 /// [`View::ray`] taken apart so that a tile pays for each column's and each row's part once: a ray
 /// is `ray(column(x, ox), row(y, oy))`, the same operations in the same order as [`View::ray`]
 /// (which is built from it), so the rays are the same bits whichever way they are made.
+/// Rays [`RayGenerator::lane_rays`] makes at once.
+pub const LANES: usize = 8;
+
 #[derive(Clone, Copy, Debug)]
 pub struct RayGenerator {
     width: f32,
@@ -93,36 +96,32 @@ impl RayGenerator {
         sy * self.sy_scale
     }
 
-    /// The rays through camera-space `(xs[i], y)` for every `i`, into `out` (cleared first):
-    /// [`RayGenerator::ray`] written as loops over 8 lanes, which the compiler turns into SIMD.
-    /// Square roots and quotients are correctly rounded at every width, so the rays are the same bits
-    /// as one at a time (a test says so). An AVX build of it measured no faster than the baseline
-    /// SSE2 one: what is left is packing the lanes into `Ray`s.
-    pub fn row_rays(&self, xs: &[f32], y: f32, out: &mut Vec<Ray>) {
-        out.clear();
-        out.reserve(xs.len());
+    /// The rays through camera-space `(xs[i], ys[i])` for `i < n`, appended to `out`:
+    /// [`RayGenerator::ray`] written as a loop over [`LANES`] lanes, which the compiler turns into
+    /// SIMD. Square roots and quotients are correctly rounded at every width, so the rays are the
+    /// same bits as one at a time (a test says so).
+    #[inline(always)]
+    pub fn lane_rays(&self, xs: &[f32; LANES], ys: &[f32; LANES], n: usize, out: &mut Vec<Ray>) {
+        let n = n.min(LANES);
         if !self.perspective {
-            out.extend(xs.iter().map(|&x| self.ray(x, y)));
+            out.extend((0..n).map(|i| self.ray(xs[i], ys[i])));
             return;
         }
-        const L: usize = 8;
         let m = self.render_from_camera;
-        for chunk in xs.chunks(L) {
-            let mut x = [0.0f32; L];
-            x[..chunk.len()].copy_from_slice(chunk);
-            let (mut d, mut t) = ([[0.0f32; L]; 3], [[0.0f32; L]; 2]);
-            for i in 0..L {
-                // `Vec3::length` of (x, y, -1) and glam's `Mat3 * Vec3` (x·col0, + y·col1,
-                // + z·col2 with z = -1, which is a subtraction of the same bits), operation for operation.
-                let inv_len = 1.0 / (x[i] * x[i] + y * y + 1.0).sqrt();
-                d[0][i] = (m.x_axis.x * x[i] + m.y_axis.x * y - m.z_axis.x) * inv_len;
-                d[1][i] = (m.x_axis.y * x[i] + m.y_axis.y * y - m.z_axis.y) * inv_len;
-                d[2][i] = (m.x_axis.z * x[i] + m.y_axis.z * y - m.z_axis.z) * inv_len;
-                t[0][i] = self.znear / inv_len;
-                t[1][i] = self.zfar / inv_len;
-            }
-            out.extend((0..chunk.len()).map(|i| Ray::new(Vec3::ZERO, Vec3::new(d[0][i], d[1][i], d[2][i]), t[0][i], t[1][i])));
+        let mut rays = [Ray::new(Vec3::ZERO, Vec3::ZERO, 0.0, 0.0); LANES];
+        for i in 0..LANES {
+            let (x, y) = (xs[i], ys[i]);
+            // `Vec3::length` of (x, y, -1) and glam's `Mat3 * Vec3` (x·col0, + y·col1, + z·col2
+            // with z = -1, which is a subtraction of the same bits), operation for operation.
+            let inv_len = 1.0 / (x * x + y * y + 1.0).sqrt();
+            let d = Vec3::new(
+                (m.x_axis.x * x + m.y_axis.x * y - m.z_axis.x) * inv_len,
+                (m.x_axis.y * x + m.y_axis.y * y - m.z_axis.y) * inv_len,
+                (m.x_axis.z * x + m.y_axis.z * y - m.z_axis.z) * inv_len,
+            );
+            rays[i] = Ray::new(Vec3::ZERO, d, self.znear / inv_len, self.zfar / inv_len);
         }
+        out.extend_from_slice(&rays[..n]);
     }
 
     /// The ray through camera-space `(x, y)` of [`RayGenerator::column`] and [`RayGenerator::row`].

@@ -13,8 +13,8 @@
 
 use glam::Vec3;
 
-use crate::accel::bvh::SceneBvh;
-use crate::scene::components::{Falloff, Filter};
+use crate::accel::bvh::{Instance, SceneBvh};
+use crate::scene::components::{Falloff, Filter, Material};
 use crate::accel::streams::{RayBatch, ShadowRays};
 use crate::settings::{RenderSettings, ShadowOffset};
 use crate::stats::SkipCounters;
@@ -23,10 +23,13 @@ use crate::accel::ray::Hit;
 use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances};
 use crate::shade::analyse_scene::InstanceLights;
 use crate::shade::footprint::{uv_footprint, RayCone};
-use crate::shade::surface::{shadow_ray_origin, surface_point_needs, AttributeNeeds, SurfacePoint};
+use crate::shade::surface::{shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, SurfacePoint, LANES};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
+
+/// Most shadow rays [`shade_hits`] reserves room for at once (about 3 MiB of stream).
+const SHADOW_RESERVE_LIMIT: usize = 1 << 16;
 
 /// The direct term `l·(r_d·(n·l) + r_s·max(n·h,0)^ns)` for one light, or `None` when `n·l ≤ 0`.
 #[inline]
@@ -130,37 +133,100 @@ pub fn shade_hits(
     skipped: &mut SkipCounters,
 ) {
     let background = opts.background;
-    for (i, hit) in hits.iter().enumerate() {
-        let pixel = batch.pixel[i];
-        let weight = match batch.weight.get(i).copied() {
-            Some(0.0) => continue,
-            Some(w) => weight * w,
-            None => weight,
-        };
-        if !hit.is_hit() {
-            radiance[pixel as usize] += background * weight;
-            continue;
+    // At most one shadow ray per hit and light: reserve for that (up to `SHADOW_RESERVE_LIMIT`) rather
+    // than let the seven columns grow by doubling.
+    shadow.reserve(hits.len().saturating_mul(lights.lights.len()).min(SHADOW_RESERVE_LIMIT));
+    // Each ray's weight, `None` for a ray of weight 0 (not shaded).
+    let ray_weight = |i: usize| match batch.weight.get(i).copied() {
+        Some(0.0) => None,
+        Some(w) => Some(weight * w),
+        None => Some(weight),
+    };
+    let mut points = [SurfacePoint::default(); LANES];
+    let mut lane_hits = [LaneHit { triangle: 0, u: 0.0, v: 0.0, toward: Vec3::ZERO }; LANES];
+    let mut start = 0;
+    while start < hits.len() {
+        // The next run of rays holding up to LANES shaded hits on one instance: their surface points
+        // at once (`surface_points`), then the run in order.
+        let (mut end, mut lanes, mut instance) = (start, 0, 0);
+        while end < hits.len() && lanes < LANES {
+            let hit = &hits[end];
+            if hit.is_hit() && ray_weight(end).is_some() {
+                if lanes > 0 && hit.instance != instance {
+                    break;
+                }
+                instance = hit.instance;
+                lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, toward: -batch.rays[end].direction.normalize_or_zero() };
+                lanes += 1;
+            }
+            end += 1;
         }
-        let ray = &batch.rays[i];
-        let inst = &scene.instances[hit.instance as usize];
+        let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points));
+        let mut lane = 0;
+        for i in start..end {
+            let hit = &hits[i];
+            let pixel = batch.pixel[i];
+            let Some(weight) = ray_weight(i) else { continue };
+            if !hit.is_hit() {
+                radiance[pixel as usize] += background * weight;
+                continue;
+            }
+            let run = run.as_ref().expect("a run with a shaded hit has its instance");
+            let to_eye = lane_hits[lane].toward;
+            let s = &mut points[lane];
+            lane += 1;
+            if let (Some(cone), true) = (opts.cone, run.textured) {
+                s.uv_footprint = uv_footprint(run.inst, hit.triangle, cone.surface_width(hit.t, batch.rays[i].direction, s.ng));
+            }
+            s.ns = shading_normal(run.material, s, opts.texture_filter);
+            let r = run.fixed.unwrap_or_else(|| reflectances_filtered(run.material, s, opts.texture_filter));
+            radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
+            if !run.direct && opts.skip_no_direct {
+                skipped.no_direct_term += lights.lights.len() as u64;
+                continue;
+            }
+            light_point(lights, run.only, opts, s, &r, run.eye.then_some(to_eye), weight, pixel, shadow, skipped);
+        }
+        debug_assert_eq!(lane, lanes);
+        start = end;
+    }
+}
+
+/// What a run of hits on one instance shares, decided once for the run.
+struct Run<'a> {
+    inst: &'a Instance,
+    material: &'a Material,
+    /// The material reads textures (so its hits need footprints).
+    textured: bool,
+    /// The reflectances, when they are the same at every point of the instance (no texture, no
+    /// vertex colour): evaluated once instead of per hit.
+    fixed: Option<Reflectances>,
+    /// The material reflects direct light; it needs the direction to the eye (specular).
+    direct: bool,
+    eye: bool,
+    /// The lights that can reach the instance (`None`: all).
+    only: Option<&'a [u32]>,
+}
+
+impl<'a> Run<'a> {
+    /// The run's shared decisions, and the surface points of its `hits` (into `points`).
+    fn new(scene: &'a SceneBvh, lights: &LightSet, opts: &ShadeOptions<'a>, instance: u32, hits: &[LaneHit], points: &mut [SurfacePoint]) -> Self {
+        let inst = &scene.instances[instance as usize];
         let material = &scene.materials[inst.material as usize];
-        let to_eye = -ray.direction.normalize_or_zero();
-        let needs = opts.needs.get(hit.instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
+        let textured = material.has_textures();
+        let needs = opts.needs.get(instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
         let lift = opts.shadow_terminator && material.reflects_direct_light() && !lights.lights.is_empty();
-        let mut s = surface_point_needs(inst, hit.triangle, hit.u, hit.v, to_eye, needs, lift);
-        if let (Some(cone), true) = (opts.cone, material.has_textures()) {
-            s.uv_footprint = uv_footprint(inst, hit.triangle, cone.surface_width(hit.t, ray.direction, s.ng));
+        surface_points(inst, hits, needs, lift, points);
+        let uniform = !textured && (!material.use_vertex_colors || !needs.color || inst.mesh.colors.is_empty());
+        Run {
+            inst,
+            material,
+            textured,
+            fixed: uniform.then(|| reflectances_filtered(material, &points[0], opts.texture_filter)),
+            direct: material.reflects_direct_light(),
+            eye: material.has_specular() || !opts.skip_specular,
+            only: opts.instance_lights.map(|l| l.of(instance as usize)),
         }
-        s.ns = shading_normal(material, &s, opts.texture_filter);
-        let r = reflectances_filtered(material, &s, opts.texture_filter);
-        radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
-        if !material.reflects_direct_light() && opts.skip_no_direct {
-            skipped.no_direct_term += lights.lights.len() as u64;
-            continue;
-        }
-        let eye = (material.has_specular() || !opts.skip_specular).then_some(to_eye);
-        let only = opts.instance_lights.map(|l| l.of(hit.instance as usize));
-        light_point(lights, only, opts, &s, &r, eye, weight, pixel, shadow, skipped);
     }
 }
 

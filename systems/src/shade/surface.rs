@@ -21,7 +21,7 @@ pub fn scaled_cross(a: Vec3, b: Vec3) -> (Vec3, f32) {
 }
 
 /// A point on a surface, in render space.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct SurfacePoint {
     /// Reconstructed from barycentrics (never from `o + t·d`).
     pub p: Vec3,
@@ -130,6 +130,277 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
             }
         }
     }
+    let (uv, color, tangent) = attributes(inst, [i0, i1, i2], [w, u, v], needs, turned);
+    SurfacePoint { p, p_error, p_shadow, p_shadow_error, ng, ns, uv, color, tangent, uv_footprint: [0.0; 2] }
+}
+
+/// Hits [`surface_points`] takes at once.
+pub const LANES: usize = 8;
+
+/// One hit for [`surface_points`]: its triangle, barycentrics and the side to face.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneHit {
+    pub triangle: u32,
+    pub u: f32,
+    pub v: f32,
+    pub toward: Vec3,
+}
+
+/// [`surface_point_needs`] for up to [`LANES`] hits on one instance, written to `out[..hits.len()]`:
+/// the same values bit for bit, computed a lane per hit in structure-of-arrays form (positions and
+/// their error bounds, both normals and the shadow-terminator lift; the attributes per hit). Each
+/// step is the scalar function's expression in the same order, in a loop over the lanes that the
+/// compiler turns into SIMD operations (no fused or reordered arithmetic: Rust does not contract
+/// floating-point expressions), with AVX2 where the CPU has it.
+pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+    assert!(!hits.is_empty() && hits.len() <= LANES && out.len() >= hits.len());
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { surface_points_avx2(inst, hits, needs, lift, out) };
+    }
+    surface_points_in_lanes(inst, hits, needs, lift, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn surface_points_avx2(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+    surface_points_in_lanes(inst, hits, needs, lift, out)
+}
+
+type Lanes = [f32; LANES];
+/// A vector per lane, by axis: `v[axis][lane]`.
+type Lanes3 = [Lanes; 3];
+
+/// `m · v` per lane with glam's `Mat3A * Vec3A` order: `(x·c0 + y·c1) + z·c2`.
+#[inline(always)]
+fn mat_lanes(cols: [Vec3; 3], v: &Lanes3) -> Lanes3 {
+    let mut r = [[0.0; LANES]; 3];
+    let [c0, c1, c2] = cols;
+    for l in 0..LANES {
+        let (x, y, z) = (v[0][l], v[1][l], v[2][l]);
+        r[0][l] = c0.x * x + c1.x * y + c2.x * z;
+        r[1][l] = c0.y * x + c1.y * y + c2.y * z;
+        r[2][l] = c0.z * x + c1.z * y + c2.z * z;
+    }
+    r
+}
+
+/// glam's `dot` per lane: `(x·x' + y·y') + z·z'`.
+#[inline(always)]
+fn dot_lanes(a: &Lanes3, b: &Lanes3, l: usize) -> f32 {
+    a[0][l] * b[0][l] + a[1][l] * b[1][l] + a[2][l] * b[2][l]
+}
+
+/// glam's `normalize_or(fallback)` per lane.
+#[inline(always)]
+fn normalize_or_lanes(v: &mut Lanes3, fallback: &Lanes3) {
+    for l in 0..LANES {
+        let rcp = 1.0 / dot_lanes(v, v, l).sqrt();
+        let keep = rcp.is_finite() & (rcp > 0.0);
+        for a in 0..3 {
+            v[a][l] = if keep { v[a][l] * rcp } else { fallback[a][l] };
+        }
+    }
+}
+
+#[inline(always)]
+fn surface_points_in_lanes(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+    let mesh = &*inst.mesh;
+    let n = hits.len();
+    let origin = inst.blas.origin;
+    let m = inst.render_from_local;
+    let cols = [Vec3::from(m.matrix3.x_axis), Vec3::from(m.matrix3.y_axis), Vec3::from(m.matrix3.z_axis)];
+    let abs_cols = cols.map(Vec3::abs);
+    let normal_cols = [inst.render_from_local_normal.x_axis, inst.render_from_local_normal.y_axis, inst.render_from_local_normal.z_axis].map(Vec3::from);
+    let translation = Vec3::from(m.translation);
+    let zero = [[0.0f32; LANES]; 3];
+
+    // Gather: the vertices, barycentrics and facing side of each lane (unused lanes repeat the last hit).
+    let mut index = [[0usize; 3]; LANES];
+    let mut p = [zero; 3];
+    let (mut u, mut v, mut w) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let mut toward = zero;
+    for l in 0..LANES {
+        let h = hits[l.min(n - 1)];
+        index[l] = mesh.triangle(h.triangle as usize).map(|i| i as usize);
+        for j in 0..3 {
+            let q = mesh.positions[index[l][j]] - origin;
+            for a in 0..3 {
+                p[j][a][l] = q[a];
+            }
+        }
+        (u[l], v[l]) = (h.u, h.v);
+        for a in 0..3 {
+            toward[a][l] = h.toward[a];
+        }
+    }
+    for l in 0..LANES {
+        w[l] = 1.0 - u[l] - v[l];
+    }
+
+    // The point and its error bound (pbrt-v4 §6.8.6), as in `surface_point_needs`.
+    let (mut local, mut local_error, mut local_abs) = (zero, zero, zero);
+    for a in 0..3 {
+        for l in 0..LANES {
+            let (a0, a1, a2) = (w[l] * p[0][a][l], u[l] * p[1][a][l], v[l] * p[2][a][l]);
+            local[a][l] = a0 + a1 + a2;
+            local_error[a][l] = gamma(7) * (a0.abs() + a1.abs() + a2.abs());
+            local_abs[a][l] = local[a][l].abs();
+        }
+    }
+    let mut pos = mat_lanes(cols, &local);
+    let bound = mat_lanes(abs_cols, &local_error);
+    let bound_abs = mat_lanes(abs_cols, &local_abs);
+    let mut p_error = zero;
+    for a in 0..3 {
+        for l in 0..LANES {
+            pos[a][l] += translation[a];
+            p_error[a][l] = (gamma(3) + 1.0) * bound[a][l] + gamma(3) * (bound_abs[a][l] + translation[a].abs());
+        }
+    }
+
+    // The geometric normal: `scaled_cross` of the edges, to render space, normalised, facing `toward`.
+    let mut n_local = zero;
+    for l in 0..LANES {
+        let mut e = [[0.0f32; 3]; 2];
+        for a in 0..3 {
+            e[0][a] = p[1][a][l] - p[0][a][l];
+            e[1][a] = p[2][a][l] - p[0][a][l];
+        }
+        let max3 = |x: [f32; 3]| {
+            let max = |a: f32, b: f32| if a > b { a } else { b };
+            max(max(x[0].abs(), x[1].abs()), x[2].abs())
+        };
+        let big = max3(e[0]).max(max3(e[1]));
+        let exponent = (big.to_bits() >> 23) & 0xff;
+        let k = if exponent == 0xff || big == 0.0 { 1.0 } else { f32::from_bits(254u32.saturating_sub(exponent).max(1) << 23) };
+        let (a, b) = (e[0].map(|x| x * k), e[1].map(|x| x * k));
+        n_local[0][l] = a[1] * b[2] - b[1] * a[2];
+        n_local[1][l] = a[2] * b[0] - b[2] * a[0];
+        n_local[2][l] = a[0] * b[1] - b[0] * a[1];
+    }
+    let mut ng = mat_lanes(normal_cols, &n_local);
+    normalize_or_lanes(&mut ng, &zero);
+    let mut fallback = toward;
+    normalize_or_lanes(&mut fallback, &[[0.0; LANES], [0.0; LANES], [1.0; LANES]]);
+    let mut flipped = [false; LANES];
+    for l in 0..LANES {
+        let is_zero = (ng[0][l] == 0.0) & (ng[1][l] == 0.0) & (ng[2][l] == 0.0);
+        for a in 0..3 {
+            ng[a][l] = if is_zero { fallback[a][l] } else { ng[a][l] };
+        }
+        flipped[l] = dot_lanes(&ng, &toward, l) < 0.0;
+        for a in 0..3 {
+            ng[a][l] = if flipped[l] { -ng[a][l] } else { ng[a][l] };
+        }
+    }
+
+    // The shading normal and the shadow-terminator lift, where the mesh has normals.
+    let mut ns = ng;
+    let mut turned = [false; LANES];
+    let (mut p_shadow, mut p_shadow_error) = (pos, p_error);
+    if mesh.has_normals() {
+        let mut normals = [zero; 3];
+        for l in 0..LANES {
+            let corner = mesh.corner_normals(hits[l.min(n - 1)].triangle as usize).unwrap_or([Vec3::ZERO; 3]);
+            for j in 0..3 {
+                for a in 0..3 {
+                    normals[j][a][l] = corner[j][a];
+                }
+            }
+        }
+        let mut blend = zero;
+        for a in 0..3 {
+            for l in 0..LANES {
+                blend[a][l] = w[l] * normals[0][a][l] + u[l] * normals[1][a][l] + v[l] * normals[2][a][l];
+            }
+        }
+        let mut s = mat_lanes(normal_cols, &blend);
+        normalize_or_lanes(&mut s, &zero);
+        for l in 0..LANES {
+            let is_zero = (s[0][l] == 0.0) & (s[1][l] == 0.0) & (s[2][l] == 0.0);
+            turned[l] = !is_zero & (dot_lanes(&s, &ng, l) < 0.0);
+            for a in 0..3 {
+                ns[a][l] = if is_zero { ng[a][l] } else if turned[l] { -s[a][l] } else { s[a][l] };
+            }
+        }
+        if lift {
+            // `terminator_offset`, lane by lane.
+            let mut front = n_local;
+            for a in 0..3 {
+                for l in 0..LANES {
+                    front[a][l] = if flipped[l] { -n_local[a][l] } else { n_local[a][l] };
+                }
+            }
+            let (mut offset, mut offset_error) = (zero, zero);
+            let b = [w, u, v];
+            for j in 0..3 {
+                for l in 0..LANES {
+                    let mut ni = [normals[j][0][l], normals[j][1][l], normals[j][2][l]];
+                    let facing = ni[0] * front[0][l] + ni[1] * front[1][l] + ni[2] * front[2][l];
+                    if facing < 0.0 {
+                        ni = ni.map(|x| -x);
+                    }
+                    let to_p = [local[0][l] - p[j][0][l], local[1][l] - p[j][1][l], local[2][l] - p[j][2][l]];
+                    let d = to_p[0] * ni[0] + to_p[1] * ni[1] + to_p[2] * ni[2];
+                    let e = [0, 1, 2].map(|a| local_error[a][l] + gamma(4) * to_p[a].abs());
+                    let d_error = e[0] * ni[0].abs() + e[1] * ni[1].abs() + e[2] * ni[2].abs();
+                    let take = d < -d_error;
+                    let bi = b[j][l].max(0.0);
+                    let s = -bi * d;
+                    for a in 0..3 {
+                        let (lift_a, error_a) = (offset[a][l] + s * ni[a], offset_error[a][l] + (gamma(4) * s + bi * d_error) * ni[a].abs());
+                        offset[a][l] = if take { lift_a } else { offset[a][l] };
+                        offset_error[a][l] = if take { error_a } else { offset_error[a][l] };
+                    }
+                }
+            }
+            let moved = mat_lanes(cols, &offset);
+            let mut offset_abs = zero;
+            for a in 0..3 {
+                for l in 0..LANES {
+                    offset_abs[a][l] = offset[a][l].abs();
+                }
+            }
+            let bound = mat_lanes(abs_cols, &offset_error);
+            let bound_abs = mat_lanes(abs_cols, &offset_abs);
+            for l in 0..LANES {
+                let is_zero = (offset[0][l] == 0.0) & (offset[1][l] == 0.0) & (offset[2][l] == 0.0);
+                for a in 0..3 {
+                    let q = pos[a][l] + moved[a][l];
+                    let e = p_error[a][l] + ((gamma(3) + 1.0) * bound[a][l] + gamma(3) * bound_abs[a][l]) + gamma(1) * q.abs();
+                    p_shadow[a][l] = if is_zero { pos[a][l] } else { q };
+                    p_shadow_error[a][l] = if is_zero { p_error[a][l] } else { e };
+                }
+            }
+        }
+    }
+
+    let lane = |x: &Lanes3, l: usize| Vec3::new(x[0][l], x[1][l], x[2][l]);
+    for (l, o) in out[..n].iter_mut().enumerate() {
+        let (uv, color, tangent) = attributes(inst, index[l], [w[l], u[l], v[l]], needs, turned[l]);
+        *o = SurfacePoint {
+            p: lane(&pos, l),
+            p_error: lane(&p_error, l),
+            p_shadow: lane(&p_shadow, l),
+            p_shadow_error: lane(&p_shadow_error, l),
+            ng: lane(&ng, l),
+            ns: lane(&ns, l),
+            uv,
+            color,
+            tangent,
+            uv_footprint: [0.0; 2],
+        };
+    }
+}
+
+/// The interpolated attributes of a surface point on the triangle of vertices `i` at barycentrics
+/// `b` (weights of vertices 0, 1, 2): both UV sets, the vertex colour and the render-space tangent,
+/// turned when the shading normal was (`turned`); each left at its absent value unless `needs` it.
+#[inline(always)]
+fn attributes(inst: &Instance, [i0, i1, i2]: [usize; 3], [w, u, v]: [f32; 3], needs: AttributeNeeds, turned: bool) -> ([Vec2; 2], Vec4, Vec4) {
+    let mesh = &*inst.mesh;
     let mut tangent = Vec4::ZERO;
     if needs.tangent && !mesh.tangents.is_empty() {
         let t = w * mesh.tangents[i0] + u * mesh.tangents[i1] + v * mesh.tangents[i2];
@@ -143,18 +414,7 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
     } else {
         w * mesh.colors[i0] + u * mesh.colors[i1] + v * mesh.colors[i2]
     };
-    SurfacePoint {
-        p,
-        p_error,
-        p_shadow,
-        p_shadow_error,
-        ng,
-        ns,
-        uv: [interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])],
-        color,
-        tangent,
-        uv_footprint: [0.0; 2],
-    }
+    ([interp2(&mesh.uv0, needs.uv[0]), interp2(&mesh.uv1, needs.uv[1])], color, tangent)
 }
 
 /// The shadow-terminator lift of a point on a smooth-shaded triangle, and a per-axis bound on its
@@ -360,5 +620,76 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Every field of a surface point, as bits.
+    fn bits(s: &SurfacePoint) -> Vec<u32> {
+        let v3 = |v: Vec3| v.to_array();
+        [v3(s.p), v3(s.p_error), v3(s.p_shadow), v3(s.p_shadow_error), v3(s.ng), v3(s.ns)]
+            .concat()
+            .into_iter()
+            .chain(s.uv.iter().flat_map(|uv| uv.to_array()))
+            .chain(s.color.to_array())
+            .chain(s.tangent.to_array())
+            .chain(s.uv_footprint)
+            .map(f32::to_bits)
+            .collect()
+    }
+
+    #[test]
+    fn surface_points_in_lanes_are_the_scalar_points_bit_for_bit() {
+        let mut rng = Rng(29);
+        let mut compared = 0;
+        for case in 0..8 {
+            let centre = if case % 2 == 0 { Vec3::ZERO } else { Vec3::new(2e4, -3e3, 7e4) };
+            // Vertex normals leaning anywhere (some facing away), face normals, or none; a few
+            // triangles degenerate (a repeated vertex, or collinear) and attributes on some meshes.
+            let mut mesh = soup(200, centre, &mut rng, |rng, face| (face + rng.unit() * 0.9).normalize() * if rng.f32() < 0.3 { -1.0 } else { 1.0 });
+            for t in (0..200).step_by(17) {
+                let [a, b, _] = [3 * t, 3 * t + 1, 3 * t + 2];
+                mesh.positions[b] = if t % 2 == 0 { mesh.positions[a] } else { mesh.positions[a] * 2.0 - mesh.positions[a + 2] };
+            }
+            match case / 2 {
+                1 => {
+                    mesh.face_normals = (0..200).map(|t| mesh.normals[3 * t]).collect();
+                    mesh.normals.clear();
+                }
+                2 => mesh.normals.clear(),
+                3 => {
+                    let n = mesh.positions.len();
+                    mesh.uv0 = (0..n).map(|_| glam::Vec2::new(rng.f32(), rng.f32())).collect();
+                    mesh.colors = (0..n).map(|_| rng.vec(0.0, 1.0).extend(rng.f32())).collect();
+                    mesh.tangents = (0..n).map(|_| rng.unit().extend(if rng.f32() < 0.5 { -1.0 } else { 1.0 })).collect();
+                }
+                _ => {}
+            }
+            let cache = placed(mesh, &mut rng);
+            let inst = &cache.scene.instances[0];
+            for round in 0..60 {
+                let hits: Vec<LaneHit> = (0..1 + rng.below(LANES))
+                    .map(|k| {
+                        let (mut u, mut v) = (rng.f32(), rng.f32());
+                        if u + v > 1.0 {
+                            (u, v) = (1.0 - u, 1.0 - v);
+                        }
+                        let toward = if k == 3 && round % 5 == 0 { Vec3::ZERO } else { rng.unit() };
+                        LaneHit { triangle: rng.below(200) as u32, u, v, toward }
+                    })
+                    .collect();
+                for (needs, lift) in [(AttributeNeeds::ALL, true), (AttributeNeeds { uv: [true, false], color: false, tangent: false }, false)] {
+                    let mut out = [surface_point(inst, 0, 0.0, 0.0, Vec3::Z); LANES];
+                    let mut baseline = out;
+                    surface_points(inst, &hits, needs, lift, &mut out);
+                    surface_points_in_lanes(inst, &hits, needs, lift, &mut baseline);
+                    for ((h, got), base) in hits.iter().zip(&out).zip(&baseline) {
+                        let want = surface_point_needs(inst, h.triangle, h.u, h.v, h.toward, needs, lift);
+                        assert_eq!(bits(got), bits(&want), "case {case}, {h:?}: {got:?} against {want:?}");
+                        assert_eq!(bits(base), bits(&want), "case {case}, {h:?}, baseline instruction set");
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert!(compared > 3000, "{compared}");
     }
 }
