@@ -5,6 +5,7 @@ use glam::{DAffine3, DMat3, DQuat, DVec3, Mat3, Vec2, Vec3};
 use hecs::{Entity, World};
 
 use crate::scene::components::{Camera, Projection, WorldTransform};
+use crate::accel::packet::simd::Backend;
 use crate::accel::ray::Ray;
 
 /// A camera resolved for one frame.
@@ -77,6 +78,11 @@ pub struct RayGenerator {
 }
 
 impl RayGenerator {
+    /// Whether the rays come from a perspective camera (else orthographic).
+    pub fn is_perspective(&self) -> bool {
+        self.perspective
+    }
+
     /// The camera-space x of column `px` at sub-pixel offset `ox`: `sx·tan·w/h` (perspective; the
     /// image's own aspect ratio sets the horizontal extent, yfov is kept) or `sx·xmag`.
     #[inline]
@@ -97,31 +103,48 @@ impl RayGenerator {
     }
 
     /// The rays through camera-space `(xs[i], ys[i])` for `i < n`, appended to `out`:
-    /// [`RayGenerator::ray`] written as a loop over [`LANES`] lanes, which the compiler turns into
-    /// SIMD. Square roots and quotients are correctly rounded at every width, so the rays are the
-    /// same bits as one at a time (a test says so).
+    /// [`RayGenerator::ray`] in the [`LANES`] lanes of backend `B`. Square roots and quotients are
+    /// correctly rounded at every width and the operations are the same in the same order, so the
+    /// rays are the same bits as one at a time (a test says so).
+    ///
+    /// # Safety
+    /// The CPU must have `B`'s instruction set.
     #[inline(always)]
-    pub fn lane_rays(&self, xs: &[f32; LANES], ys: &[f32; LANES], n: usize, out: &mut Vec<Ray>) {
+    pub unsafe fn lane_rays<B: Backend<LANES>>(&self, xs: &[f32; LANES], ys: &[f32; LANES], n: usize, out: &mut Vec<Ray>) {
         let n = n.min(LANES);
         if !self.perspective {
             out.extend((0..n).map(|i| self.ray(xs[i], ys[i])));
             return;
         }
+        self.lane_rays_of::<B>(B::load(xs), B::load(ys), n, out);
+    }
+
+    /// [`RayGenerator::lane_rays`] of coordinates already in `B`'s registers (perspective only).
+    ///
+    /// # Safety
+    /// The CPU must have `B`'s instruction set.
+    #[inline(always)]
+    pub unsafe fn lane_rays_of<B: Backend<LANES>>(&self, x: B::F, y: B::F, n: usize, out: &mut Vec<Ray>) {
+        debug_assert!(self.perspective && n <= LANES);
         let m = self.render_from_camera;
-        let mut rays = [Ray::new(Vec3::ZERO, Vec3::ZERO, 0.0, 0.0); LANES];
-        for i in 0..LANES {
-            let (x, y) = (xs[i], ys[i]);
-            // `Vec3::length` of (x, y, -1) and glam's `Mat3 * Vec3` (x·col0, + y·col1, + z·col2
-            // with z = -1, which is a subtraction of the same bits), operation for operation.
-            let inv_len = 1.0 / (x * x + y * y + 1.0).sqrt();
-            let d = Vec3::new(
-                (m.x_axis.x * x + m.y_axis.x * y - m.z_axis.x) * inv_len,
-                (m.x_axis.y * x + m.y_axis.y * y - m.z_axis.y) * inv_len,
-                (m.x_axis.z * x + m.y_axis.z * y - m.z_axis.z) * inv_len,
-            );
-            rays[i] = Ray::new(Vec3::ZERO, d, self.znear / inv_len, self.zfar / inv_len);
+        let one = B::splat(1.0);
+        // `Vec3::length` of (x, y, -1) and glam's `Mat3 * Vec3` (x·col0, + y·col1, + z·col2 with
+        // z = -1, which is a subtraction of the same bits), operation for operation.
+        let inv_len = B::div(one, B::sqrt(B::add(B::add(B::mul(x, x), B::mul(y, y)), one)));
+        let mut d = [[0.0f32; LANES]; 3];
+        for (a, d) in d.iter_mut().enumerate() {
+            let along = B::add(B::mul(B::splat(m.x_axis[a]), x), B::mul(B::splat(m.y_axis[a]), y));
+            B::store(d, B::mul(B::sub(along, B::splat(m.z_axis[a])), inv_len));
         }
-        out.extend_from_slice(&rays[..n]);
+        let (mut near, mut far) = ([0.0f32; LANES], [0.0f32; LANES]);
+        B::store(&mut near, B::div(B::splat(self.znear), inv_len));
+        B::store(&mut far, B::div(B::splat(self.zfar), inv_len));
+        let rays: [Ray; LANES] = std::array::from_fn(|i| Ray::new(Vec3::ZERO, Vec3::new(d[0][i], d[1][i], d[2][i]), near[i], far[i]));
+        if n == LANES {
+            out.extend_from_slice(&rays);
+        } else {
+            out.extend_from_slice(&rays[..n]);
+        }
     }
 
     /// The ray through camera-space `(x, y)` of [`RayGenerator::column`] and [`RayGenerator::row`].

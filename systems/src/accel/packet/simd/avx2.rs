@@ -51,6 +51,10 @@ impl Backend<8> for Avx2 {
         _mm256_max_ps(a, b)
     }
     #[inline(always)]
+    unsafe fn sqrt(a: __m256) -> __m256 {
+        _mm256_sqrt_ps(a)
+    }
+    #[inline(always)]
     unsafe fn abs(a: __m256) -> __m256 {
         _mm256_andnot_ps(_mm256_set1_ps(-0.0), a)
     }

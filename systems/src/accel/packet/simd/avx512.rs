@@ -51,6 +51,10 @@ impl Backend<16> for Avx512 {
         _mm512_max_ps(a, b)
     }
     #[inline(always)]
+    unsafe fn sqrt(a: __m512) -> __m512 {
+        _mm512_sqrt_ps(a)
+    }
+    #[inline(always)]
     unsafe fn abs(a: __m512) -> __m512 {
         _mm512_abs_ps(a)
     }

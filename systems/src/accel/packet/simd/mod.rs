@@ -58,6 +58,8 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
     unsafe fn mul(a: Self::F, b: Self::F) -> Self::F;
     /// IEEE division, correctly rounded.
     unsafe fn div(a: Self::F, b: Self::F) -> Self::F;
+    /// IEEE square root, correctly rounded.
+    unsafe fn sqrt(a: Self::F) -> Self::F;
     /// `a < b ? a : b` per lane.
     unsafe fn min(a: Self::F, b: Self::F) -> Self::F;
     /// `a > b ? a : b` per lane.

@@ -54,6 +54,10 @@ impl Backend<4> for Neon {
         vbslq_f32(vcgtq_f32(a, b), a, b)
     }
     #[inline(always)]
+    unsafe fn sqrt(a: float32x4_t) -> float32x4_t {
+        vsqrtq_f32(a)
+    }
+    #[inline(always)]
     unsafe fn abs(a: float32x4_t) -> float32x4_t {
         vabsq_f32(a)
     }

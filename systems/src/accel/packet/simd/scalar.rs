@@ -67,6 +67,10 @@ impl<const K: usize> Backend<K> for Scalar {
         map(a, b, |x, y| if x > y { x } else { y })
     }
     #[inline(always)]
+    unsafe fn sqrt(a: [f32; K]) -> [f32; K] {
+        a.map(f32::sqrt)
+    }
+    #[inline(always)]
     unsafe fn abs(a: [f32; K]) -> [f32; K] {
         a.map(f32::abs)
     }

@@ -50,6 +50,10 @@ impl Backend<4> for Sse {
         _mm_max_ps(a, b)
     }
     #[inline(always)]
+    unsafe fn sqrt(a: __m128) -> __m128 {
+        _mm_sqrt_ps(a)
+    }
+    #[inline(always)]
     unsafe fn abs(a: __m128) -> __m128 {
         _mm_andnot_ps(_mm_set1_ps(-0.0), a)
     }
