@@ -4,6 +4,7 @@
 use glam::{Vec2, Vec3, Vec4};
 
 use crate::accel::bvh::Instance;
+use crate::accel::packet::simd::{cross_scale, Backend};
 use crate::accel::ray::gamma;
 
 /// `a × b` scaled by `k²`, and `k`: a power of two that brings the larger coordinate of `a` and `b`
@@ -14,11 +15,10 @@ use crate::accel::ray::gamma;
 /// direction is the same bits.
 #[inline]
 pub fn scaled_cross(a: Vec3, b: Vec3) -> (Vec3, f32) {
-    let m = a.abs().max_element().max(b.abs().max_element());
-    let exponent = (m.to_bits() >> 23) & 0xff;
-    let k = if exponent == 0xff || m == 0.0 { 1.0 } else { f32::from_bits(254u32.saturating_sub(exponent).max(1) << 23) };
+    let k = cross_scale(a.abs().max_element().max(b.abs().max_element()));
     ((a * k).cross(b * k), k)
 }
+
 
 /// A point on a surface, in render space.
 #[derive(Clone, Copy, Debug, Default)]
@@ -147,11 +147,10 @@ pub struct LaneHit {
 }
 
 /// [`surface_point_needs`] for up to [`LANES`] hits on one instance, written to `out[..hits.len()]`:
-/// the same values bit for bit, computed a lane per hit in structure-of-arrays form (positions and
-/// their error bounds, both normals and the shadow-terminator lift; the attributes per hit). Each
-/// step is the scalar function's expression in the same order, in a loop over the lanes that the
-/// compiler turns into SIMD operations (no fused or reordered arithmetic: Rust does not contract
-/// floating-point expressions), with AVX2 where the CPU has it.
+/// the same values bit for bit, computed a lane per hit in SIMD registers (positions and their
+/// error bounds, both normals and the shadow-terminator lift; the attributes per hit). Each step is
+/// the scalar function's operation in the same order on the same values (IEEE operations round the
+/// same in every lane; nothing is fused or reordered), with AVX2 where the CPU has it.
 pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
     assert!(!hits.is_empty() && hits.len() <= LANES && out.len() >= hits.len());
     #[cfg(target_arch = "x86_64")]
@@ -159,53 +158,98 @@ pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, 
         // SAFETY: the CPU has AVX2.
         return unsafe { surface_points_avx2(inst, hits, needs, lift, out) };
     }
-    surface_points_in_lanes(inst, hits, needs, lift, out)
+    // SAFETY: the scalar backend runs anywhere.
+    unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, hits, needs, lift, out) }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn surface_points_avx2(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
-    surface_points_in_lanes(inst, hits, needs, lift, out)
+    surface_points_with::<crate::accel::packet::simd::avx2::Avx2>(inst, hits, needs, lift, out)
 }
 
-type Lanes = [f32; LANES];
-/// A vector per lane, by axis: `v[axis][lane]`.
-type Lanes3 = [Lanes; 3];
+/// `[e(0), e(1), e(2)]` for an expression `e` of the index (written out, not `array::map`: a
+/// closure is a function of its own, compiled without the caller's SIMD target features).
+macro_rules! v3 {
+    ($i:ident => $e:expr) => {
+        [
+            {
+                let $i = 0;
+                $e
+            },
+            {
+                let $i = 1;
+                $e
+            },
+            {
+                let $i = 2;
+                $e
+            },
+        ]
+    };
+}
 
-/// `m · v` per lane with glam's `Mat3A * Vec3A` order: `(x·c0 + y·c1) + z·c2`.
-#[inline(always)]
-fn mat_lanes(cols: [Vec3; 3], v: &Lanes3) -> Lanes3 {
-    let mut r = [[0.0; LANES]; 3];
-    let [c0, c1, c2] = cols;
-    for l in 0..LANES {
-        let (x, y, z) = (v[0][l], v[1][l], v[2][l]);
-        r[0][l] = c0.x * x + c1.x * y + c2.x * z;
-        r[1][l] = c0.y * x + c1.y * y + c2.y * z;
-        r[2][l] = c0.z * x + c1.z * y + c2.z * z;
+/// A vector per lane: `[x, y, z]`, each a register of `B`.
+type V3<B> = [<B as Backend<LANES>>::F; 3];
+
+/// The lane arithmetic of [`surface_points`], each function glam's operation order.
+struct Lanes<B>(std::marker::PhantomData<B>);
+
+impl<B: Backend<LANES>> Lanes<B> {
+    /// `m · v` as glam's `Mat3A * Vec3A`: `(c0·x + c1·y) + c2·z`.
+    #[inline(always)]
+    unsafe fn mat(cols: &[Vec3; 3], v: &V3<B>) -> V3<B> {
+        v3!(a => B::add(B::add(B::mul(B::splat(cols[0][a]), v[0]), B::mul(B::splat(cols[1][a]), v[1])), B::mul(B::splat(cols[2][a]), v[2])))
     }
-    r
-}
-
-/// glam's `dot` per lane: `(x·x' + y·y') + z·z'`.
-#[inline(always)]
-fn dot_lanes(a: &Lanes3, b: &Lanes3, l: usize) -> f32 {
-    a[0][l] * b[0][l] + a[1][l] * b[1][l] + a[2][l] * b[2][l]
-}
-
-/// glam's `normalize_or(fallback)` per lane.
-#[inline(always)]
-fn normalize_or_lanes(v: &mut Lanes3, fallback: &Lanes3) {
-    for l in 0..LANES {
-        let rcp = 1.0 / dot_lanes(v, v, l).sqrt();
-        let keep = rcp.is_finite() & (rcp > 0.0);
-        for a in 0..3 {
-            v[a][l] = if keep { v[a][l] * rcp } else { fallback[a][l] };
-        }
+    /// `(x·x' + y·y') + z·z'`.
+    #[inline(always)]
+    unsafe fn dot(a: &V3<B>, b: &V3<B>) -> B::F {
+        B::add(B::add(B::mul(a[0], b[0]), B::mul(a[1], b[1])), B::mul(a[2], b[2]))
+    }
+    #[inline(always)]
+    unsafe fn neg(v: &V3<B>) -> V3<B> {
+        v3!(i => B::mul(v[i], B::splat(-1.0)))
+    }
+    #[inline(always)]
+    unsafe fn abs(v: &V3<B>) -> V3<B> {
+        v3!(i => B::abs(v[i]))
+    }
+    #[inline(always)]
+    unsafe fn select(m: B::M, a: &V3<B>, b: &V3<B>) -> V3<B> {
+        v3!(i => B::select(m, a[i], b[i]))
+    }
+    #[inline(always)]
+    unsafe fn is_zero(v: &V3<B>) -> B::M {
+        let zero = B::splat(0.0);
+        B::and(B::and(B::eq(v[0], zero), B::eq(v[1], zero)), B::eq(v[2], zero))
+    }
+    /// glam's `normalize_or(fallback)`.
+    #[inline(always)]
+    unsafe fn normalize_or(v: &V3<B>, fallback: &V3<B>) -> V3<B> {
+        let rcp = B::div(B::splat(1.0), B::sqrt(Self::dot(v, v)));
+        let keep = B::and(B::lt(B::abs(rcp), B::splat(f32::INFINITY)), B::gt(rcp, B::splat(0.0)));
+        v3!(i => B::select(keep, B::mul(v[i], rcp), fallback[i]))
+    }
+    /// `w·a + u·b + v·c` per axis, glam's order.
+    #[inline(always)]
+    unsafe fn blend(b: &[B::F; 3], p: &[V3<B>; 3]) -> V3<B> {
+        v3!(a => B::add(B::add(B::mul(b[0], p[0][a]), B::mul(b[1], p[1][a])), B::mul(b[2], p[2][a])))
+    }
+    /// `f32::max` (a NaN argument gives the other).
+    #[inline(always)]
+    unsafe fn fmax(a: B::F, b: B::F) -> B::F {
+        B::select(B::eq(b, b), B::max(a, b), a)
+    }
+    #[inline(always)]
+    unsafe fn max_abs(v: &V3<B>) -> B::F {
+        B::max(B::max(B::abs(v[0]), B::abs(v[1])), B::abs(v[2]))
     }
 }
 
 #[inline(always)]
-fn surface_points_in_lanes(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+    type L<B> = Lanes<B>;
+    let s = B::splat;
     let mesh = &*inst.mesh;
     let n = hits.len();
     let origin = inst.blas.origin;
@@ -214,172 +258,122 @@ fn surface_points_in_lanes(inst: &Instance, hits: &[LaneHit], needs: AttributeNe
     let abs_cols = cols.map(Vec3::abs);
     let normal_cols = [inst.render_from_local_normal.x_axis, inst.render_from_local_normal.y_axis, inst.render_from_local_normal.z_axis].map(Vec3::from);
     let translation = Vec3::from(m.translation);
-    let zero = [[0.0f32; LANES]; 3];
 
-    // Gather: the vertices, barycentrics and facing side of each lane (unused lanes repeat the last hit).
-    let mut index = [[0usize; 3]; LANES];
-    let mut p = [zero; 3];
-    let (mut u, mut v, mut w) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-    let mut toward = zero;
+    // The lanes' triangles, barycentrics and facing sides (unused lanes repeat the last hit).
+    let mut index = [[0usize; LANES]; 3];
+    let mut triangle = [0usize; LANES];
+    let (mut u, mut v) = ([0.0f32; LANES], [0.0f32; LANES]);
+    let mut toward = [[0.0f32; LANES]; 3];
     for l in 0..LANES {
         let h = hits[l.min(n - 1)];
-        index[l] = mesh.triangle(h.triangle as usize).map(|i| i as usize);
+        triangle[l] = h.triangle as usize;
+        let corners = mesh.triangle(triangle[l]);
         for j in 0..3 {
-            let q = mesh.positions[index[l][j]] - origin;
-            for a in 0..3 {
-                p[j][a][l] = q[a];
-            }
+            index[j][l] = corners[j] as usize;
         }
         (u[l], v[l]) = (h.u, h.v);
         for a in 0..3 {
             toward[a][l] = h.toward[a];
         }
     }
-    for l in 0..LANES {
-        w[l] = 1.0 - u[l] - v[l];
-    }
+    let positions = mesh.positions.as_ptr() as *const [f32; 3];
+    let p: [V3<B>; 3] = v3!(j => {
+        let q = B::gather3(positions, &index[j]);
+        v3!(a => B::sub(q[a], s(origin[a])))
+    });
+    let (u, v) = (B::load(&u), B::load(&v));
+    let toward: V3<B> = v3!(a => B::load(&toward[a]));
+    let w = B::sub(B::sub(s(1.0), u), v);
+    let b = [w, u, v];
 
     // The point and its error bound (pbrt-v4 §6.8.6), as in `surface_point_needs`.
-    let (mut local, mut local_error, mut local_abs) = (zero, zero, zero);
-    for a in 0..3 {
-        for l in 0..LANES {
-            let (a0, a1, a2) = (w[l] * p[0][a][l], u[l] * p[1][a][l], v[l] * p[2][a][l]);
-            local[a][l] = a0 + a1 + a2;
-            local_error[a][l] = gamma(7) * (a0.abs() + a1.abs() + a2.abs());
-            local_abs[a][l] = local[a][l].abs();
-        }
-    }
-    let mut pos = mat_lanes(cols, &local);
-    let bound = mat_lanes(abs_cols, &local_error);
-    let bound_abs = mat_lanes(abs_cols, &local_abs);
-    let mut p_error = zero;
-    for a in 0..3 {
-        for l in 0..LANES {
-            pos[a][l] += translation[a];
-            p_error[a][l] = (gamma(3) + 1.0) * bound[a][l] + gamma(3) * (bound_abs[a][l] + translation[a].abs());
-        }
-    }
+    let terms: [V3<B>; 3] = v3!(j => v3!(a => B::mul(b[j], p[j][a])));
+    let local: V3<B> = v3!(a => B::add(B::add(terms[0][a], terms[1][a]), terms[2][a]));
+    let local_error: V3<B> = v3!(a => B::mul(s(gamma(7)), B::add(B::add(B::abs(terms[0][a]), B::abs(terms[1][a])), B::abs(terms[2][a]))));
+    let pos = L::<B>::mat(&cols, &local);
+    let pos: V3<B> = v3!(a => B::add(pos[a], s(translation[a])));
+    let bound = L::<B>::mat(&abs_cols, &local_error);
+    let bound_abs = L::<B>::mat(&abs_cols, &L::<B>::abs(&local));
+    let p_error: V3<B> = v3!(a => B::add(B::mul(s(gamma(3) + 1.0), bound[a]), B::mul(s(gamma(3)), B::add(bound_abs[a], s(translation[a].abs())))));
 
     // The geometric normal: `scaled_cross` of the edges, to render space, normalised, facing `toward`.
-    let mut n_local = zero;
-    for l in 0..LANES {
-        let mut e = [[0.0f32; 3]; 2];
-        for a in 0..3 {
-            e[0][a] = p[1][a][l] - p[0][a][l];
-            e[1][a] = p[2][a][l] - p[0][a][l];
-        }
-        let max3 = |x: [f32; 3]| {
-            let max = |a: f32, b: f32| if a > b { a } else { b };
-            max(max(x[0].abs(), x[1].abs()), x[2].abs())
-        };
-        let big = max3(e[0]).max(max3(e[1]));
-        let exponent = (big.to_bits() >> 23) & 0xff;
-        let k = if exponent == 0xff || big == 0.0 { 1.0 } else { f32::from_bits(254u32.saturating_sub(exponent).max(1) << 23) };
-        let (a, b) = (e[0].map(|x| x * k), e[1].map(|x| x * k));
-        n_local[0][l] = a[1] * b[2] - b[1] * a[2];
-        n_local[1][l] = a[2] * b[0] - b[2] * a[0];
-        n_local[2][l] = a[0] * b[1] - b[0] * a[1];
-    }
-    let mut ng = mat_lanes(normal_cols, &n_local);
-    normalize_or_lanes(&mut ng, &zero);
-    let mut fallback = toward;
-    normalize_or_lanes(&mut fallback, &[[0.0; LANES], [0.0; LANES], [1.0; LANES]]);
-    let mut flipped = [false; LANES];
-    for l in 0..LANES {
-        let is_zero = (ng[0][l] == 0.0) & (ng[1][l] == 0.0) & (ng[2][l] == 0.0);
-        for a in 0..3 {
-            ng[a][l] = if is_zero { fallback[a][l] } else { ng[a][l] };
-        }
-        flipped[l] = dot_lanes(&ng, &toward, l) < 0.0;
-        for a in 0..3 {
-            ng[a][l] = if flipped[l] { -ng[a][l] } else { ng[a][l] };
-        }
-    }
+    let e1: V3<B> = v3!(a => B::sub(p[1][a], p[0][a]));
+    let e2: V3<B> = v3!(a => B::sub(p[2][a], p[0][a]));
+    let k = B::cross_scale(L::<B>::fmax(L::<B>::max_abs(&e1), L::<B>::max_abs(&e2)));
+    let (ea, eb): (V3<B>, V3<B>) = (v3!(a => B::mul(e1[a], k)), v3!(a => B::mul(e2[a], k)));
+    let n_local: V3<B> = [
+        B::sub(B::mul(ea[1], eb[2]), B::mul(eb[1], ea[2])),
+        B::sub(B::mul(ea[2], eb[0]), B::mul(eb[2], ea[0])),
+        B::sub(B::mul(ea[0], eb[1]), B::mul(eb[0], ea[1])),
+    ];
+    let zero: V3<B> = [s(0.0), s(0.0), s(0.0)];
+    let mut ng = L::<B>::normalize_or(&L::<B>::mat(&normal_cols, &n_local), &zero);
+    let fallback = L::<B>::normalize_or(&toward, &[s(0.0), s(0.0), s(1.0)]);
+    ng = L::<B>::select(L::<B>::is_zero(&ng), &fallback, &ng);
+    let flipped = B::lt(L::<B>::dot(&ng, &toward), s(0.0));
+    ng = L::<B>::select(flipped, &L::<B>::neg(&ng), &ng);
 
     // The shading normal and the shadow-terminator lift, where the mesh has normals.
     let mut ns = ng;
-    let mut turned = [false; LANES];
+    let mut turned_lanes = B::lt(s(1.0), s(0.0));
     let (mut p_shadow, mut p_shadow_error) = (pos, p_error);
     if mesh.has_normals() {
-        let mut normals = [zero; 3];
-        for l in 0..LANES {
-            let corner = mesh.corner_normals(hits[l.min(n - 1)].triangle as usize).unwrap_or([Vec3::ZERO; 3]);
-            for j in 0..3 {
-                for a in 0..3 {
-                    normals[j][a][l] = corner[j][a];
-                }
-            }
-        }
-        let mut blend = zero;
-        for a in 0..3 {
-            for l in 0..LANES {
-                blend[a][l] = w[l] * normals[0][a][l] + u[l] * normals[1][a][l] + v[l] * normals[2][a][l];
-            }
-        }
-        let mut s = mat_lanes(normal_cols, &blend);
-        normalize_or_lanes(&mut s, &zero);
-        for l in 0..LANES {
-            let is_zero = (s[0][l] == 0.0) & (s[1][l] == 0.0) & (s[2][l] == 0.0);
-            turned[l] = !is_zero & (dot_lanes(&s, &ng, l) < 0.0);
-            for a in 0..3 {
-                ns[a][l] = if is_zero { ng[a][l] } else if turned[l] { -s[a][l] } else { s[a][l] };
-            }
-        }
+        let normals: [V3<B>; 3] = if !mesh.face_normals.is_empty() {
+            let n = B::gather3(mesh.face_normals.as_ptr() as *const [f32; 3], &triangle);
+            [n, n, n]
+        } else {
+            v3!(j => B::gather3(mesh.normals.as_ptr() as *const [f32; 3], &index[j]))
+        };
+        let shading = L::<B>::normalize_or(&L::<B>::mat(&normal_cols, &L::<B>::blend(&b, &normals)), &zero);
+        let none = L::<B>::is_zero(&shading);
+        // A zero normal has a zero dot product, never below 0: it is not turned.
+        let turned = B::lt(L::<B>::dot(&shading, &ng), s(0.0));
+        turned_lanes = turned;
+        ns = L::<B>::select(none, &ng, &L::<B>::select(turned, &L::<B>::neg(&shading), &shading));
         if lift {
-            // `terminator_offset`, lane by lane.
-            let mut front = n_local;
-            for a in 0..3 {
-                for l in 0..LANES {
-                    front[a][l] = if flipped[l] { -n_local[a][l] } else { n_local[a][l] };
-                }
-            }
+            // `terminator_offset`, in lanes.
+            let front = L::<B>::select(flipped, &L::<B>::neg(&n_local), &n_local);
             let (mut offset, mut offset_error) = (zero, zero);
-            let b = [w, u, v];
             for j in 0..3 {
-                for l in 0..LANES {
-                    let mut ni = [normals[j][0][l], normals[j][1][l], normals[j][2][l]];
-                    let facing = ni[0] * front[0][l] + ni[1] * front[1][l] + ni[2] * front[2][l];
-                    if facing < 0.0 {
-                        ni = ni.map(|x| -x);
-                    }
-                    let to_p = [local[0][l] - p[j][0][l], local[1][l] - p[j][1][l], local[2][l] - p[j][2][l]];
-                    let d = to_p[0] * ni[0] + to_p[1] * ni[1] + to_p[2] * ni[2];
-                    let e = [0, 1, 2].map(|a| local_error[a][l] + gamma(4) * to_p[a].abs());
-                    let d_error = e[0] * ni[0].abs() + e[1] * ni[1].abs() + e[2] * ni[2].abs();
-                    let take = d < -d_error;
-                    let bi = b[j][l].max(0.0);
-                    let s = -bi * d;
-                    for a in 0..3 {
-                        let (lift_a, error_a) = (offset[a][l] + s * ni[a], offset_error[a][l] + (gamma(4) * s + bi * d_error) * ni[a].abs());
-                        offset[a][l] = if take { lift_a } else { offset[a][l] };
-                        offset_error[a][l] = if take { error_a } else { offset_error[a][l] };
-                    }
-                }
-            }
-            let moved = mat_lanes(cols, &offset);
-            let mut offset_abs = zero;
-            for a in 0..3 {
-                for l in 0..LANES {
-                    offset_abs[a][l] = offset[a][l].abs();
-                }
-            }
-            let bound = mat_lanes(abs_cols, &offset_error);
-            let bound_abs = mat_lanes(abs_cols, &offset_abs);
-            for l in 0..LANES {
-                let is_zero = (offset[0][l] == 0.0) & (offset[1][l] == 0.0) & (offset[2][l] == 0.0);
+                let ni = normals[j];
+                let ni = L::<B>::select(B::lt(L::<B>::dot(&ni, &front), s(0.0)), &L::<B>::neg(&ni), &ni);
+                let to_p: V3<B> = v3!(a => B::sub(local[a], p[j][a]));
+                let d = L::<B>::dot(&to_p, &ni);
+                let e: V3<B> = v3!(a => B::add(local_error[a], B::mul(s(gamma(4)), B::abs(to_p[a]))));
+                let ni_abs = L::<B>::abs(&ni);
+                let d_error = L::<B>::dot(&e, &ni_abs);
+                let take = B::lt(d, B::mul(d_error, s(-1.0)));
+                let bi = B::max(b[j], s(0.0));
+                let sj = B::mul(B::mul(bi, s(-1.0)), d);
+                let grow = B::add(B::mul(s(gamma(4)), sj), B::mul(bi, d_error));
                 for a in 0..3 {
-                    let q = pos[a][l] + moved[a][l];
-                    let e = p_error[a][l] + ((gamma(3) + 1.0) * bound[a][l] + gamma(3) * bound_abs[a][l]) + gamma(1) * q.abs();
-                    p_shadow[a][l] = if is_zero { pos[a][l] } else { q };
-                    p_shadow_error[a][l] = if is_zero { p_error[a][l] } else { e };
+                    offset[a] = B::select(take, B::add(offset[a], B::mul(sj, ni[a])), offset[a]);
+                    offset_error[a] = B::select(take, B::add(offset_error[a], B::mul(grow, ni_abs[a])), offset_error[a]);
                 }
+            }
+            let moved = L::<B>::mat(&cols, &offset);
+            let bound = L::<B>::mat(&abs_cols, &offset_error);
+            let bound_abs = L::<B>::mat(&abs_cols, &L::<B>::abs(&offset));
+            let still = L::<B>::is_zero(&offset);
+            for a in 0..3 {
+                let q = B::add(pos[a], moved[a]);
+                let e = B::add(B::add(p_error[a], B::add(B::mul(s(gamma(3) + 1.0), bound[a]), B::mul(s(gamma(3)), bound_abs[a]))), B::mul(s(gamma(1)), B::abs(q)));
+                p_shadow[a] = B::select(still, pos[a], q);
+                p_shadow_error[a] = B::select(still, p_error[a], e);
             }
         }
     }
 
-    let lane = |x: &Lanes3, l: usize| Vec3::new(x[0][l], x[1][l], x[2][l]);
+    let (pos, p_error, p_shadow, p_shadow_error, ng, ns) = (store3::<B>(&pos), store3::<B>(&p_error), store3::<B>(&p_shadow), store3::<B>(&p_shadow_error), store3::<B>(&ng), store3::<B>(&ns));
+    let turned = B::bits(turned_lanes);
+    let mut wuv = [[0.0f32; LANES]; 3];
+    for (j, x) in b.iter().enumerate() {
+        B::store(&mut wuv[j], *x);
+    }
+    let lane = |x: &[[f32; LANES]; 3], l: usize| Vec3::new(x[0][l], x[1][l], x[2][l]);
     for (l, o) in out[..n].iter_mut().enumerate() {
-        let (uv, color, tangent) = attributes(inst, index[l], [w[l], u[l], v[l]], needs, turned[l]);
+        let corners = [index[0][l], index[1][l], index[2][l]];
+        let (uv, color, tangent) = attributes(inst, corners, [wuv[0][l], wuv[1][l], wuv[2][l]], needs, turned >> l & 1 != 0);
         *o = SurfacePoint {
             p: lane(&pos, l),
             p_error: lane(&p_error, l),
@@ -393,6 +387,16 @@ fn surface_points_in_lanes(inst: &Instance, hits: &[LaneHit], needs: AttributeNe
             uv_footprint: [0.0; 2],
         };
     }
+}
+
+/// The lanes of `x`, by axis.
+#[inline(always)]
+unsafe fn store3<B: Backend<LANES>>(x: &V3<B>) -> [[f32; LANES]; 3] {
+    let mut a = [[0.0f32; LANES]; 3];
+    for i in 0..3 {
+        B::store(&mut a[i], x[i]);
+    }
+    a
 }
 
 /// The interpolated attributes of a surface point on the triangle of vertices `i` at barycentrics
@@ -680,7 +684,7 @@ mod tests {
                     let mut out = [surface_point(inst, 0, 0.0, 0.0, Vec3::Z); LANES];
                     let mut baseline = out;
                     surface_points(inst, &hits, needs, lift, &mut out);
-                    surface_points_in_lanes(inst, &hits, needs, lift, &mut baseline);
+                    unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, &hits, needs, lift, &mut baseline) };
                     for ((h, got), base) in hits.iter().zip(&out).zip(&baseline) {
                         let want = surface_point_needs(inst, h.triangle, h.u, h.v, h.toward, needs, lift);
                         assert_eq!(bits(got), bits(&want), "case {case}, {h:?}: {got:?} against {want:?}");

@@ -116,6 +116,29 @@ impl Backend<8> for Avx2 {
         let x = _mm_loadu_ps(a.as_ptr());
         _mm256_set_m128(x, x)
     }
+    /// Each vector loaded as 8 + 4 bytes (no read past its 12) into `(x, y, z, 0)`, then the two
+    /// 4×4 halves transposed.
+    #[inline(always)]
+    unsafe fn gather3(base: *const [f32; 3], index: &[usize; 8]) -> [__m256; 3] {
+        let row = |i: usize| {
+            let p = base.add(index[i]) as *const f32;
+            _mm_movelh_ps(_mm_castpd_ps(_mm_load_sd(p as *const f64)), _mm_load_ss(p.add(2)))
+        };
+        let a0 = _mm256_set_m128(row(4), row(0));
+        let a1 = _mm256_set_m128(row(5), row(1));
+        let a2 = _mm256_set_m128(row(6), row(2));
+        let a3 = _mm256_set_m128(row(7), row(3));
+        let (t0, t1) = (_mm256_unpacklo_ps(a0, a1), _mm256_unpackhi_ps(a0, a1));
+        let (t2, t3) = (_mm256_unpacklo_ps(a2, a3), _mm256_unpackhi_ps(a2, a3));
+        [_mm256_shuffle_ps::<0b01_00_01_00>(t0, t2), _mm256_shuffle_ps::<0b11_10_11_10>(t0, t2), _mm256_shuffle_ps::<0b01_00_01_00>(t1, t3)]
+    }
+    #[inline(always)]
+    unsafe fn cross_scale(m: __m256) -> __m256 {
+        let e = _mm256_and_si256(_mm256_srli_epi32::<23>(_mm256_castps_si256(m)), _mm256_set1_epi32(0xff));
+        let k = _mm256_slli_epi32::<23>(_mm256_max_epi32(_mm256_sub_epi32(_mm256_set1_epi32(254), e), _mm256_set1_epi32(1)));
+        let unscaled = _mm256_or_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(e, _mm256_set1_epi32(0xff))), _mm256_cmp_ps::<_CMP_EQ_OQ>(m, _mm256_setzero_ps()));
+        _mm256_blendv_ps(_mm256_castsi256_ps(k), _mm256_set1_ps(1.0), unscaled)
+    }
 }
 
 impl super::PairBackend for Avx2 {

@@ -87,6 +87,38 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
     unsafe fn permute(v: Self::F, from: Self::I) -> Self::F;
     /// The four values of `a` repeated across the lanes: lane `i` gets `a[i % 4]`.
     unsafe fn repeat4(a: &[f32; 4]) -> Self::F;
+
+    /// Lane `i` gets `x`, `y` and `z` of `base[index[i]]`: K vectors in structure-of-arrays form.
+    ///
+    /// # Safety
+    /// Every `base + index[i]` must point into one allocation of `[f32; 3]`s.
+    #[inline(always)]
+    unsafe fn gather3(base: *const [f32; 3], index: &[usize; K]) -> [Self::F; 3] {
+        let v = index.map(|i| *base.add(i));
+        [Self::load(&v.map(|p| p[0])), Self::load(&v.map(|p| p[1])), Self::load(&v.map(|p| p[2]))]
+    }
+
+    /// [`cross_scale`] per lane.
+    #[inline(always)]
+    unsafe fn cross_scale(m: Self::F) -> Self::F {
+        let mut a = [0.0; K];
+        Self::store(&mut a, m);
+        Self::load(&a.map(cross_scale))
+    }
+}
+
+/// The power of two `k` that `crate::shade::surface::scaled_cross` scales two edges by, for the
+/// largest magnitude `m` of their coordinates: it brings a normal `m` into [1, 2), except that the
+/// largest finite values are scaled by 2⁻¹²⁶ (into [2, 4)) and subnormal ones by 2¹²⁷; 1 for zero,
+/// infinite or NaN `m`.
+#[inline(always)]
+pub fn cross_scale(m: f32) -> f32 {
+    let exponent = (m.to_bits() >> 23) & 0xff;
+    if exponent == 0xff || m == 0.0 {
+        1.0
+    } else {
+        f32::from_bits(254u32.saturating_sub(exponent).max(1) << 23)
+    }
 }
 
 /// [`Backend::permute`] through memory, for 4-lane backends without a variable permute (a group is
