@@ -4,6 +4,7 @@
 
 pub mod analyse_scene;
 pub mod footprint;
+pub mod light_lanes;
 pub mod material;
 pub mod metallic_roughness;
 pub mod shade_hits;

@@ -23,7 +23,8 @@ use crate::accel::ray::Hit;
 use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances};
 use crate::shade::analyse_scene::InstanceLights;
 use crate::shade::footprint::{uv_footprint, RayCone};
-use crate::shade::surface::{shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, SurfacePoint, LANES};
+use crate::shade::light_lanes::{light_lanes, lights_in_lanes, LitPoints, ReflectanceLanes};
+use crate::shade::surface::{shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, PointLanes, SurfacePoint, LANES};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
@@ -143,11 +144,15 @@ pub fn shade_hits(
         None => Some(weight),
     };
     let mut points = [SurfacePoint::default(); LANES];
+    let mut point_lanes = PointLanes::default();
     let mut lane_hits = [LaneHit { triangle: 0, u: 0.0, v: 0.0, toward: Vec3::ZERO }; LANES];
+    let (mut to_eye, mut ns) = ([[0.0f32; LANES]; 3], [[0.0f32; LANES]; 3]);
+    let (mut weights, mut pixels, mut reflectances) = ([0.0f32; LANES], [0u32; LANES], ReflectanceLanes::default());
     let mut start = 0;
     while start < hits.len() {
         // The next run of rays holding up to LANES shaded hits on one instance: their surface points
-        // at once (`surface_points`), then the run in order.
+        // at once (`surface_points`), then the run in order, then (where `lights_in_lanes`) the
+        // run's lights at once (`light_lanes`).
         let (mut end, mut lanes, mut instance) = (start, 0, 0);
         while end < hits.len() && lanes < LANES {
             let hit = &hits[end];
@@ -156,12 +161,17 @@ pub fn shade_hits(
                     break;
                 }
                 instance = hit.instance;
-                lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, toward: -batch.rays[end].direction.normalize_or_zero() };
+                let toward = -batch.rays[end].direction.normalize_or_zero();
+                lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, toward };
+                for a in 0..3 {
+                    to_eye[a][lanes] = toward[a];
+                }
                 lanes += 1;
             }
             end += 1;
         }
-        let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points));
+        let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points, &mut point_lanes));
+        let in_lanes = run.as_ref().is_some_and(|r| r.lit && lights_in_lanes(opts, r.only.map_or(lights.lights.len(), <[u32]>::len)));
         let mut lane = 0;
         for i in start..end {
             let hit = &hits[i];
@@ -172,8 +182,8 @@ pub fn shade_hits(
                 continue;
             }
             let run = run.as_ref().expect("a run with a shaded hit has its instance");
-            let to_eye = lane_hits[lane].toward;
-            let s = &mut points[lane];
+            let k = lane;
+            let s = &mut points[k];
             lane += 1;
             if let (Some(cone), true) = (opts.cone, run.textured) {
                 s.uv_footprint = uv_footprint(run.inst, hit.triangle, cone.surface_width(hit.t, batch.rays[i].direction, s.ng));
@@ -181,13 +191,39 @@ pub fn shade_hits(
             s.ns = shading_normal(run.material, s, opts.texture_filter);
             let r = run.fixed.unwrap_or_else(|| reflectances_filtered(run.material, s, opts.texture_filter));
             radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
-            if !run.direct && opts.skip_no_direct {
+            if !run.lit {
                 skipped.no_direct_term += lights.lights.len() as u64;
                 continue;
             }
-            light_point(lights, run.only, opts, s, &r, run.eye.then_some(to_eye), weight, pixel, shadow, skipped);
+            if in_lanes {
+                (weights[k], pixels[k]) = (weight, pixel);
+                if run.fixed.is_none() {
+                    reflectances.set(k, &r);
+                }
+                if run.normal_mapped {
+                    for a in 0..3 {
+                        ns[a][k] = s.ns[a];
+                    }
+                }
+                continue;
+            }
+            light_point(lights, run.only, opts, s, &r, run.eye.then_some(lane_hits[k].toward), weight, pixel, shadow, skipped);
         }
         debug_assert_eq!(lane, lanes);
+        if in_lanes {
+            let run = run.as_ref().expect("lit lanes have a run");
+            let lit = LitPoints {
+                n: lanes,
+                points: &point_lanes,
+                ns: run.normal_mapped.then_some(&ns),
+                fixed: run.fixed,
+                reflectances: &reflectances,
+                to_eye: run.eye.then_some(&to_eye),
+                weight: &weights,
+                pixel: &pixels,
+            };
+            light_lanes(lights, run.only, opts, &lit, shadow, skipped);
+        }
         start = end;
     }
 }
@@ -201,30 +237,34 @@ struct Run<'a> {
     /// The reflectances, when they are the same at every point of the instance (no texture, no
     /// vertex colour): evaluated once instead of per hit.
     fixed: Option<Reflectances>,
-    /// The material reflects direct light; it needs the direction to the eye (specular).
-    direct: bool,
+    /// The hits get direct light (the material reflects some, or the skip is off).
+    lit: bool,
+    /// Direct light needs the direction to the eye (specular).
     eye: bool,
+    /// The material's normal map changes the shading normals.
+    normal_mapped: bool,
     /// The lights that can reach the instance (`None`: all).
     only: Option<&'a [u32]>,
 }
 
 impl<'a> Run<'a> {
     /// The run's shared decisions, and the surface points of its `hits` (into `points`).
-    fn new(scene: &'a SceneBvh, lights: &LightSet, opts: &ShadeOptions<'a>, instance: u32, hits: &[LaneHit], points: &mut [SurfacePoint]) -> Self {
+    fn new(scene: &'a SceneBvh, lights: &LightSet, opts: &ShadeOptions<'a>, instance: u32, hits: &[LaneHit], points: &mut [SurfacePoint], lanes: &mut PointLanes) -> Self {
         let inst = &scene.instances[instance as usize];
         let material = &scene.materials[inst.material as usize];
         let textured = material.has_textures();
         let needs = opts.needs.get(instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
         let lift = opts.shadow_terminator && material.reflects_direct_light() && !lights.lights.is_empty();
-        surface_points(inst, hits, needs, lift, points);
+        surface_points(inst, hits, needs, lift, points, lanes);
         let uniform = !textured && (!material.use_vertex_colors || !needs.color || inst.mesh.colors.is_empty());
         Run {
             inst,
             material,
             textured,
             fixed: uniform.then(|| reflectances_filtered(material, &points[0], opts.texture_filter)),
-            direct: material.reflects_direct_light(),
+            lit: material.reflects_direct_light() || !opts.skip_no_direct,
             eye: material.has_specular() || !opts.skip_specular,
+            normal_mapped: material.normal_texture.is_some(),
             only: opts.instance_lights.map(|l| l.of(instance as usize)),
         }
     }

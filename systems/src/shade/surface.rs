@@ -146,26 +146,39 @@ pub struct LaneHit {
     pub toward: Vec3,
 }
 
+/// What [`surface_points`] computed in lanes, by axis and lane (`p[axis][lane]`), for the lighting
+/// kernels that go on in lanes (`crate::shade::light_lanes`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PointLanes {
+    pub p: [[f32; LANES]; 3],
+    pub p_error: [[f32; LANES]; 3],
+    pub p_shadow: [[f32; LANES]; 3],
+    pub p_shadow_error: [[f32; LANES]; 3],
+    pub ng: [[f32; LANES]; 3],
+    pub ns: [[f32; LANES]; 3],
+}
+
 /// [`surface_point_needs`] for up to [`LANES`] hits on one instance, written to `out[..hits.len()]`:
 /// the same values bit for bit, computed a lane per hit in SIMD registers (positions and their
 /// error bounds, both normals and the shadow-terminator lift; the attributes per hit). Each step is
 /// the scalar function's operation in the same order on the same values (IEEE operations round the
-/// same in every lane; nothing is fused or reordered), with AVX2 where the CPU has it.
-pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+/// same in every lane; nothing is fused or reordered), with AVX2 where the CPU has it. `lanes` gets
+/// the same points in lanes.
+pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
     assert!(!hits.is_empty() && hits.len() <= LANES && out.len() >= hits.len());
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
-        return unsafe { surface_points_avx2(inst, hits, needs, lift, out) };
+        return unsafe { surface_points_avx2(inst, hits, needs, lift, out, lanes) };
     }
     // SAFETY: the scalar backend runs anywhere.
-    unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, hits, needs, lift, out) }
+    unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, hits, needs, lift, out, lanes) }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn surface_points_avx2(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
-    surface_points_with::<crate::accel::packet::simd::avx2::Avx2>(inst, hits, needs, lift, out)
+unsafe fn surface_points_avx2(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
+    surface_points_with::<crate::accel::packet::simd::avx2::Avx2>(inst, hits, needs, lift, out, lanes)
 }
 
 /// `[e(0), e(1), e(2)]` for an expression `e` of the index (written out, not `array::map`: a
@@ -188,66 +201,83 @@ macro_rules! v3 {
         ]
     };
 }
+pub(crate) use v3;
 
 /// A vector per lane: `[x, y, z]`, each a register of `B`.
-type V3<B> = [<B as Backend<LANES>>::F; 3];
+pub(crate) type V3<B> = [<B as Backend<LANES>>::F; 3];
 
 /// The lane arithmetic of [`surface_points`], each function glam's operation order.
-struct Lanes<B>(std::marker::PhantomData<B>);
+pub(crate) struct Lanes<B>(std::marker::PhantomData<B>);
 
 impl<B: Backend<LANES>> Lanes<B> {
     /// `m · v` as glam's `Mat3A * Vec3A`: `(c0·x + c1·y) + c2·z`.
     #[inline(always)]
-    unsafe fn mat(cols: &[Vec3; 3], v: &V3<B>) -> V3<B> {
+    pub(crate) unsafe fn mat(cols: &[Vec3; 3], v: &V3<B>) -> V3<B> {
         v3!(a => B::add(B::add(B::mul(B::splat(cols[0][a]), v[0]), B::mul(B::splat(cols[1][a]), v[1])), B::mul(B::splat(cols[2][a]), v[2])))
     }
     /// `(x·x' + y·y') + z·z'`.
     #[inline(always)]
-    unsafe fn dot(a: &V3<B>, b: &V3<B>) -> B::F {
+    pub(crate) unsafe fn dot(a: &V3<B>, b: &V3<B>) -> B::F {
         B::add(B::add(B::mul(a[0], b[0]), B::mul(a[1], b[1])), B::mul(a[2], b[2]))
     }
     #[inline(always)]
-    unsafe fn neg(v: &V3<B>) -> V3<B> {
+    pub(crate) unsafe fn neg(v: &V3<B>) -> V3<B> {
         v3!(i => B::mul(v[i], B::splat(-1.0)))
     }
     #[inline(always)]
-    unsafe fn abs(v: &V3<B>) -> V3<B> {
+    pub(crate) unsafe fn abs(v: &V3<B>) -> V3<B> {
         v3!(i => B::abs(v[i]))
     }
     #[inline(always)]
-    unsafe fn select(m: B::M, a: &V3<B>, b: &V3<B>) -> V3<B> {
+    pub(crate) unsafe fn select(m: B::M, a: &V3<B>, b: &V3<B>) -> V3<B> {
         v3!(i => B::select(m, a[i], b[i]))
     }
     #[inline(always)]
-    unsafe fn is_zero(v: &V3<B>) -> B::M {
+    pub(crate) unsafe fn is_zero(v: &V3<B>) -> B::M {
         let zero = B::splat(0.0);
         B::and(B::and(B::eq(v[0], zero), B::eq(v[1], zero)), B::eq(v[2], zero))
     }
     /// glam's `normalize_or(fallback)`.
     #[inline(always)]
-    unsafe fn normalize_or(v: &V3<B>, fallback: &V3<B>) -> V3<B> {
+    pub(crate) unsafe fn normalize_or(v: &V3<B>, fallback: &V3<B>) -> V3<B> {
         let rcp = B::div(B::splat(1.0), B::sqrt(Self::dot(v, v)));
         let keep = B::and(B::lt(B::abs(rcp), B::splat(f32::INFINITY)), B::gt(rcp, B::splat(0.0)));
         v3!(i => B::select(keep, B::mul(v[i], rcp), fallback[i]))
     }
     /// `w·a + u·b + v·c` per axis, glam's order.
     #[inline(always)]
-    unsafe fn blend(b: &[B::F; 3], p: &[V3<B>; 3]) -> V3<B> {
+    pub(crate) unsafe fn blend(b: &[B::F; 3], p: &[V3<B>; 3]) -> V3<B> {
         v3!(a => B::add(B::add(B::mul(b[0], p[0][a]), B::mul(b[1], p[1][a])), B::mul(b[2], p[2][a])))
     }
     /// `f32::max` (a NaN argument gives the other).
     #[inline(always)]
-    unsafe fn fmax(a: B::F, b: B::F) -> B::F {
+    pub(crate) unsafe fn fmax(a: B::F, b: B::F) -> B::F {
         B::select(B::eq(b, b), B::max(a, b), a)
     }
     #[inline(always)]
-    unsafe fn max_abs(v: &V3<B>) -> B::F {
+    pub(crate) unsafe fn max_abs(v: &V3<B>) -> B::F {
         B::max(B::max(B::abs(v[0]), B::abs(v[1])), B::abs(v[2]))
+    }
+    /// The lanes of `x` (by axis) in registers.
+    #[inline(always)]
+    pub(crate) unsafe fn load(x: &[[f32; LANES]; 3]) -> V3<B> {
+        v3!(a => B::load(&x[a]))
+    }
+    /// `max(max(x, y), z)` with glam's `max_element` comparison.
+    #[inline(always)]
+    pub(crate) unsafe fn max_element(v: &V3<B>) -> B::F {
+        B::max(B::max(v[0], v[1]), v[2])
+    }
+    /// Every component finite.
+    #[inline(always)]
+    pub(crate) unsafe fn is_finite(v: &V3<B>) -> B::M {
+        let inf = B::splat(f32::INFINITY);
+        B::and(B::and(B::lt(B::abs(v[0]), inf), B::lt(B::abs(v[1]), inf)), B::lt(B::abs(v[2]), inf))
     }
 }
 
 #[inline(always)]
-unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint]) {
+unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
     type L<B> = Lanes<B>;
     let s = B::splat;
     let mesh = &*inst.mesh;
@@ -364,7 +394,15 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         }
     }
 
-    let (pos, p_error, p_shadow, p_shadow_error, ng, ns) = (store3::<B>(&pos), store3::<B>(&p_error), store3::<B>(&p_shadow), store3::<B>(&p_shadow_error), store3::<B>(&ng), store3::<B>(&ns));
+    *lanes = PointLanes {
+        p: store3::<B>(&pos),
+        p_error: store3::<B>(&p_error),
+        p_shadow: store3::<B>(&p_shadow),
+        p_shadow_error: store3::<B>(&p_shadow_error),
+        ng: store3::<B>(&ng),
+        ns: store3::<B>(&ns),
+    };
+    let PointLanes { p: pos, p_error, p_shadow, p_shadow_error, ng, ns } = &*lanes;
     let turned = B::bits(turned_lanes);
     let mut wuv = [[0.0f32; LANES]; 3];
     for (j, x) in b.iter().enumerate() {
@@ -375,12 +413,12 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         let corners = [index[0][l], index[1][l], index[2][l]];
         let (uv, color, tangent) = attributes(inst, corners, [wuv[0][l], wuv[1][l], wuv[2][l]], needs, turned >> l & 1 != 0);
         *o = SurfacePoint {
-            p: lane(&pos, l),
-            p_error: lane(&p_error, l),
-            p_shadow: lane(&p_shadow, l),
-            p_shadow_error: lane(&p_shadow_error, l),
-            ng: lane(&ng, l),
-            ns: lane(&ns, l),
+            p: lane(pos, l),
+            p_error: lane(p_error, l),
+            p_shadow: lane(p_shadow, l),
+            p_shadow_error: lane(p_shadow_error, l),
+            ng: lane(ng, l),
+            ns: lane(ns, l),
             uv,
             color,
             tangent,
@@ -391,7 +429,7 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
 
 /// The lanes of `x`, by axis.
 #[inline(always)]
-unsafe fn store3<B: Backend<LANES>>(x: &V3<B>) -> [[f32; LANES]; 3] {
+pub(crate) unsafe fn store3<B: Backend<LANES>>(x: &V3<B>) -> [[f32; LANES]; 3] {
     let mut a = [[0.0f32; LANES]; 3];
     for i in 0..3 {
         B::store(&mut a[i], x[i]);
@@ -682,9 +720,14 @@ mod tests {
                     .collect();
                 for (needs, lift) in [(AttributeNeeds::ALL, true), (AttributeNeeds { uv: [true, false], color: false, tangent: false }, false)] {
                     let mut out = [surface_point(inst, 0, 0.0, 0.0, Vec3::Z); LANES];
-                    let mut baseline = out;
-                    surface_points(inst, &hits, needs, lift, &mut out);
-                    unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, &hits, needs, lift, &mut baseline) };
+                    let (mut baseline, mut lanes, mut baseline_lanes) = (out, PointLanes::default(), PointLanes::default());
+                    surface_points(inst, &hits, needs, lift, &mut out, &mut lanes);
+                    unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, &hits, needs, lift, &mut baseline, &mut baseline_lanes) };
+                    for (l, got) in out[..hits.len()].iter().enumerate() {
+                        let lane = |x: &[[f32; LANES]; 3]| Vec3::new(x[0][l], x[1][l], x[2][l]);
+                        let from_lanes = [lane(&lanes.p), lane(&lanes.p_error), lane(&lanes.p_shadow), lane(&lanes.p_shadow_error), lane(&lanes.ng), lane(&lanes.ns)];
+                        assert_eq!(from_lanes.map(|v| v.to_array().map(f32::to_bits)), [got.p, got.p_error, got.p_shadow, got.p_shadow_error, got.ng, got.ns].map(|v| v.to_array().map(f32::to_bits)));
+                    }
                     for ((h, got), base) in hits.iter().zip(&out).zip(&baseline) {
                         let want = surface_point_needs(inst, h.triangle, h.u, h.v, h.toward, needs, lift);
                         assert_eq!(bits(got), bits(&want), "case {case}, {h:?}: {got:?} against {want:?}");
