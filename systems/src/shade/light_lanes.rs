@@ -62,10 +62,9 @@ pub struct LitPoints<'a> {
     pub pixel: &'a [u32; LANES],
 }
 
-/// One light's results for the lanes: the lanes that push a shadow ray, and the ray.
-#[derive(Clone, Copy, Default)]
+/// One light's shadow rays for the lanes.
+#[derive(Clone, Copy)]
 struct LightResult {
-    push: u32,
     /// The origin before its last rounding, and the offset that says which way to round.
     origin: [[f32; LANES]; 3],
     offset: [[f32; LANES]; 3],
@@ -165,8 +164,11 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
         }
         None => &all[..lights.lights.len()],
     };
-    let mut results = [LightResult::default(); MAX_LANE_LIGHTS];
-    for (result, &j) in results.iter_mut().zip(visit) {
+    // Only the lights that push a ray fill their result (a zeroed array per run cost more than the
+    // rest of the set-up of a light that reaches nothing).
+    let mut results = [const { std::mem::MaybeUninit::<LightResult>::uninit() }; MAX_LANE_LIGHTS];
+    let mut push = [0u32; MAX_LANE_LIGHTS];
+    for ((result, push), &j) in results.iter_mut().zip(&mut push).zip(visit) {
         let light = &lights.lights[j as usize];
         // `Light::incident` at `p`: direction, distance, radiance, and the lanes it reaches.
         let (to_light, distance, radiance, reaches) = match *light {
@@ -218,8 +220,8 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
         skipped.facing_away += (reaches & !facing).count_ones() as u64;
         skipped.culled += culled.count_ones() as u64;
         skipped.zero_contribution += zero_lanes.count_ones() as u64;
-        result.push = facing & !culled & kept;
-        if result.push == 0 {
+        *push = facing & !culled & kept;
+        if *push == 0 {
             continue;
         }
 
@@ -238,18 +240,24 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
         let offset = L::<B>::select(B::lt(L::<B>::dot(&direction, &ng), s(0.0)), &L::<B>::neg(&offset), &offset);
         let origin: V3<B> = v3!(a => B::add(base[a], offset[a]));
         let t_max = B::select(B::lt(B::abs(distance), s(f32::INFINITY)), B::mul(distance, shortened), s(f32::INFINITY));
-        result.origin = store3::<B>(&origin);
-        result.offset = store3::<B>(&offset);
-        result.direction = store3::<B>(&direction);
-        B::store(&mut result.t_max, t_max);
-        result.contribution = store3::<B>(&contribution);
+        let mut t = [0.0f32; LANES];
+        B::store(&mut t, t_max);
+        result.write(LightResult {
+            origin: store3::<B>(&origin),
+            offset: store3::<B>(&offset),
+            direction: store3::<B>(&direction),
+            t_max: t,
+            contribution: store3::<B>(&contribution),
+        });
     }
 
     for l in 0..n {
-        for (result, &j) in results.iter().zip(visit) {
-            if result.push >> l & 1 == 0 {
+        for ((result, push), &j) in results.iter().zip(&push).zip(visit) {
+            if push >> l & 1 == 0 {
                 continue;
             }
+            // SAFETY: a light with a lane to push wrote its result.
+            let result = unsafe { result.assume_init_ref() };
             let lane = |x: &[[f32; LANES]; 3]| Vec3::new(x[0][l], x[1][l], x[2][l]);
             let mut origin = lane(&result.origin);
             for a in 0..3 {

@@ -171,7 +171,7 @@ pub fn shade_hits(
             end += 1;
         }
         let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points, &mut point_lanes));
-        let in_lanes = run.as_ref().is_some_and(|r| r.lit && lights_in_lanes(opts, r.only.map_or(lights.lights.len(), <[u32]>::len)));
+        let in_lanes = run.as_ref().is_some_and(|r| r.in_lanes);
         let mut lane = 0;
         for i in start..end {
             let hit = &hits[i];
@@ -183,8 +183,15 @@ pub fn shade_hits(
             }
             let run = run.as_ref().expect("a run with a shaded hit has its instance");
             let k = lane;
-            let s = &mut points[k];
             lane += 1;
+            if let (false, Some(r)) = (run.points, &run.fixed) {
+                // Nothing of the point is read but the lanes: ambient and emitted light, then the
+                // lights in lanes.
+                radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
+                (weights[k], pixels[k]) = (weight, pixel);
+                continue;
+            }
+            let s = &mut points[k];
             if let (Some(cone), true) = (opts.cone, run.textured) {
                 s.uv_footprint = uv_footprint(run.inst, hit.triangle, cone.surface_width(hit.t, batch.rays[i].direction, s.ng));
             }
@@ -243,6 +250,11 @@ struct Run<'a> {
     eye: bool,
     /// The material's normal map changes the shading normals.
     normal_mapped: bool,
+    /// The run's lights are visited in lanes (`light_lanes`).
+    in_lanes: bool,
+    /// The hits need their surface points whole (`SurfacePoint`), not only in lanes: for textures,
+    /// vertex colours, normal maps or `light_point`.
+    points: bool,
     /// The lights that can reach the instance (`None`: all).
     only: Option<&'a [u32]>,
 }
@@ -255,17 +267,27 @@ impl<'a> Run<'a> {
         let textured = material.has_textures();
         let needs = opts.needs.get(instance as usize).copied().unwrap_or(AttributeNeeds::ALL);
         let lift = opts.shadow_terminator && material.reflects_direct_light() && !lights.lights.is_empty();
-        surface_points(inst, hits, needs, lift, points, lanes);
         let uniform = !textured && (!material.use_vertex_colors || !needs.color || inst.mesh.colors.is_empty());
+        let lit = material.reflects_direct_light() || !opts.skip_no_direct;
+        let only = opts.instance_lights.map(|l| l.of(instance as usize));
+        let in_lanes = lit && lights_in_lanes(opts, only.map_or(lights.lights.len(), <[u32]>::len));
+        let normal_mapped = material.normal_texture.is_some();
+        let whole = !(uniform && in_lanes && !normal_mapped);
+        surface_points(inst, hits, needs, lift, if whole { points } else { &mut [] }, lanes);
+        // Uniform reflectances read nothing of the point but its colour, which is 1 where they are
+        // uniform (no vertex colours, or none needed).
+        let plain = SurfacePoint { color: glam::Vec4::ONE, ..Default::default() };
         Run {
             inst,
             material,
             textured,
-            fixed: uniform.then(|| reflectances_filtered(material, &points[0], opts.texture_filter)),
-            lit: material.reflects_direct_light() || !opts.skip_no_direct,
+            fixed: uniform.then(|| reflectances_filtered(material, &plain, opts.texture_filter)),
+            lit,
             eye: material.has_specular() || !opts.skip_specular,
-            normal_mapped: material.normal_texture.is_some(),
-            only: opts.instance_lights.map(|l| l.of(instance as usize)),
+            normal_mapped,
+            in_lanes,
+            points: whole,
+            only,
         }
     }
 }

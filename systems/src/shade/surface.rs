@@ -163,9 +163,9 @@ pub struct PointLanes {
 /// error bounds, both normals and the shadow-terminator lift; the attributes per hit). Each step is
 /// the scalar function's operation in the same order on the same values (IEEE operations round the
 /// same in every lane; nothing is fused or reordered), with AVX2 where the CPU has it. `lanes` gets
-/// the same points in lanes.
+/// the same points in lanes; an empty `out` asks for the lanes only (no attributes).
 pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
-    assert!(!hits.is_empty() && hits.len() <= LANES && out.len() >= hits.len());
+    assert!(!hits.is_empty() && hits.len() <= LANES && (out.is_empty() || out.len() >= hits.len()));
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
@@ -409,7 +409,7 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         B::store(&mut wuv[j], *x);
     }
     let lane = |x: &[[f32; LANES]; 3], l: usize| Vec3::new(x[0][l], x[1][l], x[2][l]);
-    for (l, o) in out[..n].iter_mut().enumerate() {
+    for (l, o) in out.iter_mut().take(n).enumerate() {
         let corners = [index[0][l], index[1][l], index[2][l]];
         let (uv, color, tangent) = attributes(inst, corners, [wuv[0][l], wuv[1][l], wuv[2][l]], needs, turned >> l & 1 != 0);
         *o = SurfacePoint {
