@@ -163,8 +163,8 @@ pub fn shade_hits(
                 instance = hit.instance;
                 let toward = -batch.rays[end].direction.normalize_or_zero();
                 lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, toward };
-                for a in 0..3 {
-                    to_eye[a][lanes] = toward[a];
+                for (a, axis) in to_eye.iter_mut().enumerate() {
+                    axis[lanes] = toward[a];
                 }
                 lanes += 1;
             }
@@ -173,8 +173,7 @@ pub fn shade_hits(
         let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points, &mut point_lanes));
         let in_lanes = run.as_ref().is_some_and(|r| r.in_lanes);
         let mut lane = 0;
-        for i in start..end {
-            let hit = &hits[i];
+        for (i, hit) in hits.iter().enumerate().take(end).skip(start) {
             let pixel = batch.pixel[i];
             let Some(weight) = ray_weight(i) else { continue };
             if !hit.is_hit() {
@@ -208,8 +207,8 @@ pub fn shade_hits(
                     reflectances.set(k, &r);
                 }
                 if run.normal_mapped {
-                    for a in 0..3 {
-                        ns[a][k] = s.ns[a];
+                    for (a, axis) in ns.iter_mut().enumerate() {
+                        axis[k] = s.ns[a];
                     }
                 }
                 continue;

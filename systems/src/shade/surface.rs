@@ -302,8 +302,8 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
             index[j][l] = corners[j] as usize;
         }
         (u[l], v[l]) = (h.u, h.v);
-        for a in 0..3 {
-            toward[a][l] = h.toward[a];
+        for (a, axis) in toward.iter_mut().enumerate() {
+            axis[l] = h.toward[a];
         }
     }
     let positions = mesh.positions.as_ptr() as *const [f32; 3];
