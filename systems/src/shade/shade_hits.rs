@@ -114,6 +114,12 @@ impl<'a> ShadeOptions<'a> {
 /// Shades every hit of the batch; `weight` is the sample's share of its pixel, multiplied by each
 /// ray's own weight (`RayBatch::weight`).
 ///
+/// The hits go in runs of up to [`LANES`] consecutive hits on one instance: their surface points in
+/// SIMD lanes (`surface_points`), then each hit's textures, reflectances and ambient light, then the
+/// run's lights in lanes (`light_lanes`) or, with more than `MAX_LANE_LIGHTS` lights or another shadow
+/// offset, [`light_point`] hit by hit. Either way the result is the same bits as shading one hit at a
+/// time with `surface_point_needs` and `light_point`, shadow rays in the same order.
+///
 /// Robustness (audited): every value written is finite or left out. A hit on a degenerate surface
 /// gets the normals `surface_point` documents; a light exactly at the shaded point delivers nothing
 /// (`Light::incident`); a light lying in the surface's plane has `n·l = 0` and is skipped as facing
