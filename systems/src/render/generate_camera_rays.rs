@@ -67,7 +67,7 @@ unsafe fn generate<B: Backend<LANES>>(view: &View, tile: &Tile, sample: u32, spp
     for by in (0..h).step_by(bh as usize) {
         let y_end = (by + bh).min(h);
         for bx in (0..w).step_by(bw as usize) {
-            batch.blocks.push((batch.pixel.len()) as u32);
+            batch.blocks.push(batch.pixel.len() as u32);
             if pairs && bx + 4 <= w && y_end == by + bh {
                 if lanes > 0 {
                     g.lane_rays::<B>(&xs, &ys, lanes, &mut batch.rays);

@@ -57,12 +57,12 @@ impl View {
     }
 }
 
-/// [`View::ray`] taken apart so that a tile pays for each column's and each row's part once: a ray
-/// is `ray(column(x, ox), row(y, oy))`, the same operations in the same order as [`View::ray`]
-/// (which is built from it), so the rays are the same bits whichever way they are made.
 /// Rays [`RayGenerator::lane_rays`] makes at once.
 pub const LANES: usize = 8;
 
+/// [`View::ray`] taken apart so that a tile pays for each column's and each row's part once: a ray
+/// is `ray(column(x, ox), row(y, oy))`, the same operations in the same order as [`View::ray`]
+/// (which is built from it), so the rays are the same bits whichever way they are made.
 #[derive(Clone, Copy, Debug)]
 pub struct RayGenerator {
     width: f32,

@@ -5,8 +5,6 @@
 //! them): each operation is the scalar one, in the same order, on the same values. `powf` and the
 //! last one-ulp rounding of each origin (`next_up` / `next_down`) stay scalar, per lane.
 
-use glam::Vec3;
-
 use crate::accel::packet::simd::Backend;
 use crate::accel::streams::ShadowRays;
 use crate::scene::components::Falloff;
@@ -14,7 +12,8 @@ use crate::scene::lights::{Light, LightSet};
 use crate::settings::ShadowOffset;
 use crate::shade::material::Reflectances;
 use crate::shade::shade_hits::{ShadeOptions, SHADOW_RAY_SHORTENING};
-use crate::shade::surface::{store3, v3, Lanes, PointLanes, V3, LANES};
+use crate::accel::packet::traverse::lanes as bits;
+use crate::shade::surface::{lane3, set_lane3, store3, v3, Lanes, PointLanes, V3, LANES};
 use crate::stats::SkipCounters;
 
 /// Most lights a point visits in [`light_lanes`]; with more, `light_point` lights one point at a
@@ -38,10 +37,8 @@ pub struct ReflectanceLanes {
 impl ReflectanceLanes {
     /// Lane `l` gets `r`.
     pub fn set(&mut self, l: usize, r: &Reflectances) {
-        for c in 0..3 {
-            self.diffuse[c][l] = r.diffuse[c];
-            self.specular[c][l] = r.specular[c];
-        }
+        set_lane3(&mut self.diffuse, l, r.diffuse);
+        set_lane3(&mut self.specular, l, r.specular);
         self.shininess[l] = r.shininess;
     }
 }
@@ -56,8 +53,8 @@ pub struct LitPoints<'a> {
     /// The reflectances of every point, or (`None`) each lane's in `lanes`.
     pub fixed: Option<Reflectances>,
     pub reflectances: &'a ReflectanceLanes,
-    /// The unit direction to the eye, for view-dependent (specular) shading; `None` for none.
-    pub to_eye: Option<&'a [[f32; LANES]; 3]>,
+    /// Shading is view-dependent (specular), toward `points.toward`.
+    pub specular: bool,
     pub weight: &'a [f32; LANES],
     pub pixel: &'a [u32; LANES],
 }
@@ -91,6 +88,12 @@ pub fn light_lanes(lights: &LightSet, only: Option<&[u32]>, opts: &ShadeOptions,
 #[target_feature(enable = "avx2")]
 unsafe fn light_lanes_avx2(lights: &LightSet, only: Option<&[u32]>, opts: &ShadeOptions, lit: &LitPoints, shadow: &mut ShadowRays, skipped: &mut SkipCounters) {
     light_lanes_with::<crate::accel::packet::simd::avx2::Avx2>(lights, only, opts, lit, shadow, skipped)
+}
+
+/// The lanes where `d` (not negative) is above 0 and finite.
+#[inline(always)]
+unsafe fn positive_finite<B: Backend<LANES>>(d: B::F) -> B::M {
+    B::and(B::gt(d, B::splat(0.0)), B::lt(d, B::splat(f32::INFINITY)))
 }
 
 /// `clamp(x, 0, 1)` as `f32::clamp` (NaN stays NaN).
@@ -139,11 +142,8 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
         Some(r) => [r.shininess; LANES],
         None => lit.reflectances.shininess,
     };
-    let has_specular = lit.to_eye.is_some();
-    let to_eye = match lit.to_eye {
-        Some(e) => L::<B>::load(e),
-        None => zero,
-    };
+    let has_specular = lit.specular;
+    let to_eye = if has_specular { L::<B>::load(&pts.toward) } else { zero };
     let weight = B::load(lit.weight);
     let terminator = opts.shadow_terminator;
     // Where the shadow rays start (before their offset), and the lanes the fix lifted off the triangle.
@@ -177,7 +177,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
                 let v: V3<B> = v3!(a => B::sub(s(position[a]), p[a]));
                 let d = B::sqrt(L::<B>::dot(&v, &v));
                 let f = distance_factor::<B>(d, range, opts.falloff);
-                let ok = B::and(B::and(B::gt(d, s(0.0)), B::lt(d, s(f32::INFINITY))), B::gt(f, s(0.0)));
+                let ok = B::and(positive_finite::<B>(d), B::gt(f, s(0.0)));
                 (v3!(a => B::div(v[a], d)), d, v3!(a => B::mul(s(intensity[a]), f)), B::bits(ok) & valid)
             }
             Light::Spot { position, intensity, range, direction, angle_scale, angle_offset } => {
@@ -187,7 +187,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
                 let along = L::<B>::dot(&L::<B>::neg(&l), &v3!(a => s(direction[a])));
                 let cone = clamp01::<B>(B::add(B::mul(along, s(angle_scale)), s(angle_offset)));
                 let f = B::mul(B::mul(distance_factor::<B>(d, range, opts.falloff), cone), cone);
-                let ok = B::and(B::and(B::gt(d, s(0.0)), B::lt(d, s(f32::INFINITY))), B::gt(f, s(0.0)));
+                let ok = B::and(positive_finite::<B>(d), B::gt(f, s(0.0)));
                 (l, d, v3!(a => B::mul(s(intensity[a]), f)), B::bits(ok) & valid)
             }
         };
@@ -200,10 +200,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
             let mut base = [0.0f32; LANES];
             B::store(&mut base, B::max(L::<B>::dot(&ns, &h), s(0.0)));
             let mut power = [0.0f32; LANES];
-            let mut lanes = facing;
-            while lanes != 0 {
-                let l = lanes.trailing_zeros() as usize;
-                lanes &= lanes - 1;
+            for l in bits(facing) {
                 power[l] = base[l].powf(shininess[l]);
             }
             let power = B::load(&power);
@@ -231,7 +228,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
         if let (true, Some(at)) = (lifted != 0, light.position()) {
             let v: V3<B> = v3!(a => B::sub(s(at[a]), base[a]));
             let d = B::sqrt(L::<B>::dot(&v, &v));
-            let aim = B::and(B::and(B::gt(d, s(0.0)), B::lt(d, s(f32::INFINITY))), B::from_bits(lifted));
+            let aim = B::and(positive_finite::<B>(d), B::from_bits(lifted));
             direction = L::<B>::select(aim, &v3!(a => B::div(v[a], d)), &direction);
             distance = B::select(aim, d, distance);
         }
@@ -258,8 +255,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
             }
             // SAFETY: a light with a lane to push wrote its result.
             let result = unsafe { result.assume_init_ref() };
-            let lane = |x: &[[f32; LANES]; 3]| Vec3::new(x[0][l], x[1][l], x[2][l]);
-            let mut origin = lane(&result.origin);
+            let mut origin = lane3(&result.origin, l);
             for a in 0..3 {
                 if result.offset[a][l] > 0.0 {
                     origin[a] = origin[a].next_up();
@@ -267,13 +263,15 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
                     origin[a] = origin[a].next_down();
                 }
             }
-            shadow.push(origin, lane(&result.direction), result.t_max[l], lit.pixel[l], lane(&result.contribution), j);
+            shadow.push(origin, lane3(&result.direction, l), result.t_max[l], lit.pixel[l], lane3(&result.contribution, l), j);
         }
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use glam::Vec3;
+
     use super::*;
     use crate::shade::shade_hits::light_point;
     use crate::shade::surface::SurfacePoint;
@@ -341,19 +339,19 @@ mod tests {
 
             // The lanes (unused ones repeat the last point, as `surface_points` leaves them).
             let mut lanes = PointLanes::default();
-            let (mut reflectances, mut eye, mut weight, mut pixel) = (ReflectanceLanes::default(), [[0.0; LANES]; 3], [0.0; LANES], [0u32; LANES]);
+            let (mut reflectances, mut weight, mut pixel) = (ReflectanceLanes::default(), [0.0; LANES], [0u32; LANES]);
             for l in 0..LANES {
                 let k = l.min(n - 1);
                 let s = &points[k];
                 for a in 0..3 {
                     (lanes.p[a][l], lanes.p_error[a][l], lanes.p_shadow[a][l], lanes.p_shadow_error[a][l]) = (s.p[a], s.p_error[a], s.p_shadow[a], s.p_shadow_error[a]);
                     (lanes.ng[a][l], lanes.ns[a][l]) = (s.ng[a], s.ns[a]);
-                    eye[a][l] = to_eye.as_ref().map_or(0.0, |e| e[k][a]);
                 }
+                set_lane3(&mut lanes.toward, l, to_eye.as_ref().map_or(Vec3::ZERO, |e| e[k]));
                 reflectances.set(l, &per_point[k]);
                 (weight[l], pixel[l]) = (weights[k], 100 + k as u32);
             }
-            let lit = LitPoints { n, points: &lanes, ns: None, fixed, reflectances: &reflectances, to_eye: to_eye.as_ref().map(|_| &eye), weight: &weight, pixel: &pixel };
+            let lit = LitPoints { n, points: &lanes, ns: None, fixed, reflectances: &reflectances, specular: to_eye.is_some(), weight: &weight, pixel: &pixel };
             let (mut got, mut got_skipped) = (ShadowRays::default(), SkipCounters::default());
             light_lanes(&lights, only.as_deref(), &opts, &lit, &mut got, &mut got_skipped);
             let (mut baseline, mut baseline_skipped) = (ShadowRays::default(), SkipCounters::default());

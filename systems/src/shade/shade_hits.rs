@@ -24,7 +24,7 @@ use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances
 use crate::shade::analyse_scene::InstanceLights;
 use crate::shade::footprint::{uv_footprint, RayCone};
 use crate::shade::light_lanes::{light_lanes, lights_in_lanes, LitPoints, ReflectanceLanes};
-use crate::shade::surface::{shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, PointLanes, SurfacePoint, LANES};
+use crate::shade::surface::{set_lane3, shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, PointLanes, SurfacePoint, LANES};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
@@ -152,7 +152,7 @@ pub fn shade_hits(
     let mut points = [SurfacePoint::default(); LANES];
     let mut point_lanes = PointLanes::default();
     let mut lane_hits = [LaneHit { triangle: 0, u: 0.0, v: 0.0, toward: Vec3::ZERO }; LANES];
-    let (mut to_eye, mut ns) = ([[0.0f32; LANES]; 3], [[0.0f32; LANES]; 3]);
+    let mut ns = [[0.0f32; LANES]; 3];
     let (mut weights, mut pixels, mut reflectances) = ([0.0f32; LANES], [0u32; LANES], ReflectanceLanes::default());
     let mut start = 0;
     while start < hits.len() {
@@ -169,15 +169,11 @@ pub fn shade_hits(
                 instance = hit.instance;
                 let toward = -batch.rays[end].direction.normalize_or_zero();
                 lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, toward };
-                for (a, axis) in to_eye.iter_mut().enumerate() {
-                    axis[lanes] = toward[a];
-                }
                 lanes += 1;
             }
             end += 1;
         }
         let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points, &mut point_lanes));
-        let in_lanes = run.as_ref().is_some_and(|r| r.in_lanes);
         let mut lane = 0;
         for (i, hit) in hits.iter().enumerate().take(end).skip(start) {
             let pixel = batch.pixel[i];
@@ -207,30 +203,27 @@ pub fn shade_hits(
                 skipped.no_direct_term += lights.lights.len() as u64;
                 continue;
             }
-            if in_lanes {
+            if run.in_lanes {
                 (weights[k], pixels[k]) = (weight, pixel);
                 if run.fixed.is_none() {
                     reflectances.set(k, &r);
                 }
                 if run.normal_mapped {
-                    for (a, axis) in ns.iter_mut().enumerate() {
-                        axis[k] = s.ns[a];
-                    }
+                    set_lane3(&mut ns, k, s.ns);
                 }
                 continue;
             }
             light_point(lights, run.only, opts, s, &r, run.eye.then_some(lane_hits[k].toward), weight, pixel, shadow, skipped);
         }
         debug_assert_eq!(lane, lanes);
-        if in_lanes {
-            let run = run.as_ref().expect("lit lanes have a run");
+        if let Some(run) = run.as_ref().filter(|r| r.in_lanes) {
             let lit = LitPoints {
                 n: lanes,
                 points: &point_lanes,
                 ns: run.normal_mapped.then_some(&ns),
                 fixed: run.fixed,
                 reflectances: &reflectances,
-                to_eye: run.eye.then_some(&to_eye),
+                specular: run.eye,
                 weight: &weights,
                 pixel: &pixels,
             };

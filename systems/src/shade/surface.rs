@@ -19,7 +19,6 @@ pub fn scaled_cross(a: Vec3, b: Vec3) -> (Vec3, f32) {
     ((a * k).cross(b * k), k)
 }
 
-
 /// A point on a surface, in render space.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SurfacePoint {
@@ -156,6 +155,22 @@ pub struct PointLanes {
     pub p_shadow_error: [[f32; LANES]; 3],
     pub ng: [[f32; LANES]; 3],
     pub ns: [[f32; LANES]; 3],
+    /// The hits' `toward` (the unit direction to the eye, for camera hits).
+    pub toward: [[f32; LANES]; 3],
+}
+
+/// Lane `l` of `x` (by axis) as a vector.
+#[inline(always)]
+pub fn lane3(x: &[[f32; LANES]; 3], l: usize) -> Vec3 {
+    Vec3::new(x[0][l], x[1][l], x[2][l])
+}
+
+/// Sets lane `l` of `x` (by axis) to `v`.
+#[inline(always)]
+pub fn set_lane3(x: &mut [[f32; LANES]; 3], l: usize, v: Vec3) {
+    for (a, axis) in x.iter_mut().enumerate() {
+        axis[l] = v[a];
+    }
 }
 
 /// [`surface_point_needs`] for up to [`LANES`] hits on one instance, written to `out[..hits.len()]`:
@@ -254,10 +269,6 @@ impl<B: Backend<LANES>> Lanes<B> {
     pub(crate) unsafe fn fmax(a: B::F, b: B::F) -> B::F {
         B::select(B::eq(b, b), B::max(a, b), a)
     }
-    #[inline(always)]
-    pub(crate) unsafe fn max_abs(v: &V3<B>) -> B::F {
-        B::max(B::max(B::abs(v[0]), B::abs(v[1])), B::abs(v[2]))
-    }
     /// The lanes of `x` (by axis) in registers.
     #[inline(always)]
     pub(crate) unsafe fn load(x: &[[f32; LANES]; 3]) -> V3<B> {
@@ -302,9 +313,7 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
             index[j][l] = corners[j] as usize;
         }
         (u[l], v[l]) = (h.u, h.v);
-        for (a, axis) in toward.iter_mut().enumerate() {
-            axis[l] = h.toward[a];
-        }
+        set_lane3(&mut toward, l, h.toward);
     }
     let positions = mesh.positions.as_ptr() as *const [f32; 3];
     let p: [V3<B>; 3] = v3!(j => {
@@ -312,7 +321,8 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         v3!(a => B::sub(q[a], s(origin[a])))
     });
     let (u, v) = (B::load(&u), B::load(&v));
-    let toward: V3<B> = v3!(a => B::load(&toward[a]));
+    lanes.toward = toward;
+    let toward = L::<B>::load(&toward);
     let w = B::sub(B::sub(s(1.0), u), v);
     let b = [w, u, v];
 
@@ -329,7 +339,7 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
     // The geometric normal: `scaled_cross` of the edges, to render space, normalised, facing `toward`.
     let e1: V3<B> = v3!(a => B::sub(p[1][a], p[0][a]));
     let e2: V3<B> = v3!(a => B::sub(p[2][a], p[0][a]));
-    let k = B::cross_scale(L::<B>::fmax(L::<B>::max_abs(&e1), L::<B>::max_abs(&e2)));
+    let k = B::cross_scale(L::<B>::fmax(L::<B>::max_element(&L::<B>::abs(&e1)), L::<B>::max_element(&L::<B>::abs(&e2))));
     let (ea, eb): (V3<B>, V3<B>) = (v3!(a => B::mul(e1[a], k)), v3!(a => B::mul(e2[a], k)));
     let n_local: V3<B> = [
         B::sub(B::mul(ea[1], eb[2]), B::mul(eb[1], ea[2])),
@@ -394,31 +404,28 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         }
     }
 
-    *lanes = PointLanes {
-        p: store3::<B>(&pos),
-        p_error: store3::<B>(&p_error),
-        p_shadow: store3::<B>(&p_shadow),
-        p_shadow_error: store3::<B>(&p_shadow_error),
-        ng: store3::<B>(&ng),
-        ns: store3::<B>(&ns),
-    };
-    let PointLanes { p: pos, p_error, p_shadow, p_shadow_error, ng, ns } = &*lanes;
+    lanes.p = store3::<B>(&pos);
+    lanes.p_error = store3::<B>(&p_error);
+    lanes.p_shadow = store3::<B>(&p_shadow);
+    lanes.p_shadow_error = store3::<B>(&p_shadow_error);
+    lanes.ng = store3::<B>(&ng);
+    lanes.ns = store3::<B>(&ns);
+    let PointLanes { p: pos, p_error, p_shadow, p_shadow_error, ng, ns, .. } = &*lanes;
     let turned = B::bits(turned_lanes);
     let mut wuv = [[0.0f32; LANES]; 3];
     for (j, x) in b.iter().enumerate() {
         B::store(&mut wuv[j], *x);
     }
-    let lane = |x: &[[f32; LANES]; 3], l: usize| Vec3::new(x[0][l], x[1][l], x[2][l]);
     for (l, o) in out.iter_mut().take(n).enumerate() {
         let corners = [index[0][l], index[1][l], index[2][l]];
         let (uv, color, tangent) = attributes(inst, corners, [wuv[0][l], wuv[1][l], wuv[2][l]], needs, turned >> l & 1 != 0);
         *o = SurfacePoint {
-            p: lane(pos, l),
-            p_error: lane(p_error, l),
-            p_shadow: lane(p_shadow, l),
-            p_shadow_error: lane(p_shadow_error, l),
-            ng: lane(ng, l),
-            ns: lane(ns, l),
+            p: lane3(pos, l),
+            p_error: lane3(p_error, l),
+            p_shadow: lane3(p_shadow, l),
+            p_shadow_error: lane3(p_shadow_error, l),
+            ng: lane3(ng, l),
+            ns: lane3(ns, l),
             uv,
             color,
             tangent,
@@ -724,8 +731,7 @@ mod tests {
                     surface_points(inst, &hits, needs, lift, &mut out, &mut lanes);
                     unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, &hits, needs, lift, &mut baseline, &mut baseline_lanes) };
                     for (l, got) in out[..hits.len()].iter().enumerate() {
-                        let lane = |x: &[[f32; LANES]; 3]| Vec3::new(x[0][l], x[1][l], x[2][l]);
-                        let from_lanes = [lane(&lanes.p), lane(&lanes.p_error), lane(&lanes.p_shadow), lane(&lanes.p_shadow_error), lane(&lanes.ng), lane(&lanes.ns)];
+                        let from_lanes = [&lanes.p, &lanes.p_error, &lanes.p_shadow, &lanes.p_shadow_error, &lanes.ng, &lanes.ns].map(|x| lane3(x, l));
                         assert_eq!(from_lanes.map(|v| v.to_array().map(f32::to_bits)), [got.p, got.p_error, got.p_shadow, got.p_shadow_error, got.ng, got.ns].map(|v| v.to_array().map(f32::to_bits)));
                     }
                     for ((h, got), base) in hits.iter().zip(&out).zip(&baseline) {
