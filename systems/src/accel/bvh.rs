@@ -104,7 +104,7 @@ pub fn cull_distance(t: f32) -> f32 {
 }
 
 /// Bottom-level BVH of one mesh, in the mesh's local space less [`Blas::origin`]: the binary tree
-/// obvhs built (kept for refitting and for [`crate::accel::build_bvh::sah_cost`]) and the 4-wide tree
+/// obvhs built (kept for refitting and for [`crate::accel::build_bvh::sah_cost`]) and the N-wide tree
 /// collapsed from it, which is the one every tracer walks ([`crate::accel::wide_bvh`]).
 #[derive(Debug, Default)]
 pub struct Blas {

@@ -1,5 +1,5 @@
 //! The acceleration structure and its walks: rays and hits, the robust scalar tests, the two-level BVH
-//! (build, the 4-wide layout every tracer walks), single-ray and packet traversal with its SIMD
+//! (build, the N-wide layout every tracer walks), single-ray and packet traversal with its SIMD
 //! backends, and the SoA ray streams the tracers consume.
 //!
 //! Reads the scene's meshes; knows nothing of shading or the frame.

@@ -1,15 +1,21 @@
-//! The form of a bottom-level BVH that every tracer walks: a 4-wide tree (N = 4 children per node,
-//! their boxes side by side) whose leaves hold triangles in blocks of M = 4 (Embree's letters, and its
-//! `BVH4` / `Triangle4` layout). It is collapsed from the binary tree obvhs builds ([`WideBvh::from_binary`]),
-//! which stays in [`crate::accel::bvh::Blas`] for refitting and for the SAH cost.
+//! The form of a bottom-level BVH that every tracer walks: an N-wide tree (N children per node, their
+//! boxes side by side) whose leaves hold triangles in blocks of M = 4 (Embree's letters, and its
+//! `BVH8` / `BVH4` and `Triangle4` layouts). N is 8 on x86-64 and 4 elsewhere. The tree is collapsed from
+//! the binary tree obvhs builds ([`WideBvh::from_binary`]), which stays in [`crate::accel::bvh::Blas`] for
+//! refitting and for the SAH cost.
 //!
 //! Why wide: a binary tree tests one box per step and one triangle per step, so a single ray spends
-//! its time in branches and loads; here one ray tests its 4 child boxes, or 4 triangles, in one SIMD
-//! operation (SSE2 on x86-64 and NEON on aarch64, both part of the baseline; other targets use the
-//! scalar twin). Where the CPU has AVX2 (detected at run time, [`has_leaf_pairs`]) a leaf's blocks are
-//! tested two at a time, 8 triangles in one operation. Packets walk the same tree, testing each child box
-//! against all their lanes ([`crate::accel::packet::traverse`]), and drop to the single-ray walk below at any
-//! node, so both tracers share one tree.
+//! its time in branches and loads; here one ray tests all N child boxes, or 4 triangles, in one SIMD
+//! operation. On x86-64 with AVX2 (detected at run time, [`has_leaf_pairs`]) that is one 8-lane
+//! operation per node, and a leaf's blocks are tested two at a time, 8 triangles in one operation;
+//! without AVX2 the 8 boxes take two SSE2 operations (the compiler's code for the portable backend).
+//! On aarch64 the 4 boxes are one NEON operation; other targets use the scalar twin. Packets walk the
+//! same tree, testing each child box against all their lanes ([`crate::accel::packet::traverse`]), and
+//! drop to the single-ray walk below at any node, so both tracers share one tree.
+//!
+//! Why 8 on x86-64: measured against the 4-wide tree on AVX2 (docs/benchmarks.md, "Eight children per
+//! node"), single rays execute fewer instructions and visit a quarter fewer nodes, and packets
+//! execute as many as before.
 //!
 //! Exactness: the box test is [`crate::accel::intersect::intersect_box`] and the triangle test is
 //! [`crate::accel::intersect::intersect_triangle`], operation for operation (see [`crate::accel::packet::simd`]), so
@@ -26,7 +32,11 @@ use crate::accel::packet::simd::{self, Backend, BoxRays, PairBackend, TriangleHi
 use crate::accel::packet::traverse::lanes as bits;
 use crate::accel::ray::Hit;
 
-/// Children per node.
+/// Children per node: 8 on x86-64, whose single rays test them in one AVX2 operation (two SSE2 ones
+/// without AVX2), 4 elsewhere (one NEON operation).
+#[cfg(target_arch = "x86_64")]
+pub const N: usize = 8;
+#[cfg(not(target_arch = "x86_64"))]
 pub const N: usize = 4;
 /// Triangles per leaf block.
 pub const M: usize = 4;
@@ -38,6 +48,13 @@ pub type Base = simd::sse::Sse;
 pub type Base = simd::neon::Neon;
 #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
 pub type Base = simd::scalar::Scalar;
+
+/// The N-lane backend a single ray's node tests use without AVX2: the compiler's SSE2 code for the
+/// 8-lane portable backend on x86-64, NEON on aarch64.
+#[cfg(target_arch = "aarch64")]
+pub type BaseNodes = simd::neon::Neon;
+#[cfg(not(target_arch = "aarch64"))]
+pub type BaseNodes = simd::scalar::Scalar;
 
 /// A child of a node (or the root): an inner node (`count == 0`, `index` into [`WideBvh::nodes`]) or a
 /// leaf of `count` triangles in the blocks from `index` on (slots `4·index ..`).
@@ -129,7 +146,7 @@ impl Triangle4 {
     }
 }
 
-/// A 4-wide BVH with its triangles in blocks, in one mesh's local space.
+/// An N-wide BVH with its triangles in blocks, in one mesh's local space.
 #[derive(Clone, Debug, Default)]
 pub struct WideBvh {
     pub nodes: Vec<WideNode>,
@@ -148,10 +165,10 @@ struct Entry {
     t: f32,
 }
 
-/// One ray in every lane of the 4-wide kernels, and of the 8-wide pair kernel (used by walks with
-/// leaf pairs; otherwise optimised away).
-struct RayLanes<B: Backend<4>, W: PairBackend> {
-    boxes: BoxRays<B::F>,
+/// One ray in every lane of the N-lane node test, the 4-lane triangle kernel, and the 8-lane pair
+/// kernel (used by walks with leaf pairs; otherwise optimised away).
+struct RayLanes<B: Backend<4>, W: PairBackend, NB: Backend<N>> {
+    boxes: BoxRays<NB::F>,
     /// [`WideNode::plane_offsets`] for the ray's direction signs, when they are known.
     planes: Option<([usize; 3], [usize; 3])>,
     triangles: TriangleRays<B, 4>,
@@ -159,7 +176,7 @@ struct RayLanes<B: Backend<4>, W: PairBackend> {
     k: [usize; 3],
 }
 
-impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
+impl<B: Backend<4>, W: PairBackend, NB: Backend<N>> RayLanes<B, W, NB> {
     #[inline(always)]
     unsafe fn new(ray: &TraversalRay) -> Self {
         let (o, inv) = (ray.origin, ray.inv_direction);
@@ -169,13 +186,13 @@ impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
             pairs: simd::single_ray_lanes::<W, 8>(ray),
             triangles: simd::single_ray_lanes::<B, 4>(ray),
             boxes: BoxRays {
-                ox: B::splat(o.x),
-                oy: B::splat(o.y),
-                oz: B::splat(o.z),
-                ix: B::splat(inv.x),
-                iy: B::splat(inv.y),
-                iz: B::splat(inv.z),
-                t_min: B::splat(ray.t_min),
+                ox: NB::splat(o.x),
+                oy: NB::splat(o.y),
+                oz: NB::splat(o.z),
+                ix: NB::splat(inv.x),
+                iy: NB::splat(inv.y),
+                iz: NB::splat(inv.z),
+                t_min: NB::splat(ray.t_min),
                 signs,
             },
             k: ray.k,
@@ -189,21 +206,21 @@ impl<B: Backend<4>, W: PairBackend> RayLanes<B, W> {
         // The far limit is capped at f32::MAX so that unused children (box at +∞) miss every ray; a
         // used box is entered at a finite distance unless its entry overflows, and such a box holds
         // no hit a finite `t` could report.
-        let far_limit = B::splat(t_max.min(f32::MAX));
+        let far_limit = NB::splat(t_max.min(f32::MAX));
         let (hit, t_near) = match self.planes {
             Some((near, far)) => {
-                let near = [B::load(node.row(near[0])), B::load(node.row(near[1])), B::load(node.row(near[2]))];
-                let far = [B::load(node.row(far[0])), B::load(node.row(far[1])), B::load(node.row(far[2]))];
-                simd::slab_ordered::<B, 4>(&self.boxes, near, far, far_limit, (1 << N) - 1)
+                let near = [NB::load(node.row(near[0])), NB::load(node.row(near[1])), NB::load(node.row(near[2]))];
+                let far = [NB::load(node.row(far[0])), NB::load(node.row(far[1])), NB::load(node.row(far[2]))];
+                simd::slab_ordered::<NB, N>(&self.boxes, near, far, far_limit, (1 << N) - 1)
             }
             None => {
-                let lo = [B::load(&node.lo[0]), B::load(&node.lo[1]), B::load(&node.lo[2])];
-                let hi = [B::load(&node.hi[0]), B::load(&node.hi[1]), B::load(&node.hi[2])];
-                simd::slab::<B, 4>(&self.boxes, lo, hi, far_limit, (1 << N) - 1)
+                let lo = [NB::load(&node.lo[0]), NB::load(&node.lo[1]), NB::load(&node.lo[2])];
+                let hi = [NB::load(&node.hi[0]), NB::load(&node.hi[1]), NB::load(&node.hi[2])];
+                simd::slab::<NB, N>(&self.boxes, lo, hi, far_limit, (1 << N) - 1)
             }
         };
         let mut t = [0.0; N];
-        B::store(&mut t, t_near);
+        NB::store(&mut t, t_near);
         (hit, t)
     }
 }
@@ -236,7 +253,7 @@ impl WideBvh {
     }
 
     /// Collapses a binary tree (children of inner node `i` at `first`, `first + 1`; leaf primitives
-    /// contiguous in `ids`, in BVH order; `vertices` gives a mesh triangle's three vertices) into a 4-wide one. Each inner node takes its
+    /// contiguous in `ids`, in BVH order; `vertices` gives a mesh triangle's three vertices) into an N-wide one. Each inner node takes its
     /// children's children, largest surface area first, until it has N; a subtree of at most M
     /// triangles becomes one leaf block, and larger binary leaves keep their triangles (in several
     /// blocks). Triangles are laid out leaf by leaf in depth-first order.
@@ -269,7 +286,9 @@ impl WideBvh {
                 w.push_leaf(nodes, vertices, ids, i, &mut scratch)
             } else {
                 w.depth = w.depth.max(depth);
-                let mut kids = [nodes[i].first as usize, nodes[i].first as usize + 1, 0, 0];
+                let mut kids = [0usize; N];
+                kids[0] = nodes[i].first as usize;
+                kids[1] = nodes[i].first as usize + 1;
                 let mut n = 2;
                 while n < N {
                     let Some(j) = (0..n).filter(|&j| !is_leaf(kids[j])).max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])))
@@ -367,17 +386,17 @@ impl WideBvh {
             return unsafe { self.closest_avx2(root, ray, instance, best, counts) };
         }
         // SAFETY: `Base` is part of the target's baseline instruction set.
-        unsafe { self.closest::<Base, simd::scalar::Scalar, false>(root, ray, instance, best, counts) }
+        unsafe { self.closest::<Base, simd::scalar::Scalar, BaseNodes, false>(root, ray, instance, best, counts) }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2")]
     unsafe fn closest_avx2(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
-        self.closest::<simd::sse::Sse, simd::avx2::Avx2, true>(root, ray, instance, best, counts)
+        self.closest::<simd::sse::Sse, simd::avx2::Avx2, simd::avx2::Avx2, true>(root, ray, instance, best, counts)
     }
 
     #[inline(always)]
-    unsafe fn closest<B: Backend<4>, W: PairBackend, const PAIRS: bool>(
+    unsafe fn closest<B: Backend<4>, W: PairBackend, NB: Backend<N>, const PAIRS: bool>(
         &self,
         root: NodeRef,
         ray: &TraversalRay,
@@ -388,7 +407,7 @@ impl WideBvh {
         if self.is_empty() {
             return false;
         }
-        let lanes = RayLanes::<B, W>::new(ray);
+        let lanes = RayLanes::<B, W, NB>::new(ray);
         let mut out = TriangleHitLanes::<4>::default();
         let mut out8 = TriangleHitLanes::<8>::default();
         let mut found = false;
@@ -492,21 +511,21 @@ impl WideBvh {
             return unsafe { self.occluded_avx2(root, ray, counts) };
         }
         // SAFETY: as in `intersect_closest_from`.
-        unsafe { self.occluded::<Base, simd::scalar::Scalar, false>(root, ray, counts) }
+        unsafe { self.occluded::<Base, simd::scalar::Scalar, BaseNodes, false>(root, ray, counts) }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2")]
     unsafe fn occluded_avx2(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
-        self.occluded::<simd::sse::Sse, simd::avx2::Avx2, true>(root, ray, counts)
+        self.occluded::<simd::sse::Sse, simd::avx2::Avx2, simd::avx2::Avx2, true>(root, ray, counts)
     }
 
     #[inline(always)]
-    unsafe fn occluded<B: Backend<4>, W: PairBackend, const PAIRS: bool>(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+    unsafe fn occluded<B: Backend<4>, W: PairBackend, NB: Backend<N>, const PAIRS: bool>(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         if self.is_empty() {
             return false;
         }
-        let lanes = RayLanes::<B, W>::new(ray);
+        let lanes = RayLanes::<B, W, NB>::new(ray);
         let mut inline = MaybeUninit::<[NodeRef; INLINE_STACK]>::uninit();
         let mut heap = Vec::new();
         let stack = stack_ptr(&mut inline, &mut heap, self.stack_size());
@@ -574,7 +593,7 @@ pub fn has_leaf_pairs() -> bool {
 /// The kernels the single-ray walks run on this CPU, as reported by the profilers.
 pub fn single_ray_kernels() -> &'static str {
     if has_leaf_pairs() {
-        "sse2 nodes, avx2 leaf pairs"
+        "avx2 nodes and leaf pairs, sse2 single blocks"
     } else if cfg!(target_arch = "x86_64") {
         "sse2"
     } else if cfg!(target_arch = "aarch64") {
@@ -704,17 +723,17 @@ mod tests {
     type Walked = ((u32, u32, u32, u32), TraversalCounts, bool, TraversalCounts);
 
     #[inline(always)]
-    unsafe fn walk<B: Backend<4>, W: PairBackend, const PAIRS: bool>(w: &WideBvh, ray: &TraversalRay) -> Walked {
+    unsafe fn walk<B: Backend<4>, W: PairBackend, NB: Backend<N>, const PAIRS: bool>(w: &WideBvh, ray: &TraversalRay) -> Walked {
         let (mut best, mut c, mut o) = (Hit { t: ray.t_max, ..Hit::MISS }, TraversalCounts::default(), TraversalCounts::default());
-        w.closest::<B, W, PAIRS>(w.root, ray, 0, &mut best, &mut c);
-        let blocked = w.occluded::<B, W, PAIRS>(w.root, ray, &mut o);
+        w.closest::<B, W, NB, PAIRS>(w.root, ray, 0, &mut best, &mut c);
+        let blocked = w.occluded::<B, W, NB, PAIRS>(w.root, ray, &mut o);
         ((best.triangle, best.t.to_bits(), best.u.to_bits(), best.v.to_bits()), c, blocked, o)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2")]
     unsafe fn walk_avx2(w: &WideBvh, ray: &TraversalRay) -> Walked {
-        walk::<simd::sse::Sse, simd::avx2::Avx2, true>(w, ray)
+        walk::<simd::sse::Sse, simd::avx2::Avx2, simd::avx2::Avx2, true>(w, ray)
     }
 
     /// A walk with leaf pairs against one without: the same answers and the same work, except that an
@@ -751,9 +770,9 @@ mod tests {
             let aim = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
             let d = if i % 3 == 0 { rng.unit() } else { (aim - o).normalize() };
             let ray = TraversalRay::new(&Ray::new(o, d, 0.0, t_max));
-            let want = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, false>(w, &ray) };
-            assert_eq!(unsafe { walk::<Base, simd::scalar::Scalar, false>(w, &ray) }, want, "ray {i}: 4-lane baseline");
-            let pairs = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, true>(w, &ray) };
+            let want = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, simd::scalar::Scalar, false>(w, &ray) };
+            assert_eq!(unsafe { walk::<Base, simd::scalar::Scalar, BaseNodes, false>(w, &ray) }, want, "ray {i}: 4-lane baseline");
+            let pairs = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, simd::scalar::Scalar, true>(w, &ray) };
             same_but_occlusion_tests(pairs, want, i);
             #[cfg(target_arch = "x86_64")]
             if has_leaf_pairs() {

@@ -9,7 +9,7 @@
 //! `bvh_intersector_hybrid`). Lanes whose rays cannot be fed to the kernels (see
 //! [`simd::prepare_rays`]) are traced by the single-ray code from the start.
 //!
-//! The bottom levels are the 4-wide trees of [`crate::accel::wide_bvh`]: each of a node's children is tested
+//! The bottom levels are the N-wide trees of [`crate::accel::wide_bvh`]: each of a node's children is tested
 //! against all the lanes, and the single-ray fallback starts at any node of the same tree.
 //!
 //! Order of visits: the top level pops left before right, like [`SceneBvh::intersect`]; a bottom-level
