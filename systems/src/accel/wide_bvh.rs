@@ -49,12 +49,83 @@ pub type Base = simd::neon::Neon;
 #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
 pub type Base = simd::scalar::Scalar;
 
-/// The N-lane backend a single ray's node tests use without AVX2: the compiler's SSE2 code for the
-/// 8-lane portable backend on x86-64, NEON on aarch64.
+/// How a single ray tests a node's boxes without AVX2: the 8 boxes of an x86-64 node in two SSE2
+/// operations, the 4 of an aarch64 node in one NEON operation.
+#[cfg(target_arch = "x86_64")]
+type BaseNodes = Halves<simd::sse::Sse>;
 #[cfg(target_arch = "aarch64")]
-pub type BaseNodes = simd::neon::Neon;
-#[cfg(not(target_arch = "aarch64"))]
-pub type BaseNodes = simd::scalar::Scalar;
+type BaseNodes = Whole<simd::neon::Neon>;
+#[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+type BaseNodes = Whole<simd::scalar::Scalar>;
+
+/// How a single ray tests the N child boxes of a node: one N-lane operation ([`Whole`]) or, for the
+/// 8 children of an x86-64 node on a 4-lane backend, two ([`Halves`]). The plane rows are chosen by
+/// the ray's direction signs ([`WideNode::plane_offsets`]); each box gets the operations of
+/// [`simd::slab_ordered`], whichever way it is tested.
+trait NodeTest {
+    type F: Copy;
+    unsafe fn splat(x: f32) -> Self::F;
+    /// The children `r` enters before `far_limit` (bit `c` = child `c`) and their entry distances.
+    unsafe fn children(r: &BoxRays<Self::F>, node: &WideNode, planes: ([usize; 3], [usize; 3]), far_limit: f32) -> (u32, [f32; N]);
+}
+
+/// A node's N boxes in one operation of an N-lane backend.
+struct Whole<NB>(std::marker::PhantomData<NB>);
+
+impl<NB: Backend<N>> NodeTest for Whole<NB> {
+    type F = NB::F;
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> NB::F {
+        NB::splat(x)
+    }
+    #[inline(always)]
+    unsafe fn children(r: &BoxRays<NB::F>, node: &WideNode, (near, far): ([usize; 3], [usize; 3]), far_limit: f32) -> (u32, [f32; N]) {
+        let near = [NB::load(node.row(near[0])), NB::load(node.row(near[1])), NB::load(node.row(near[2]))];
+        let far = [NB::load(node.row(far[0])), NB::load(node.row(far[1])), NB::load(node.row(far[2]))];
+        let (hit, t_near) = simd::slab_ordered::<NB, N>(r, near, far, NB::splat(far_limit), (1 << N) - 1);
+        let mut t = [0.0; N];
+        NB::store(&mut t, t_near);
+        (hit, t)
+    }
+}
+
+/// A node's 8 boxes as two halves of 4, each in one operation of a 4-lane backend. Measured against
+/// the 8-lane portable backend, which the compiler turns into SSE2 code with a per-lane mask loop (AVX2
+/// detection switched off, docs/benchmarks.md, "Eight children per node").
+#[cfg(target_arch = "x86_64")]
+struct Halves<B>(std::marker::PhantomData<B>);
+
+#[cfg(target_arch = "x86_64")]
+impl<B: Backend<4>> NodeTest for Halves<B> {
+    type F = B::F;
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> B::F {
+        B::splat(x)
+    }
+    #[inline(always)]
+    unsafe fn children(r: &BoxRays<B::F>, node: &WideNode, (near, far): ([usize; 3], [usize; 3]), far_limit: f32) -> (u32, [f32; N]) {
+        let mut t = [0.0; N];
+        let mut hit = 0;
+        for half in 0..2 {
+            let near = [half_row::<B>(node, near[0], half), half_row::<B>(node, near[1], half), half_row::<B>(node, near[2], half)];
+            let far = [half_row::<B>(node, far[0], half), half_row::<B>(node, far[1], half), half_row::<B>(node, far[2], half)];
+            let (h, t_near) = simd::slab_ordered::<B, 4>(r, near, far, B::splat(far_limit), 0xf);
+            hit |= h << (4 * half);
+            // SAFETY: `t` holds 8 floats; `4 * half` and the 4 after it are in range.
+            B::store(&mut *(t.as_mut_ptr().add(4 * half) as *mut [f32; 4]), t_near);
+        }
+        (hit, t)
+    }
+}
+
+/// Floats `4·half ..` of the row at offset `at` of `node`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn half_row<B: Backend<4>>(node: &WideNode, at: usize, half: usize) -> B::F {
+    debug_assert!(half < 2 && N == 8);
+    // SAFETY: a row holds N = 8 floats, so floats 4·half .. 4·half + 4 are inside it.
+    B::load(&*(node.row(at).as_ptr().add(4 * half) as *const [f32; 4]))
+}
 
 /// A child of a node (or the root): an inner node (`count == 0`, `index` into [`WideBvh::nodes`]) or a
 /// leaf of `count` triangles in the blocks from `index` on (slots `4·index ..`).
@@ -167,33 +238,37 @@ struct Entry {
 
 /// One ray in every lane of the N-lane node test, the 4-lane triangle kernel, and the 8-lane pair
 /// kernel (used by walks with leaf pairs; otherwise optimised away).
-struct RayLanes<B: Backend<4>, W: PairBackend, NB: Backend<N>> {
-    boxes: BoxRays<NB::F>,
-    /// [`WideNode::plane_offsets`] for the ray's direction signs, when they are known.
-    planes: Option<([usize; 3], [usize; 3])>,
+struct RayLanes<B: Backend<4>, W: PairBackend, T: NodeTest> {
+    boxes: BoxRays<T::F>,
+    /// [`WideNode::plane_offsets`] for the ray's direction signs.
+    planes: ([usize; 3], [usize; 3]),
     triangles: TriangleRays<B, 4>,
     pairs: TriangleRays<W, 8>,
     k: [usize; 3],
 }
 
-impl<B: Backend<4>, W: PairBackend, NB: Backend<N>> RayLanes<B, W, NB> {
+impl<B: Backend<4>, W: PairBackend, T: NodeTest> RayLanes<B, W, T> {
+    /// `ray` must be walkable ([`TraversalRay::is_walkable`]): its origin is finite, and so its
+    /// reciprocal direction (components clamped away from 0), so the direction's signs are known and
+    /// every node can load its planes in the order the ray meets them.
     #[inline(always)]
     unsafe fn new(ray: &TraversalRay) -> Self {
         let (o, inv) = (ray.origin, ray.inv_direction);
-        let signs = (o.is_finite() && inv.is_finite()).then_some([inv.x < 0.0, inv.y < 0.0, inv.z < 0.0]);
+        debug_assert!(o.is_finite() && inv.is_finite());
+        let signs = [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0];
         Self {
-            planes: signs.map(WideNode::plane_offsets),
+            planes: WideNode::plane_offsets(signs),
             pairs: simd::single_ray_lanes::<W, 8>(ray),
             triangles: simd::single_ray_lanes::<B, 4>(ray),
             boxes: BoxRays {
-                ox: NB::splat(o.x),
-                oy: NB::splat(o.y),
-                oz: NB::splat(o.z),
-                ix: NB::splat(inv.x),
-                iy: NB::splat(inv.y),
-                iz: NB::splat(inv.z),
-                t_min: NB::splat(ray.t_min),
-                signs,
+                ox: T::splat(o.x),
+                oy: T::splat(o.y),
+                oz: T::splat(o.z),
+                ix: T::splat(inv.x),
+                iy: T::splat(inv.y),
+                iz: T::splat(inv.z),
+                t_min: T::splat(ray.t_min),
+                signs: Some(signs),
             },
             k: ray.k,
         }
@@ -206,22 +281,7 @@ impl<B: Backend<4>, W: PairBackend, NB: Backend<N>> RayLanes<B, W, NB> {
         // The far limit is capped at f32::MAX so that unused children (box at +∞) miss every ray; a
         // used box is entered at a finite distance unless its entry overflows, and such a box holds
         // no hit a finite `t` could report.
-        let far_limit = NB::splat(t_max.min(f32::MAX));
-        let (hit, t_near) = match self.planes {
-            Some((near, far)) => {
-                let near = [NB::load(node.row(near[0])), NB::load(node.row(near[1])), NB::load(node.row(near[2]))];
-                let far = [NB::load(node.row(far[0])), NB::load(node.row(far[1])), NB::load(node.row(far[2]))];
-                simd::slab_ordered::<NB, N>(&self.boxes, near, far, far_limit, (1 << N) - 1)
-            }
-            None => {
-                let lo = [NB::load(&node.lo[0]), NB::load(&node.lo[1]), NB::load(&node.lo[2])];
-                let hi = [NB::load(&node.hi[0]), NB::load(&node.hi[1]), NB::load(&node.hi[2])];
-                simd::slab::<NB, N>(&self.boxes, lo, hi, far_limit, (1 << N) - 1)
-            }
-        };
-        let mut t = [0.0; N];
-        NB::store(&mut t, t_near);
-        (hit, t)
+        T::children(&self.boxes, node, self.planes, t_max.min(f32::MAX))
     }
 }
 
@@ -248,7 +308,7 @@ impl WideBvh {
         if r.is_leaf() {
             simd::prefetch(self.blocks.as_ptr().wrapping_add(r.index as usize), 3);
         } else {
-            simd::prefetch(self.nodes.as_ptr().wrapping_add(r.index as usize), 2);
+            simd::prefetch(self.nodes.as_ptr().wrapping_add(r.index as usize), std::mem::size_of::<WideNode>() / 64);
         }
     }
 
@@ -392,11 +452,11 @@ impl WideBvh {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2")]
     unsafe fn closest_avx2(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
-        self.closest::<simd::sse::Sse, simd::avx2::Avx2, simd::avx2::Avx2, true>(root, ray, instance, best, counts)
+        self.closest::<simd::sse::Sse, simd::avx2::Avx2, Whole<simd::avx2::Avx2>, true>(root, ray, instance, best, counts)
     }
 
     #[inline(always)]
-    unsafe fn closest<B: Backend<4>, W: PairBackend, NB: Backend<N>, const PAIRS: bool>(
+    unsafe fn closest<B: Backend<4>, W: PairBackend, T: NodeTest, const PAIRS: bool>(
         &self,
         root: NodeRef,
         ray: &TraversalRay,
@@ -407,7 +467,7 @@ impl WideBvh {
         if self.is_empty() {
             return false;
         }
-        let lanes = RayLanes::<B, W, NB>::new(ray);
+        let lanes = RayLanes::<B, W, T>::new(ray);
         let mut out = TriangleHitLanes::<4>::default();
         let mut out8 = TriangleHitLanes::<8>::default();
         let mut found = false;
@@ -517,15 +577,15 @@ impl WideBvh {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2")]
     unsafe fn occluded_avx2(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
-        self.occluded::<simd::sse::Sse, simd::avx2::Avx2, simd::avx2::Avx2, true>(root, ray, counts)
+        self.occluded::<simd::sse::Sse, simd::avx2::Avx2, Whole<simd::avx2::Avx2>, true>(root, ray, counts)
     }
 
     #[inline(always)]
-    unsafe fn occluded<B: Backend<4>, W: PairBackend, NB: Backend<N>, const PAIRS: bool>(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+    unsafe fn occluded<B: Backend<4>, W: PairBackend, T: NodeTest, const PAIRS: bool>(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         if self.is_empty() {
             return false;
         }
-        let lanes = RayLanes::<B, W, NB>::new(ray);
+        let lanes = RayLanes::<B, W, T>::new(ray);
         let mut inline = MaybeUninit::<[NodeRef; INLINE_STACK]>::uninit();
         let mut heap = Vec::new();
         let stack = stack_ptr(&mut inline, &mut heap, self.stack_size());
@@ -723,17 +783,17 @@ mod tests {
     type Walked = ((u32, u32, u32, u32), TraversalCounts, bool, TraversalCounts);
 
     #[inline(always)]
-    unsafe fn walk<B: Backend<4>, W: PairBackend, NB: Backend<N>, const PAIRS: bool>(w: &WideBvh, ray: &TraversalRay) -> Walked {
+    unsafe fn walk<B: Backend<4>, W: PairBackend, T: NodeTest, const PAIRS: bool>(w: &WideBvh, ray: &TraversalRay) -> Walked {
         let (mut best, mut c, mut o) = (Hit { t: ray.t_max, ..Hit::MISS }, TraversalCounts::default(), TraversalCounts::default());
-        w.closest::<B, W, NB, PAIRS>(w.root, ray, 0, &mut best, &mut c);
-        let blocked = w.occluded::<B, W, NB, PAIRS>(w.root, ray, &mut o);
+        w.closest::<B, W, T, PAIRS>(w.root, ray, 0, &mut best, &mut c);
+        let blocked = w.occluded::<B, W, T, PAIRS>(w.root, ray, &mut o);
         ((best.triangle, best.t.to_bits(), best.u.to_bits(), best.v.to_bits()), c, blocked, o)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx,avx2")]
     unsafe fn walk_avx2(w: &WideBvh, ray: &TraversalRay) -> Walked {
-        walk::<simd::sse::Sse, simd::avx2::Avx2, simd::avx2::Avx2, true>(w, ray)
+        walk::<simd::sse::Sse, simd::avx2::Avx2, Whole<simd::avx2::Avx2>, true>(w, ray)
     }
 
     /// A walk with leaf pairs against one without: the same answers and the same work, except that an
@@ -770,9 +830,9 @@ mod tests {
             let aim = Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
             let d = if i % 3 == 0 { rng.unit() } else { (aim - o).normalize() };
             let ray = TraversalRay::new(&Ray::new(o, d, 0.0, t_max));
-            let want = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, simd::scalar::Scalar, false>(w, &ray) };
+            let want = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, Whole<simd::scalar::Scalar>, false>(w, &ray) };
             assert_eq!(unsafe { walk::<Base, simd::scalar::Scalar, BaseNodes, false>(w, &ray) }, want, "ray {i}: 4-lane baseline");
-            let pairs = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, simd::scalar::Scalar, true>(w, &ray) };
+            let pairs = unsafe { walk::<simd::scalar::Scalar, simd::scalar::Scalar, Whole<simd::scalar::Scalar>, true>(w, &ray) };
             same_but_occlusion_tests(pairs, want, i);
             #[cfg(target_arch = "x86_64")]
             if has_leaf_pairs() {
