@@ -14,7 +14,7 @@ use obvhs::bvh2::Bvh2;
 
 use crate::stats::TraversalCounts;
 use crate::scene::components::{Material, MeshData};
-use crate::accel::intersect::{intersect_box, TraversalRay};
+use crate::accel::intersect::{intersect_box, BoxRay, TraversalRay};
 use crate::accel::ray::{gamma, Hit, Ray};
 use crate::accel::wide_bvh::{stack_ptr, WideBvh};
 
@@ -222,7 +222,7 @@ impl SceneBvh {
         if self.tlas.is_empty() || !ray.is_traceable() {
             return best;
         }
-        let top = TraversalRay::new(ray);
+        let top = BoxRay::new(ray);
         best.t = ray.t_max;
         self.intersect_from(0, ray, &top, &mut best, counts);
         if !best.is_hit() {
@@ -232,8 +232,8 @@ impl SceneBvh {
     }
 
     /// The top-level part of [`SceneBvh::intersect`] for the subtree under TLAS node `root` (its box is
-    /// tested here): updates `best` (whose `t` starts at `ray.t_max`). `top` is `TraversalRay::new(ray)`.
-    pub fn intersect_from(&self, root: usize, ray: &Ray, top: &TraversalRay, best: &mut Hit, counts: &mut TraversalCounts) {
+    /// tested here): updates `best` (whose `t` starts at `ray.t_max`). `top` is `BoxRay::new(ray)`.
+    pub fn intersect_from(&self, root: usize, ray: &Ray, top: &BoxRay, best: &mut Hit, counts: &mut TraversalCounts) {
         self.walk_tlas(root, top, (best, counts), |(best, _)| cull_distance(best.t), |(best, counts), id| {
             let inst = &self.instances[id as usize];
             let local = self.local_ray(inst, ray, best.t);
@@ -247,12 +247,12 @@ impl SceneBvh {
         if self.tlas.is_empty() || !ray.is_traceable() {
             return false;
         }
-        let top = TraversalRay::new(ray);
+        let top = BoxRay::new(ray);
         self.occluded_from(0, ray, &top, counts)
     }
 
     /// The top-level part of [`SceneBvh::occluded`] for the subtree under TLAS node `root`.
-    pub fn occluded_from(&self, root: usize, ray: &Ray, top: &TraversalRay, counts: &mut TraversalCounts) -> bool {
+    pub fn occluded_from(&self, root: usize, ray: &Ray, top: &BoxRay, counts: &mut TraversalCounts) -> bool {
         self.walk_tlas(root, top, counts, |_| top.t_max, |counts, id| {
             let inst = &self.instances[id as usize];
             inst.blas.occluded(&self.local_ray(inst, ray, ray.t_max), counts)
@@ -266,7 +266,7 @@ impl SceneBvh {
     fn walk_tlas<S: HasCounts>(
         &self,
         root: usize,
-        top: &TraversalRay,
+        top: &BoxRay,
         mut state: S,
         t_max: impl Fn(&S) -> f32,
         mut visit: impl FnMut(&mut S, u32) -> bool,

@@ -20,6 +20,25 @@ use crate::accel::ray::{gamma, Ray};
 /// so slab distances stay finite.
 pub const MIN_DIRECTION_COMPONENT: f32 = 1e-18;
 
+/// A ray with what box tests need precomputed: its reciprocal direction. The top-level walk uses it;
+/// it is [`TraversalRay`] without the watertight shear, which only the triangle tests read.
+#[derive(Clone, Copy, Debug)]
+pub struct BoxRay {
+    pub origin: Vec3,
+    pub inv_direction: Vec3,
+    pub t_min: f32,
+    pub t_max: f32,
+}
+
+impl BoxRay {
+    #[inline]
+    pub fn new(ray: &Ray) -> Self {
+        let d = ray.direction;
+        let inv_direction = Vec3::new(safe_reciprocal(d.x), safe_reciprocal(d.y), safe_reciprocal(d.z));
+        Self { origin: ray.origin, inv_direction, t_min: ray.t_min, t_max: ray.t_max }
+    }
+}
+
 /// A ray with what the tests need precomputed: reciprocal direction and the watertight shear.
 #[derive(Clone, Copy, Debug)]
 pub struct TraversalRay {

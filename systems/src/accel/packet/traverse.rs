@@ -20,7 +20,7 @@
 use crate::accel::bvh::{cull_distance, SceneBvh};
 use crate::accel::wide_bvh::{NodeRef, WideBvh, WideNode, N};
 use crate::stats::{PacketStats, TraversalCounts, TraversalCounts64};
-use crate::accel::intersect::TraversalRay;
+use crate::accel::intersect::BoxRay;
 use crate::accel::ray::Hit;
 
 use super::simd::{
@@ -285,7 +285,7 @@ unsafe fn tlas_closest<B: Backend<K>, const K: usize, const COUNT: bool>(
                 let ray = rays.ray(i);
                 let mut h = best.get(i);
                 let mut c = TraversalCounts::default();
-                scene.intersect_from(node as usize, &ray, &TraversalRay::new(&ray), &mut h, &mut c);
+                scene.intersect_from(node as usize, &ray, &BoxRay::new(&ray), &mut h, &mut c);
                 best.set(i, h);
                 tr.add_single::<COUNT>(i, c);
             }
@@ -676,7 +676,7 @@ unsafe fn tlas_occluded<B: Backend<K>, const K: usize, const COUNT: bool>(
             for i in lanes(m) {
                 let ray = rays.ray(i);
                 let mut c = TraversalCounts::default();
-                if scene.occluded_from(node as usize, &ray, &TraversalRay::new(&ray), &mut c) {
+                if scene.occluded_from(node as usize, &ray, &BoxRay::new(&ray), &mut c) {
                     alive &= !(1 << i);
                 }
                 tr.add_single::<COUNT>(i, c);
