@@ -99,7 +99,7 @@ impl TraversalRay {
         let k = shear_axes(d);
         let [kx, ky, kz] = k;
         let shear = Vec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
-        let inv_direction = Vec3::new(safe_reciprocal(d.x), safe_reciprocal(d.y), safe_reciprocal(d.z));
+        let inv_direction = BoxRay::new(ray).inv_direction;
         Self { origin: ray.origin, direction: d, inv_direction, k, shear, t_min: ray.t_min, t_max: ray.t_max }
     }
 }

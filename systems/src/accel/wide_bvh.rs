@@ -8,7 +8,7 @@
 //! its time in branches and loads; here one ray tests all N child boxes, or 4 triangles, in one SIMD
 //! operation. On x86-64 with AVX2 (detected at run time, [`has_leaf_pairs`]) that is one 8-lane
 //! operation per node, and a leaf's blocks are tested two at a time, 8 triangles in one operation;
-//! without AVX2 the 8 boxes take two SSE2 operations (the compiler's code for the portable backend).
+//! without AVX2 the 8 boxes take two SSE2 operations, one per half of the node.
 //! On aarch64 the 4 boxes are one NEON operation; other targets use the scalar twin. Packets walk the
 //! same tree, testing each child box against all their lanes ([`crate::accel::packet::traverse`]), and
 //! drop to the single-ray walk below at any node, so both tracers share one tree.
