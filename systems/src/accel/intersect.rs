@@ -106,18 +106,43 @@ impl TraversalRay {
 
 /// Slab test against `[lo, hi]` for `t` in `[t_min, t_max]`; returns the entry distance (clamped to
 /// `t_min`) or `None`. The exit distance is padded by `1 + 2γ(3)` (Ize 2013).
+///
+/// For a walkable ray (finite origin, the clamped finite reciprocal of [`safe_reciprocal`], limits
+/// that are numbers) no slab distance is NaN, whatever the box (bounds may be infinite), so the
+/// minima and maxima are plain comparisons, one instruction each, as in the SIMD kernels: `f32::max`
+/// and `f32::min` would add the NaN handling they promise (about 40 instructions per top-level node).
 #[inline(always)]
 pub fn intersect_box(lo: Vec3, hi: Vec3, origin: Vec3, inv_direction: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
     let t0 = (lo - origin) * inv_direction;
     let t1 = (hi - origin) * inv_direction;
     let near = t0.min(t1);
     let far = t0.max(t1);
-    let t_near = near.x.max(near.y).max(near.z).max(t_min);
-    let t_far = (far.x.min(far.y).min(far.z) * BOX_FAR_PAD).min(t_max);
+    let t_near = larger(larger(larger(near.x, near.y), near.z), t_min);
+    let t_far = smaller(smaller(smaller(far.x, far.y), far.z) * BOX_FAR_PAD, t_max);
     if t_near <= t_far {
         Some(t_near)
     } else {
         None
+    }
+}
+
+/// The larger of two numbers that are not NaN (`b` when they compare equal).
+#[inline(always)]
+fn larger(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The smaller of two numbers that are not NaN (`b` when they compare equal).
+#[inline(always)]
+fn smaller(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
     }
 }
 

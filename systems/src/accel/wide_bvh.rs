@@ -450,7 +450,7 @@ impl WideBvh {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,avx2")]
+    #[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
     unsafe fn closest_avx2(&self, root: NodeRef, ray: &TraversalRay, instance: u32, best: &mut Hit, counts: &mut TraversalCounts) -> bool {
         self.closest::<simd::sse::Sse, simd::avx2::Avx2, Whole<simd::avx2::Avx2>, true>(root, ray, instance, best, counts)
     }
@@ -471,6 +471,9 @@ impl WideBvh {
         let mut out = TriangleHitLanes::<4>::default();
         let mut out8 = TriangleHitLanes::<8>::default();
         let mut found = false;
+        // What the walk compares with, kept in step with `best.t` (changed only in `take_closer`):
+        // the far limit of box tests and stack pops, and the bound a triangle hit must be below.
+        let (mut cull, mut limit) = (cull_distance(best.t), best.t.next_up());
         let mut inline = MaybeUninit::<[Entry; INLINE_STACK]>::uninit();
         let mut heap = Vec::new();
         let stack = stack_ptr(&mut inline, &mut heap, self.stack_size());
@@ -483,29 +486,27 @@ impl WideBvh {
                 let (mut b, mut left) = (cur.index as usize, cur.count as usize);
                 while PAIRS && left > M {
                     let valid = 0xf | ((1u32 << (left - M).min(M)) - 1) << M;
-                    counts.triangles += valid.count_ones();
-                    let limit = W::splat(best.t.next_up());
-                    let hit = simd::intersect_triangle8::<W>(&lanes.pairs, lanes.k, &self.blocks[b], &self.blocks[b + 1], limit, Some(&mut out8), valid);
+                    counts.triangles += left.min(2 * M) as u32;
+                    let hit = simd::intersect_triangle8::<W>(&lanes.pairs, lanes.k, &self.blocks[b], &self.blocks[b + 1], W::splat(limit), Some(&mut out8), valid);
                     for lane in bits(hit) {
-                        found |= self.take_closer(b * M + lane, out8.t[lane], out8.u[lane], out8.v[lane], instance, best);
+                        found |= self.take_closer(b * M + lane, out8.t[lane], out8.u[lane], out8.v[lane], instance, best, (&mut cull, &mut limit));
                     }
                     b += 2;
                     left -= left.min(2 * M);
                 }
                 while left > 0 {
                     let valid = (1u32 << left.min(M)) - 1;
-                    counts.triangles += valid.count_ones();
-                    let limit = B::splat(best.t.next_up());
-                    let hit = simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], limit, Some(&mut out), valid);
+                    counts.triangles += left.min(M) as u32;
+                    let hit = simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], B::splat(limit), Some(&mut out), valid);
                     for lane in bits(hit) {
-                        found |= self.take_closer(b * M + lane, out.t[lane], out.u[lane], out.v[lane], instance, best);
+                        found |= self.take_closer(b * M + lane, out.t[lane], out.u[lane], out.v[lane], instance, best, (&mut cull, &mut limit));
                     }
                     b += 1;
                     left -= left.min(M);
                 }
             } else {
                 let node = &self.nodes[cur.index as usize];
-                let (hit, t) = lanes.children(node, cull_distance(best.t));
+                let (hit, t) = lanes.children(node, cull);
                 if hit != 0 {
                     if hit.count_ones() == 1 {
                         cur = node.child[hit.trailing_zeros() as usize];
@@ -537,7 +538,7 @@ impl WideBvh {
                 }
                 sp -= 1;
                 let e = stack.add(sp).read();
-                if e.t <= cull_distance(best.t) {
+                if e.t <= cull {
                     cur = e.node;
                     break;
                 }
@@ -546,13 +547,16 @@ impl WideBvh {
     }
 
     /// Makes the hit at `t` on slot `slot`'s triangle the best one if it is closer (ties:
-    /// [`Hit::is_closer_than`]); returns whether it did.
+    /// [`Hit::is_closer_than`]), and then sets the walk's cull distance and hit limit from its `t`;
+    /// returns whether it did.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn take_closer(&self, slot: usize, t: f32, u: f32, v: f32, instance: u32, best: &mut Hit) -> bool {
+    fn take_closer(&self, slot: usize, t: f32, u: f32, v: f32, instance: u32, best: &mut Hit, (cull, limit): (&mut f32, &mut f32)) -> bool {
         let id = self.ids[slot];
         let closer = Hit::is_closer_than(t, instance, id, best);
         if closer {
             *best = Hit { t, instance, triangle: id, u, v };
+            (*cull, *limit) = (cull_distance(t), t.next_up());
         }
         closer
     }
@@ -575,7 +579,7 @@ impl WideBvh {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,avx2")]
+    #[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
     unsafe fn occluded_avx2(&self, root: NodeRef, ray: &TraversalRay, counts: &mut TraversalCounts) -> bool {
         self.occluded::<simd::sse::Sse, simd::avx2::Avx2, Whole<simd::avx2::Avx2>, true>(root, ray, counts)
     }
@@ -602,7 +606,7 @@ impl WideBvh {
                 let (mut b, mut left) = (cur.index as usize, cur.count as usize);
                 while PAIRS && left > M {
                     let valid = 0xf | ((1u32 << (left - M).min(M)) - 1) << M;
-                    counts.triangles += valid.count_ones();
+                    counts.triangles += left.min(2 * M) as u32;
                     if simd::intersect_triangle8::<W>(&lanes.pairs, lanes.k, &self.blocks[b], &self.blocks[b + 1], t_max8, None, valid) != 0 {
                         return true;
                     }
@@ -611,7 +615,7 @@ impl WideBvh {
                 }
                 while left > 0 {
                     let valid = (1u32 << left.min(M)) - 1;
-                    counts.triangles += valid.count_ones();
+                    counts.triangles += left.min(M) as u32;
                     if simd::intersect_triangle4::<B>(&lanes.triangles, lanes.k, &self.blocks[b], t_max, None, valid) != 0 {
                         return true;
                     }
@@ -645,7 +649,7 @@ impl WideBvh {
 #[inline(always)]
 pub fn has_leaf_pairs() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return is_x86_feature_detected!("avx") && is_x86_feature_detected!("avx2");
+    return crate::accel::packet::simd::avx2::available();
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
@@ -791,7 +795,7 @@ mod tests {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,avx2")]
+    #[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
     unsafe fn walk_avx2(w: &WideBvh, ray: &TraversalRay) -> Walked {
         walk::<simd::sse::Sse, simd::avx2::Avx2, Whole<simd::avx2::Avx2>, true>(w, ray)
     }

@@ -194,9 +194,9 @@ impl Isa {
             #[cfg(target_arch = "x86_64")]
             Isa::Sse2 => true,
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => is_x86_feature_detected!("avx") && is_x86_feature_detected!("avx2"),
+            Isa::Avx2 => simd::avx2::available(),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => is_x86_feature_detected!("avx512f"),
+            Isa::Avx512 => simd::avx512::available(),
             #[cfg(target_arch = "aarch64")]
             Isa::Neon => true,
             #[allow(unreachable_patterns)]
@@ -375,9 +375,9 @@ entry_points!(scalar_entry, simd::scalar::Scalar, 8,);
 #[cfg(target_arch = "x86_64")]
 entry_points!(sse2_entry, simd::sse::Sse, 4,);
 #[cfg(target_arch = "x86_64")]
-entry_points!(avx2_entry, simd::avx2::Avx2, 8, #[target_feature(enable = "avx,avx2")]);
+entry_points!(avx2_entry, simd::avx2::Avx2, 8, #[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]);
 #[cfg(target_arch = "x86_64")]
-entry_points!(avx512_entry, simd::avx512::Avx512, 16, #[target_feature(enable = "avx512f")]);
+entry_points!(avx512_entry, simd::avx512::Avx512, 16, #[target_feature(enable = "avx512f,bmi1,bmi2,lzcnt,popcnt")]);
 #[cfg(target_arch = "aarch64")]
 entry_points!(neon_entry, simd::neon::Neon, 4,);
 

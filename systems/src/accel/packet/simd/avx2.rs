@@ -5,6 +5,24 @@ use std::arch::x86_64::*;
 
 use super::Backend;
 
+/// Whether this CPU runs the AVX2 kernels: AVX and AVX2, and the bit-manipulation instructions that
+/// every AVX2 CPU also has (BMI1, BMI2, LZCNT, POPCNT), which the kernels are compiled with so that
+/// lane masks are counted and walked in one instruction each (without POPCNT, `count_ones` is a
+/// dozen instructions, and the packet walk counts its active lanes at every node).
+/// Detected once; the single-ray walks ask for every ray.
+#[inline]
+pub fn available() -> bool {
+    static DETECTED: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
+        is_x86_feature_detected!("avx")
+            && is_x86_feature_detected!("avx2")
+            && is_x86_feature_detected!("bmi1")
+            && is_x86_feature_detected!("bmi2")
+            && is_x86_feature_detected!("lzcnt")
+            && is_x86_feature_detected!("popcnt")
+    });
+    *DETECTED
+}
+
 /// Eight lanes in one `__m256`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Avx2;
