@@ -13,8 +13,8 @@ use crate::render::view::{View, LANES};
 
 pub fn generate_camera_rays(view: &View, tile: &Tile, sample: u32, spp: u32, block: (u32, u32), batch: &mut RayBatch) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2.
+    if crate::accel::packet::simd::avx2::available() {
+        // SAFETY: the CPU has AVX2 and the bit-manipulation instructions (`avx2::available`).
         return unsafe { generate_avx2(view, tile, sample, spp, block, batch) };
     }
     // SAFETY: the scalar backend runs anywhere.
@@ -22,7 +22,7 @@ pub fn generate_camera_rays(view: &View, tile: &Tile, sample: u32, spp: u32, blo
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
 unsafe fn generate_avx2(view: &View, tile: &Tile, sample: u32, spp: u32, block: (u32, u32), batch: &mut RayBatch) {
     generate::<crate::accel::packet::simd::avx2::Avx2>(view, tile, sample, spp, block, batch)
 }

@@ -2,8 +2,9 @@
 //! term, the Phong direct term and the shadow-ray set-up computed in SIMD lanes, one light at a
 //! time; then the shadow rays pushed in the order `light_point` pushes them (point by point, each
 //! point's lights in order), with the same skip counts. Bit for bit `light_point` (a test compares
-//! them): each operation is the scalar one, in the same order, on the same values. `powf` and the
-//! last one-ulp rounding of each origin (`next_up` / `next_down`) stay scalar, per lane.
+//! them): each operation is the scalar one, in the same order, on the same values; the specular
+//! power is [`crate::shade::power`]'s, in lanes too. The last one-ulp rounding of each origin
+//! (`next_up` / `next_down`) stays scalar, per lane.
 
 use crate::accel::packet::simd::Backend;
 use crate::accel::streams::ShadowRays;
@@ -11,8 +12,8 @@ use crate::scene::components::Falloff;
 use crate::scene::lights::{Light, LightSet};
 use crate::settings::ShadowOffset;
 use crate::shade::material::Reflectances;
+use crate::shade::power::{PowerLanes, ScalarPower};
 use crate::shade::shade_hits::{ShadeOptions, SHADOW_RAY_SHORTENING};
-use crate::accel::packet::traverse::lanes as bits;
 use crate::shade::surface::{lane3, set_lane3, store3, v3, Lanes, PointLanes, V3, LANES};
 use crate::stats::SkipCounters;
 
@@ -76,18 +77,18 @@ pub fn light_lanes(lights: &LightSet, only: Option<&[u32]>, opts: &ShadeOptions,
     let visits = only.map_or(lights.lights.len(), <[u32]>::len);
     assert!(lights_in_lanes(opts, visits) && lit.n > 0 && lit.n <= LANES);
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2.
+    if crate::accel::packet::simd::avx2::available() {
+        // SAFETY: the CPU has AVX2 and the bit-manipulation instructions (`avx2::available`).
         return unsafe { light_lanes_avx2(lights, only, opts, lit, shadow, skipped) };
     }
     // SAFETY: the scalar backend runs anywhere.
-    unsafe { light_lanes_with::<crate::accel::packet::simd::scalar::Scalar>(lights, only, opts, lit, shadow, skipped) }
+    unsafe { light_lanes_with::<crate::accel::packet::simd::scalar::Scalar, ScalarPower>(lights, only, opts, lit, shadow, skipped) }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
 unsafe fn light_lanes_avx2(lights: &LightSet, only: Option<&[u32]>, opts: &ShadeOptions, lit: &LitPoints, shadow: &mut ShadowRays, skipped: &mut SkipCounters) {
-    light_lanes_with::<crate::accel::packet::simd::avx2::Avx2>(lights, only, opts, lit, shadow, skipped)
+    light_lanes_with::<crate::accel::packet::simd::avx2::Avx2, crate::shade::power::Avx2Power>(lights, only, opts, lit, shadow, skipped)
 }
 
 /// The lanes where `d` (not negative) is above 0 and finite.
@@ -124,7 +125,7 @@ unsafe fn distance_factor<B: Backend<LANES>>(d: B::F, range: Option<f32>, fallof
 }
 
 #[inline(always)]
-unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[u32]>, opts: &ShadeOptions, lit: &LitPoints, shadow: &mut ShadowRays, skipped: &mut SkipCounters) {
+unsafe fn light_lanes_with<B: Backend<LANES>, P: PowerLanes>(lights: &LightSet, only: Option<&[u32]>, opts: &ShadeOptions, lit: &LitPoints, shadow: &mut ShadowRays, skipped: &mut SkipCounters) {
     type L<B> = Lanes<B>;
     let s = B::splat;
     let n = lit.n;
@@ -199,11 +200,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>>(lights: &LightSet, only: Option<&[
             let h = L::<B>::normalize_or(&v3!(a => B::add(to_light[a], to_eye[a])), &zero);
             let mut base = [0.0f32; LANES];
             B::store(&mut base, B::max(L::<B>::dot(&ns, &h), s(0.0)));
-            let mut power = [0.0f32; LANES];
-            for l in bits(facing) {
-                power[l] = base[l].powf(shininess[l]);
-            }
-            let power = B::load(&power);
+            let power = B::load(&P::power8(&base, &shininess, facing));
             term = v3!(a => B::add(term[a], B::mul(specular[a], power)));
         } else {
             skipped.specular_skipped += facing.count_ones() as u64;
@@ -356,7 +353,7 @@ mod tests {
             light_lanes(&lights, only.as_deref(), &opts, &lit, &mut got, &mut got_skipped);
             let (mut baseline, mut baseline_skipped) = (ShadowRays::default(), SkipCounters::default());
             // SAFETY: the scalar backend runs anywhere.
-            unsafe { light_lanes_with::<crate::accel::packet::simd::scalar::Scalar>(&lights, only.as_deref(), &opts, &lit, &mut baseline, &mut baseline_skipped) };
+            unsafe { light_lanes_with::<crate::accel::packet::simd::scalar::Scalar, ScalarPower>(&lights, only.as_deref(), &opts, &lit, &mut baseline, &mut baseline_skipped) };
 
             let (mut want, mut want_skipped) = (ShadowRays::default(), SkipCounters::default());
             for k in 0..n {

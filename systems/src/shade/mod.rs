@@ -7,6 +7,7 @@ pub mod footprint;
 pub mod light_lanes;
 pub mod material;
 pub mod metallic_roughness;
+pub mod power;
 pub mod shade_hits;
 pub mod surface;
 pub mod texture;

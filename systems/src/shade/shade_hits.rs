@@ -21,10 +21,11 @@ use crate::stats::SkipCounters;
 use crate::scene::lights::{Incident, Light, LightSet};
 use crate::accel::ray::Hit;
 use crate::shade::material::{reflectances_filtered, shading_normal, Reflectances};
+use crate::shade::power::power;
 use crate::shade::analyse_scene::InstanceLights;
 use crate::shade::footprint::{uv_footprint, RayCone};
 use crate::shade::light_lanes::{light_lanes, lights_in_lanes, LitPoints, ReflectanceLanes};
-use crate::shade::surface::{set_lane3, shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, PointLanes, SurfacePoint, LANES};
+use crate::shade::surface::{lane3, set_lane3, shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, PointLanes, SurfacePoint, LANES};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
@@ -32,7 +33,8 @@ pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
 /// Most shadow rays [`shade_hits`] reserves room for at once (about 3 MiB of stream).
 const SHADOW_RESERVE_LIMIT: usize = 1 << 16;
 
-/// The direct term `l·(r_d·(n·l) + r_s·max(n·h,0)^ns)` for one light, or `None` when `n·l ≤ 0`.
+/// The direct term `l·(r_d·(n·l) + r_s·max(n·h,0)^ns)` for one light, or `None` when `n·l ≤ 0`; the
+/// power is [`power`] (correctly rounded in all but rare cases, and the same on every platform).
 #[inline]
 pub fn direct_term(r: &Reflectances, n: Vec3, to_light: Vec3, to_eye: Vec3, l: Vec3, has_specular: bool) -> Option<Vec3> {
     let n_dot_l = n.dot(to_light);
@@ -42,7 +44,7 @@ pub fn direct_term(r: &Reflectances, n: Vec3, to_light: Vec3, to_eye: Vec3, l: V
     let mut term = r.diffuse * n_dot_l;
     if has_specular {
         let h = (to_light + to_eye).normalize_or_zero();
-        term += r.specular * n.dot(h).max(0.0).powf(r.shininess);
+        term += r.specular * power(n.dot(h).max(0.0), r.shininess);
     }
     Some(l * term)
 }
@@ -151,9 +153,12 @@ pub fn shade_hits(
     };
     let mut points = [SurfacePoint::default(); LANES];
     let mut point_lanes = PointLanes::default();
-    let mut lane_hits = [LaneHit { triangle: 0, u: 0.0, v: 0.0, toward: Vec3::ZERO }; LANES];
+    let mut lane_hits = [LaneHit { triangle: 0, u: 0.0, v: 0.0, direction: Vec3::ZERO }; LANES];
     let mut ns = [[0.0f32; LANES]; 3];
     let (mut weights, mut pixels, mut reflectances) = ([0.0f32; LANES], [0u32; LANES], ReflectanceLanes::default());
+    // The uniform reflectances of the last material a run evaluated them for (runs of one instance
+    // follow each other).
+    let mut uniform = None;
     let mut start = 0;
     while start < hits.len() {
         // The next run of rays holding up to LANES shaded hits on one instance: their surface points
@@ -167,13 +172,12 @@ pub fn shade_hits(
                     break;
                 }
                 instance = hit.instance;
-                let toward = -batch.rays[end].direction.normalize_or_zero();
-                lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, toward };
+                lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, direction: batch.rays[end].direction };
                 lanes += 1;
             }
             end += 1;
         }
-        let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], &mut points, &mut point_lanes));
+        let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], (&mut points, &mut point_lanes), &mut uniform));
         let mut lane = 0;
         for (i, hit) in hits.iter().enumerate().take(end).skip(start) {
             let pixel = batch.pixel[i];
@@ -213,7 +217,7 @@ pub fn shade_hits(
                 }
                 continue;
             }
-            light_point(lights, run.only, opts, s, &r, run.eye.then_some(lane_hits[k].toward), weight, pixel, shadow, skipped);
+            light_point(lights, run.only, opts, s, &r, run.eye.then(|| lane3(&point_lanes.toward, k)), weight, pixel, shadow, skipped);
         }
         debug_assert_eq!(lane, lanes);
         if let Some(run) = run.as_ref().filter(|r| r.in_lanes) {
@@ -258,8 +262,18 @@ struct Run<'a> {
 }
 
 impl<'a> Run<'a> {
-    /// The run's shared decisions, and the surface points of its `hits` (into `points`).
-    fn new(scene: &'a SceneBvh, lights: &LightSet, opts: &ShadeOptions<'a>, instance: u32, hits: &[LaneHit], points: &mut [SurfacePoint], lanes: &mut PointLanes) -> Self {
+    /// The run's shared decisions, and the surface points of its `hits` (into `points` and `lanes`).
+    /// `cache` holds the uniform reflectances of one material (index, value), reused when this
+    /// run's material is that one.
+    fn new(
+        scene: &'a SceneBvh,
+        lights: &LightSet,
+        opts: &ShadeOptions<'a>,
+        instance: u32,
+        hits: &[LaneHit],
+        (points, lanes): (&mut [SurfacePoint], &mut PointLanes),
+        cache: &mut Option<(u32, Reflectances)>,
+    ) -> Self {
         let inst = &scene.instances[instance as usize];
         let material = &scene.materials[inst.material as usize];
         let textured = material.has_textures();
@@ -274,12 +288,20 @@ impl<'a> Run<'a> {
         surface_points(inst, hits, needs, lift, if whole { points } else { &mut [] }, lanes);
         // Uniform reflectances read nothing of the point but its colour, which is 1 where they are
         // uniform (no vertex colours, or none needed).
-        let plain = SurfacePoint { color: glam::Vec4::ONE, ..Default::default() };
+        let fixed = uniform.then(|| match *cache {
+            Some((m, r)) if m == inst.material => r,
+            _ => {
+                let plain = SurfacePoint { color: glam::Vec4::ONE, ..Default::default() };
+                let r = reflectances_filtered(material, &plain, opts.texture_filter);
+                *cache = Some((inst.material, r));
+                r
+            }
+        });
         Run {
             inst,
             material,
             textured,
-            fixed: uniform.then(|| reflectances_filtered(material, &plain, opts.texture_filter)),
+            fixed,
             lit,
             eye: material.has_specular() || !opts.skip_specular,
             normal_mapped,

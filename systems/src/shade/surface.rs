@@ -136,13 +136,22 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
 /// Hits [`surface_points`] takes at once.
 pub const LANES: usize = 8;
 
-/// One hit for [`surface_points`]: its triangle, barycentrics and the side to face.
+/// One hit for [`surface_points`]: its triangle, barycentrics and the direction of the ray that
+/// found it (the side to face is `-direction.normalize_or_zero()`, computed in lanes).
 #[derive(Clone, Copy, Debug)]
 pub struct LaneHit {
     pub triangle: u32,
     pub u: f32,
     pub v: f32,
-    pub toward: Vec3,
+    pub direction: Vec3,
+}
+
+impl LaneHit {
+    /// The unit direction back along the ray, which [`surface_points`] turns normals toward: the
+    /// scalar form of what it computes in lanes (`PointLanes::toward`).
+    pub fn toward(&self) -> Vec3 {
+        -self.direction.normalize_or_zero()
+    }
 }
 
 /// What [`surface_points`] computed in lanes, by axis and lane (`p[axis][lane]`), for the lighting
@@ -155,7 +164,7 @@ pub struct PointLanes {
     pub p_shadow_error: [[f32; LANES]; 3],
     pub ng: [[f32; LANES]; 3],
     pub ns: [[f32; LANES]; 3],
-    /// The hits' `toward` (the unit direction to the eye, for camera hits).
+    /// The hits' [`LaneHit::toward`] (the unit direction to the eye, for camera hits).
     pub toward: [[f32; LANES]; 3],
 }
 
@@ -182,8 +191,8 @@ pub fn set_lane3(x: &mut [[f32; LANES]; 3], l: usize, v: Vec3) {
 pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
     assert!(!hits.is_empty() && hits.len() <= LANES && (out.is_empty() || out.len() >= hits.len()));
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2.
+    if crate::accel::packet::simd::avx2::available() {
+        // SAFETY: the CPU has AVX2 and the bit-manipulation instructions (`avx2::available`).
         return unsafe { surface_points_avx2(inst, hits, needs, lift, out, lanes) };
     }
     // SAFETY: the scalar backend runs anywhere.
@@ -191,7 +200,7 @@ pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, 
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
 unsafe fn surface_points_avx2(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
     surface_points_with::<crate::accel::packet::simd::avx2::Avx2>(inst, hits, needs, lift, out, lanes)
 }
@@ -304,7 +313,7 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
     let mut index = [[0usize; LANES]; 3];
     let mut triangle = [0usize; LANES];
     let (mut u, mut v) = ([0.0f32; LANES], [0.0f32; LANES]);
-    let mut toward = [[0.0f32; LANES]; 3];
+    let mut direction = [[0.0f32; LANES]; 3];
     for l in 0..LANES {
         let h = hits[l.min(n - 1)];
         triangle[l] = h.triangle as usize;
@@ -313,7 +322,7 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
             index[j][l] = corners[j] as usize;
         }
         (u[l], v[l]) = (h.u, h.v);
-        set_lane3(&mut toward, l, h.toward);
+        set_lane3(&mut direction, l, h.direction);
     }
     let positions = mesh.positions.as_ptr() as *const [f32; 3];
     let p: [V3<B>; 3] = v3!(j => {
@@ -321,8 +330,10 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         v3!(a => B::sub(q[a], s(origin[a])))
     });
     let (u, v) = (B::load(&u), B::load(&v));
-    lanes.toward = toward;
-    let toward = L::<B>::load(&toward);
+    let zero: V3<B> = [s(0.0), s(0.0), s(0.0)];
+    // `LaneHit::toward`: glam's `normalize_or_zero`, then the negation.
+    let toward = L::<B>::neg(&L::<B>::normalize_or(&L::<B>::load(&direction), &zero));
+    lanes.toward = store3::<B>(&toward);
     let w = B::sub(B::sub(s(1.0), u), v);
     let b = [w, u, v];
 
@@ -346,7 +357,6 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
         B::sub(B::mul(ea[2], eb[0]), B::mul(eb[2], ea[0])),
         B::sub(B::mul(ea[0], eb[1]), B::mul(eb[0], ea[1])),
     ];
-    let zero: V3<B> = [s(0.0), s(0.0), s(0.0)];
     let mut ng = L::<B>::normalize_or(&L::<B>::mat(&normal_cols, &n_local), &zero);
     let fallback = L::<B>::normalize_or(&toward, &[s(0.0), s(0.0), s(1.0)]);
     ng = L::<B>::select(L::<B>::is_zero(&ng), &fallback, &ng);
@@ -721,8 +731,13 @@ mod tests {
                         if u + v > 1.0 {
                             (u, v) = (1.0 - u, 1.0 - v);
                         }
-                        let toward = if k == 3 && round % 5 == 0 { Vec3::ZERO } else { rng.unit() };
-                        LaneHit { triangle: rng.below(200) as u32, u, v, toward }
+                        let direction = match (k, round % 5) {
+                            (3, 0) => Vec3::ZERO,
+                            (2, 0) => Vec3::splat(f32::NAN),
+                            (1, 0) => rng.unit() * 1e-30,
+                            _ => rng.unit() * rng.range(0.1, 10.0),
+                        };
+                        LaneHit { triangle: rng.below(200) as u32, u, v, direction }
                     })
                     .collect();
                 for (needs, lift) in [(AttributeNeeds::ALL, true), (AttributeNeeds { uv: [true, false], color: false, tangent: false }, false)] {
@@ -731,11 +746,12 @@ mod tests {
                     surface_points(inst, &hits, needs, lift, &mut out, &mut lanes);
                     unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, &hits, needs, lift, &mut baseline, &mut baseline_lanes) };
                     for (l, got) in out[..hits.len()].iter().enumerate() {
-                        let from_lanes = [&lanes.p, &lanes.p_error, &lanes.p_shadow, &lanes.p_shadow_error, &lanes.ng, &lanes.ns].map(|x| lane3(x, l));
-                        assert_eq!(from_lanes.map(|v| v.to_array().map(f32::to_bits)), [got.p, got.p_error, got.p_shadow, got.p_shadow_error, got.ng, got.ns].map(|v| v.to_array().map(f32::to_bits)));
+                        let from_lanes = [&lanes.p, &lanes.p_error, &lanes.p_shadow, &lanes.p_shadow_error, &lanes.ng, &lanes.ns, &lanes.toward].map(|x| lane3(x, l));
+                        let scalar = [got.p, got.p_error, got.p_shadow, got.p_shadow_error, got.ng, got.ns, hits[l].toward()];
+                        assert_eq!(from_lanes.map(|v| v.to_array().map(f32::to_bits)), scalar.map(|v| v.to_array().map(f32::to_bits)));
                     }
                     for ((h, got), base) in hits.iter().zip(&out).zip(&baseline) {
-                        let want = surface_point_needs(inst, h.triangle, h.u, h.v, h.toward, needs, lift);
+                        let want = surface_point_needs(inst, h.triangle, h.u, h.v, h.toward(), needs, lift);
                         assert_eq!(bits(got), bits(&want), "case {case}, {h:?}: {got:?} against {want:?}");
                         assert_eq!(bits(base), bits(&want), "case {case}, {h:?}, baseline instruction set");
                         compared += 1;
