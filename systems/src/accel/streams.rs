@@ -65,6 +65,39 @@ impl ShadowRays {
         self.contribution.push(contribution);
         self.light.push(light);
     }
+    /// Appends `n` rays, ray `i` given by `ray(i)` as `push` takes it: one capacity check per column
+    /// instead of one per column and ray.
+    #[inline(always)]
+    pub fn extend_with(&mut self, n: usize, mut ray: impl FnMut(usize) -> (Vec3, Vec3, f32, u32, Vec3, u32)) {
+        let len = self.len();
+        self.origin.reserve(n);
+        self.direction.reserve(n);
+        self.t_max.reserve(n);
+        self.pixel.reserve(n);
+        self.contribution.reserve(n);
+        self.light.reserve(n);
+        let (origin, direction, t_max) = (&mut self.origin.spare_capacity_mut()[..n], &mut self.direction.spare_capacity_mut()[..n], &mut self.t_max.spare_capacity_mut()[..n]);
+        let (pixel, contribution, light) = (&mut self.pixel.spare_capacity_mut()[..n], &mut self.contribution.spare_capacity_mut()[..n], &mut self.light.spare_capacity_mut()[..n]);
+        for i in 0..n {
+            let r = ray(i);
+            origin[i].write(r.0);
+            direction[i].write(r.1);
+            t_max[i].write(r.2);
+            pixel[i].write(r.3);
+            contribution[i].write(r.4);
+            light[i].write(r.5);
+        }
+        // SAFETY: every column has room for `n` more (reserved above), and the first `n` of each
+        // column's spare capacity were written.
+        unsafe {
+            self.origin.set_len(len + n);
+            self.direction.set_len(len + n);
+            self.t_max.set_len(len + n);
+            self.pixel.set_len(len + n);
+            self.contribution.set_len(len + n);
+            self.light.set_len(len + n);
+        }
+    }
     pub fn ray(&self, i: usize) -> Ray {
         Ray::new(self.origin[i], self.direction[i], 0.0, self.t_max[i])
     }

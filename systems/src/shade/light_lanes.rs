@@ -245,24 +245,32 @@ unsafe fn light_lanes_with<B: Backend<LANES>, P: PowerLanes>(lights: &LightSet, 
         });
     }
 
+    // The rays in `light_point`'s order (point by point, each point's lights in order), appended
+    // to the stream at once.
+    let mut order = [(0u8, 0u8); LANES * MAX_LANE_LIGHTS];
+    let mut count = 0;
     for l in 0..n {
-        for ((result, push), &j) in results.iter().zip(&push).zip(visit) {
-            if push >> l & 1 == 0 {
-                continue;
+        for (k, push) in push.iter().enumerate().take(visit.len()) {
+            if push >> l & 1 != 0 {
+                order[count] = (l as u8, k as u8);
+                count += 1;
             }
-            // SAFETY: a light with a lane to push wrote its result.
-            let result = unsafe { result.assume_init_ref() };
-            let mut origin = lane3(&result.origin, l);
-            for a in 0..3 {
-                if result.offset[a][l] > 0.0 {
-                    origin[a] = origin[a].next_up();
-                } else if result.offset[a][l] < 0.0 {
-                    origin[a] = origin[a].next_down();
-                }
-            }
-            shadow.push(origin, lane3(&result.direction, l), result.t_max[l], lit.pixel[l], lane3(&result.contribution, l), j);
         }
     }
+    shadow.extend_with(count, |i| {
+        let (l, k) = (order[i].0 as usize, order[i].1 as usize);
+        // SAFETY: a light with a lane to push wrote its result, and `order` lists only such lanes.
+        let result = unsafe { results[k].assume_init_ref() };
+        let mut origin = lane3(&result.origin, l);
+        for a in 0..3 {
+            if result.offset[a][l] > 0.0 {
+                origin[a] = origin[a].next_up();
+            } else if result.offset[a][l] < 0.0 {
+                origin[a] = origin[a].next_down();
+            }
+        }
+        (origin, lane3(&result.direction, l), result.t_max[l], lit.pixel[l], lane3(&result.contribution, l), visit[k])
+    });
 }
 
 #[cfg(test)]
