@@ -637,7 +637,8 @@ impl WideBvh {
 }
 
 /// Whether the single-ray walks test leaf blocks two at a time ([`simd::intersect_triangle8`], AVX2):
-/// on x86-64 CPUs with AVX2, detected at run time (the packet width chosen with `--isa` does not
+/// on x86-64 CPUs with AVX2 and the bit-manipulation instructions the kernels are compiled with,
+/// detected at run time (`simd::avx2::available`; the packet width chosen with `--isa` does not
 /// change it). A leaf of 5–8 triangles then costs one test instead of two.
 ///
 /// Measured with `raylit profile-rays` on raylit's own dumped rays, single-ray path, 1 thread:

@@ -1,7 +1,7 @@
 //! The specular power `x^y` of the Phong term, `max(n·h, 0)^ns`, computed the same way one value at a
 //! time ([`power`]) and eight at a time ([`PowerLanes`]: AVX2 where the CPU has it, the scalar
-//! function per lane elsewhere), so that the packet and single-point shading paths, and every
-//! platform, give the same bits.
+//! function per lane elsewhere), so that the packet and single-point shading paths give the same
+//! bits, whatever the platform's `libm`.
 //!
 //! For `0 ≤ x ≤ 2` and `0 < y ≤ 65536` (every Phong base, and the shininess of every material but
 //! an absurd one) the power is evaluated in f64 as `2^(y·log2 x)`:
@@ -14,10 +14,9 @@
 //!
 //! The f64 value is within about `1e-14` (relative) of the exact power, so its one rounding to f32 is
 //! the correctly rounded result except where the exact power lies within that distance of a
-//! rounding boundary. Measured on 20 million bases and exponents (`power_is_the_correctly_rounded_power`
-//! checks a million of them): no result differs from the f64 power rounded to f32; glibc's `powf`
-//! differs from it by one ulp in 0.25 % of them. Outside that domain (a negative, NaN or infinite
-//! argument, `y = 0`, `y > 65536`) [`power`] is `f32::powf`, in the lanes too.
+//! rounding boundary (`power_is_the_correctly_rounded_power` compares a million results with the f64
+//! power rounded to f32; docs/accuracy.md has the figures). Outside that domain (a negative, NaN or
+//! infinite argument, `y = 0`, `y > 65536`) [`power`] is `f32::powf`, in the lanes too.
 
 /// `1/(2k + 1)`, `k = 0..=8`: the series of `atanh(s)/s` in `s²`.
 const ATANH_SERIES: [f64; 9] = [1.0, 1.0 / 3.0, 1.0 / 5.0, 1.0 / 7.0, 1.0 / 9.0, 1.0 / 11.0, 1.0 / 13.0, 1.0 / 15.0, 1.0 / 17.0];
@@ -256,9 +255,8 @@ mod tests {
             differ_from_libm += (x.powf(y).to_bits() != got.to_bits()) as u32;
         }
         assert!(at_a_boundary <= 2, "{at_a_boundary} results next to a rounding boundary");
-        // Not an accuracy claim about the platform's powf, only that this test exercises cases where
-        // a one-ulp difference could show.
-        eprintln!("f32::powf differs in {differ_from_libm} of 1000000");
+        // Printed, not asserted: the platform's powf is not this function's oracle.
+        eprintln!("of 1000000: {at_a_boundary} next to a rounding boundary; f32::powf differs in {differ_from_libm}");
     }
 
     #[test]
