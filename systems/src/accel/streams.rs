@@ -70,12 +70,7 @@ impl ShadowRays {
     #[inline(always)]
     pub fn extend_with(&mut self, n: usize, mut ray: impl FnMut(usize) -> (Vec3, Vec3, f32, u32, Vec3, u32)) {
         let len = self.len();
-        self.origin.reserve(n);
-        self.direction.reserve(n);
-        self.t_max.reserve(n);
-        self.pixel.reserve(n);
-        self.contribution.reserve(n);
-        self.light.reserve(n);
+        self.reserve(n);
         let (origin, direction, t_max) = (&mut self.origin.spare_capacity_mut()[..n], &mut self.direction.spare_capacity_mut()[..n], &mut self.t_max.spare_capacity_mut()[..n]);
         let (pixel, contribution, light) = (&mut self.pixel.spare_capacity_mut()[..n], &mut self.contribution.spare_capacity_mut()[..n], &mut self.light.spare_capacity_mut()[..n]);
         for i in 0..n {

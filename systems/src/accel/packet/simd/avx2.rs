@@ -12,15 +12,15 @@ use super::Backend;
 /// Detected once; the single-ray walks ask for every ray.
 #[inline]
 pub fn available() -> bool {
-    static DETECTED: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
-        is_x86_feature_detected!("avx")
-            && is_x86_feature_detected!("avx2")
-            && is_x86_feature_detected!("bmi1")
-            && is_x86_feature_detected!("bmi2")
-            && is_x86_feature_detected!("lzcnt")
-            && is_x86_feature_detected!("popcnt")
-    });
+    static DETECTED: std::sync::LazyLock<bool> =
+        std::sync::LazyLock::new(|| is_x86_feature_detected!("avx") && is_x86_feature_detected!("avx2") && has_bit_manipulation());
     *DETECTED
+}
+
+/// Whether this CPU has the bit-manipulation instructions the AVX2 and AVX-512 kernels are compiled
+/// with: BMI1, BMI2, LZCNT and POPCNT.
+pub(super) fn has_bit_manipulation() -> bool {
+    is_x86_feature_detected!("bmi1") && is_x86_feature_detected!("bmi2") && is_x86_feature_detected!("lzcnt") && is_x86_feature_detected!("popcnt")
 }
 
 /// Eight lanes in one `__m256`.

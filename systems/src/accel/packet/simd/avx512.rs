@@ -8,11 +8,7 @@ use super::Backend;
 /// Whether this CPU runs the AVX-512 kernels: AVX-512F and the bit-manipulation instructions they are
 /// compiled with (as for AVX2, [`super::avx2::available`]).
 pub fn available() -> bool {
-    is_x86_feature_detected!("avx512f")
-        && is_x86_feature_detected!("bmi1")
-        && is_x86_feature_detected!("bmi2")
-        && is_x86_feature_detected!("lzcnt")
-        && is_x86_feature_detected!("popcnt")
+    is_x86_feature_detected!("avx512f") && super::avx2::has_bit_manipulation()
 }
 
 /// Sixteen lanes in one `__m512`.
