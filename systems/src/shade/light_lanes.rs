@@ -3,8 +3,8 @@
 //! time; then the shadow rays pushed in the order `light_point` pushes them (point by point, each
 //! point's lights in order), with the same skip counts. Bit for bit `light_point` (a test compares
 //! them): each operation is the scalar one, in the same order, on the same values; the specular
-//! power is [`crate::shade::power`]'s, in lanes too. The last one-ulp rounding of each origin
-//! (`next_up` / `next_down`) stays scalar, per lane.
+//! power is [`crate::shade::power`]'s, in lanes too, and the origin's last one-ulp step
+//! (`next_up` / `next_down`) is `Backend::nudge`.
 
 use crate::accel::packet::simd::Backend;
 use crate::accel::streams::ShadowRays;
@@ -63,9 +63,7 @@ pub struct LitPoints<'a> {
 /// One light's shadow rays for the lanes.
 #[derive(Clone, Copy)]
 struct LightResult {
-    /// The origin before its last rounding, and the offset that says which way to round.
     origin: [[f32; LANES]; 3],
-    offset: [[f32; LANES]; 3],
     direction: [[f32; LANES]; 3],
     t_max: [f32; LANES],
     contribution: [[f32; LANES]; 3],
@@ -220,7 +218,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>, P: PowerLanes>(lights: &LightSet, 
         }
 
         // `shadow_ray_segment` with the error-bound offset: re-aimed from the lifted point at a
-        // point or spot light, then `offset_point` up to its last rounding.
+        // point or spot light, then `offset_point`.
         let (mut direction, mut distance) = (to_light, distance);
         if let (true, Some(at)) = (lifted != 0, light.position()) {
             let v: V3<B> = v3!(a => B::sub(s(at[a]), base[a]));
@@ -232,17 +230,18 @@ unsafe fn light_lanes_with<B: Backend<LANES>, P: PowerLanes>(lights: &LightSet, 
         let push_off = L::<B>::dot(&L::<B>::abs(&ng), &base_error);
         let offset: V3<B> = v3!(a => B::mul(push_off, ng[a]));
         let offset = L::<B>::select(B::lt(L::<B>::dot(&direction, &ng), s(0.0)), &L::<B>::neg(&offset), &offset);
-        let origin: V3<B> = v3!(a => B::add(base[a], offset[a]));
+        // `offset_point`'s last step: each coordinate one ulp further in the offset's direction.
+        let origin: V3<B> = v3!(a => B::nudge(B::add(base[a], offset[a]), offset[a]));
         let t_max = B::select(B::lt(B::abs(distance), s(f32::INFINITY)), B::mul(distance, shortened), s(f32::INFINITY));
+        // Field by field into the uninitialised result (a whole `LightResult` built and then moved
+        // in was copied through the stack).
+        let r = result.as_mut_ptr();
+        std::ptr::addr_of_mut!((*r).origin).write(store3::<B>(&origin));
+        std::ptr::addr_of_mut!((*r).direction).write(store3::<B>(&direction));
+        std::ptr::addr_of_mut!((*r).contribution).write(store3::<B>(&contribution));
         let mut t = [0.0f32; LANES];
         B::store(&mut t, t_max);
-        result.write(LightResult {
-            origin: store3::<B>(&origin),
-            offset: store3::<B>(&offset),
-            direction: store3::<B>(&direction),
-            t_max: t,
-            contribution: store3::<B>(&contribution),
-        });
+        std::ptr::addr_of_mut!((*r).t_max).write(t);
     }
 
     // The rays in `light_point`'s order (point by point, each point's lights in order), appended
@@ -261,15 +260,7 @@ unsafe fn light_lanes_with<B: Backend<LANES>, P: PowerLanes>(lights: &LightSet, 
         let (l, k) = (order[i].0 as usize, order[i].1 as usize);
         // SAFETY: a light with a lane to push wrote its result, and `order` lists only such lanes.
         let result = unsafe { results[k].assume_init_ref() };
-        let mut origin = lane3(&result.origin, l);
-        for a in 0..3 {
-            if result.offset[a][l] > 0.0 {
-                origin[a] = origin[a].next_up();
-            } else if result.offset[a][l] < 0.0 {
-                origin[a] = origin[a].next_down();
-            }
-        }
-        (origin, lane3(&result.direction, l), result.t_max[l], lit.pixel[l], lane3(&result.contribution, l), visit[k])
+        (lane3(&result.origin, l), lane3(&result.direction, l), result.t_max[l], lit.pixel[l], lane3(&result.contribution, l), visit[k])
     });
 }
 

@@ -25,7 +25,7 @@ use crate::shade::power::power;
 use crate::shade::analyse_scene::InstanceLights;
 use crate::shade::footprint::{uv_footprint, RayCone};
 use crate::shade::light_lanes::{light_lanes, lights_in_lanes, LitPoints, ReflectanceLanes};
-use crate::shade::surface::{lane3, set_lane3, shadow_ray_origin, surface_points, AttributeNeeds, LaneHit, PointLanes, SurfacePoint, LANES};
+use crate::shade::surface::{lane3, set_lane3, shadow_ray_origin, surface_points, AttributeNeeds, HitLanes, PointLanes, SurfacePoint, LANES};
 
 /// Shadow rays toward point and spot lights stop this fraction short of the light.
 pub const SHADOW_RAY_SHORTENING: f32 = 1e-4;
@@ -120,7 +120,10 @@ impl<'a> ShadeOptions<'a> {
 /// SIMD lanes (`surface_points`), then each hit's textures, reflectances and ambient light, then the
 /// run's lights in lanes (`light_lanes`) or, with more than `MAX_LANE_LIGHTS` lights or another shadow
 /// offset, [`light_point`] hit by hit. Either way the result is the same bits as shading one hit at a
-/// time with `surface_point_needs` and `light_point`, shadow rays in the same order.
+/// time with `surface_point_needs` and `light_point`, shadow rays in the same order, and every ray's
+/// radiance added in ray order. A run on an instance whose reflectances are uniform and whose
+/// lights go in lanes (no texture, vertex colour or normal map) is gathered and given its ambient
+/// and emitted light in one pass over its rays.
 ///
 /// Robustness (audited): every value written is finite or left out. A hit on a degenerate surface
 /// gets the normals `surface_point` documents; a light exactly at the shaded point delivers nothing
@@ -153,94 +156,125 @@ pub fn shade_hits(
     };
     let mut points = [SurfacePoint::default(); LANES];
     let mut point_lanes = PointLanes::default();
-    let mut lane_hits = [LaneHit { triangle: 0, u: 0.0, v: 0.0, direction: Vec3::ZERO }; LANES];
+    let mut lane_hits = HitLanes::default();
     let mut ns = [[0.0f32; LANES]; 3];
     let (mut weights, mut pixels, mut reflectances) = ([0.0f32; LANES], [0u32; LANES], ReflectanceLanes::default());
-    // The uniform reflectances of the last material a run evaluated them for (runs of one instance
-    // follow each other).
+    // The uniform reflectances of the last material a plan evaluated them for, and the plan of the
+    // last instance a run was on (runs on one instance follow each other).
     let mut uniform = None;
-    let mut start = 0;
-    while start < hits.len() {
-        // The next run of rays holding up to LANES shaded hits on one instance: their surface points
-        // at once (`surface_points`), then the run in order, then (where `lights_in_lanes`) the
-        // run's lights at once (`light_lanes`).
-        let (mut end, mut lanes, mut instance) = (start, 0, 0);
-        while end < hits.len() && lanes < LANES {
-            let hit = &hits[end];
-            if hit.is_hit() && ray_weight(end).is_some() {
-                if lanes > 0 && hit.instance != instance {
-                    break;
-                }
-                instance = hit.instance;
-                lane_hits[lanes] = LaneHit { triangle: hit.triangle, u: hit.u, v: hit.v, direction: batch.rays[end].direction };
-                lanes += 1;
-            }
-            end += 1;
+    let mut plan: Option<Plan> = None;
+    let mut i = 0;
+    while i < hits.len() {
+        // Misses before the next run's first hit.
+        let hit = &hits[i];
+        let Some(w) = ray_weight(i) else {
+            i += 1;
+            continue;
+        };
+        if !hit.is_hit() {
+            radiance[batch.pixel[i] as usize] += background * w;
+            i += 1;
+            continue;
         }
-        let run = (lanes > 0).then(|| Run::new(scene, lights, opts, instance, &lane_hits[..lanes], (&mut points, &mut point_lanes), &mut uniform));
-        let mut lane = 0;
-        for (i, hit) in hits.iter().enumerate().take(end).skip(start) {
-            let pixel = batch.pixel[i];
-            let Some(weight) = ray_weight(i) else { continue };
-            if !hit.is_hit() {
-                radiance[pixel as usize] += background * weight;
-                continue;
+        let instance = hit.instance;
+        let plan = match plan {
+            Some(ref p) if p.instance == instance => p,
+            _ => plan.insert(Plan::new(scene, lights, opts, instance, &mut uniform)),
+        };
+        lane_hits.clear();
+        if let Some(ambient) = plan.lanes_only {
+            // Nothing of a point is read but its lanes: each ray's background or ambient and emitted
+            // light as the run is gathered, then the surface points and lights in lanes.
+            while i < hits.len() && lane_hits.n < LANES {
+                let (hit, pixel) = (&hits[i], batch.pixel[i]);
+                if let Some(w) = ray_weight(i) {
+                    if !hit.is_hit() {
+                        radiance[pixel as usize] += background * w;
+                    } else if hit.instance != instance {
+                        break;
+                    } else {
+                        (weights[lane_hits.n], pixels[lane_hits.n]) = (w, pixel);
+                        lane_hits.push(hit.triangle, hit.u, hit.v, batch.rays[i].direction);
+                        radiance[pixel as usize] += ambient * w;
+                    }
+                }
+                i += 1;
             }
-            let run = run.as_ref().expect("a run with a shaded hit has its instance");
-            let k = lane;
-            lane += 1;
-            if let (false, Some(r)) = (run.points, &run.fixed) {
-                // Nothing of the point is read but the lanes: ambient and emitted light, then the
-                // lights in lanes.
+            surface_points(plan.inst, &lane_hits, plan.needs, plan.lift, &mut [], &mut point_lanes);
+        } else {
+            // The run's hits, their surface points whole, then the run's rays in order.
+            let start = i;
+            while i < hits.len() && lane_hits.n < LANES {
+                let hit = &hits[i];
+                if hit.is_hit() && ray_weight(i).is_some() {
+                    if hit.instance != instance {
+                        break;
+                    }
+                    lane_hits.push(hit.triangle, hit.u, hit.v, batch.rays[i].direction);
+                }
+                i += 1;
+            }
+            surface_points(plan.inst, &lane_hits, plan.needs, plan.lift, &mut points, &mut point_lanes);
+            let mut k = 0;
+            for (j, hit) in hits.iter().enumerate().take(i).skip(start) {
+                let pixel = batch.pixel[j];
+                let Some(weight) = ray_weight(j) else { continue };
+                if !hit.is_hit() {
+                    radiance[pixel as usize] += background * weight;
+                    continue;
+                }
+                let s = &mut points[k];
+                k += 1;
+                if let (Some(cone), true) = (opts.cone, plan.textured) {
+                    s.uv_footprint = uv_footprint(plan.inst, hit.triangle, cone.surface_width(hit.t, batch.rays[j].direction, s.ng));
+                }
+                s.ns = shading_normal(plan.material, s, opts.texture_filter);
+                let r = plan.fixed.unwrap_or_else(|| reflectances_filtered(plan.material, s, opts.texture_filter));
                 radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
-                (weights[k], pixels[k]) = (weight, pixel);
-                continue;
-            }
-            let s = &mut points[k];
-            if let (Some(cone), true) = (opts.cone, run.textured) {
-                s.uv_footprint = uv_footprint(run.inst, hit.triangle, cone.surface_width(hit.t, batch.rays[i].direction, s.ng));
-            }
-            s.ns = shading_normal(run.material, s, opts.texture_filter);
-            let r = run.fixed.unwrap_or_else(|| reflectances_filtered(run.material, s, opts.texture_filter));
-            radiance[pixel as usize] += (lights.ambient * r.ambient + r.emitted) * weight;
-            if !run.lit {
-                skipped.no_direct_term += lights.lights.len() as u64;
-                continue;
-            }
-            if run.in_lanes {
-                (weights[k], pixels[k]) = (weight, pixel);
-                if run.fixed.is_none() {
-                    reflectances.set(k, &r);
+                if !plan.lit {
+                    skipped.no_direct_term += lights.lights.len() as u64;
+                    continue;
                 }
-                if run.normal_mapped {
-                    set_lane3(&mut ns, k, s.ns);
+                let k = k - 1;
+                if plan.in_lanes {
+                    (weights[k], pixels[k]) = (weight, pixel);
+                    if plan.fixed.is_none() {
+                        reflectances.set(k, &r);
+                    }
+                    if plan.normal_mapped {
+                        set_lane3(&mut ns, k, s.ns);
+                    }
+                    continue;
                 }
-                continue;
+                light_point(lights, plan.only, opts, s, &r, plan.eye.then(|| lane3(&point_lanes.toward, k)), weight, pixel, shadow, skipped);
             }
-            light_point(lights, run.only, opts, s, &r, run.eye.then(|| lane3(&point_lanes.toward, k)), weight, pixel, shadow, skipped);
+            debug_assert_eq!(k, lane_hits.n);
         }
-        debug_assert_eq!(lane, lanes);
-        if let Some(run) = run.as_ref().filter(|r| r.in_lanes) {
+        if plan.in_lanes {
             let lit = LitPoints {
-                n: lanes,
+                n: lane_hits.n,
                 points: &point_lanes,
-                ns: run.normal_mapped.then_some(&ns),
-                fixed: run.fixed,
+                ns: plan.normal_mapped.then_some(&ns),
+                fixed: plan.fixed,
                 reflectances: &reflectances,
-                specular: run.eye,
+                specular: plan.eye,
                 weight: &weights,
                 pixel: &pixels,
             };
-            light_lanes(lights, run.only, opts, &lit, shadow, skipped);
+            light_lanes(lights, plan.only, opts, &lit, shadow, skipped);
         }
-        start = end;
     }
 }
 
-/// What a run of hits on one instance shares, decided once for the run.
-struct Run<'a> {
+/// How the hits on one instance are shaded, decided once for a run of hits on it and kept for the
+/// runs on the same instance that follow.
+struct Plan<'a> {
+    instance: u32,
     inst: &'a Instance,
     material: &'a Material,
+    needs: AttributeNeeds,
+    /// The points send shadow rays with the shadow-terminator fix, so `surface_points` lifts them.
+    lift: bool,
     /// The material reads textures (so its hits need footprints).
     textured: bool,
     /// The reflectances, when they are the same at every point of the instance (no texture, no
@@ -254,26 +288,19 @@ struct Run<'a> {
     normal_mapped: bool,
     /// The run's lights are visited in lanes (`light_lanes`).
     in_lanes: bool,
-    /// The hits need their surface points whole (`SurfacePoint`), not only in lanes: for textures,
-    /// vertex colours, normal maps or `light_point`.
-    points: bool,
+    /// When the hits need nothing of their surface points but the lanes (no textures, vertex
+    /// colours or normal maps, lights in lanes), every hit's ambient and emitted light
+    /// (`ambient·r_a + k_e` of the uniform reflectances), before its weight. Otherwise the points
+    /// are computed whole (`SurfacePoint`).
+    lanes_only: Option<Vec3>,
     /// The lights that can reach the instance (`None`: all).
     only: Option<&'a [u32]>,
 }
 
-impl<'a> Run<'a> {
-    /// The run's shared decisions, and the surface points of its `hits` (into `points` and `lanes`).
-    /// `cache` holds the uniform reflectances of one material (index, value), reused when this
-    /// run's material is that one.
-    fn new(
-        scene: &'a SceneBvh,
-        lights: &LightSet,
-        opts: &ShadeOptions<'a>,
-        instance: u32,
-        hits: &[LaneHit],
-        (points, lanes): (&mut [SurfacePoint], &mut PointLanes),
-        cache: &mut Option<(u32, Reflectances)>,
-    ) -> Self {
+impl<'a> Plan<'a> {
+    /// The plan for hits on `instance`. `cache` holds the uniform reflectances of one material
+    /// (index, value), reused when this instance's material is that one.
+    fn new(scene: &'a SceneBvh, lights: &LightSet, opts: &ShadeOptions<'a>, instance: u32, cache: &mut Option<(u32, Reflectances)>) -> Self {
         let inst = &scene.instances[instance as usize];
         let material = &scene.materials[inst.material as usize];
         let textured = material.has_textures();
@@ -284,8 +311,6 @@ impl<'a> Run<'a> {
         let only = opts.instance_lights.map(|l| l.of(instance as usize));
         let in_lanes = lit && lights_in_lanes(opts, only.map_or(lights.lights.len(), <[u32]>::len));
         let normal_mapped = material.normal_texture.is_some();
-        let whole = !(uniform && in_lanes && !normal_mapped);
-        surface_points(inst, hits, needs, lift, if whole { points } else { &mut [] }, lanes);
         // Uniform reflectances read nothing of the point but its colour, which is 1 where they are
         // uniform (no vertex colours, or none needed).
         let fixed = uniform.then(|| match *cache {
@@ -297,16 +322,20 @@ impl<'a> Run<'a> {
                 r
             }
         });
-        Run {
+        let lanes_only = fixed.filter(|_| in_lanes && !normal_mapped).map(|r| lights.ambient * r.ambient + r.emitted);
+        Plan {
+            instance,
             inst,
             material,
+            needs,
+            lift,
             textured,
             fixed,
             lit,
             eye: material.has_specular() || !opts.skip_specular,
             normal_mapped,
             in_lanes,
-            points: whole,
+            lanes_only,
             only,
         }
     }

@@ -4,7 +4,7 @@
 use glam::{Vec2, Vec3, Vec4};
 
 use crate::accel::bvh::Instance;
-use crate::accel::packet::simd::{cross_scale, Backend};
+use crate::accel::packet::simd::{cross_scale, nudge, Backend};
 use crate::accel::ray::gamma;
 
 /// `a × b` scaled by `k²`, and `k`: a power of two that brings the larger coordinate of `a` and `b`
@@ -136,21 +136,42 @@ pub fn surface_point_needs(inst: &Instance, triangle: u32, u: f32, v: f32, towar
 /// Hits [`surface_points`] takes at once.
 pub const LANES: usize = 8;
 
-/// One hit for [`surface_points`]: its triangle, barycentrics and the direction of the ray that
-/// found it (the side to face is `-direction.normalize_or_zero()`, computed in lanes).
-#[derive(Clone, Copy, Debug)]
-pub struct LaneHit {
-    pub triangle: u32,
-    pub u: f32,
-    pub v: f32,
-    pub direction: Vec3,
+/// Up to [`LANES`] hits on one instance for [`surface_points`], a lane per hit: the triangle, the
+/// barycentrics and the direction of the ray that found it (the side to face is
+/// `-direction.normalize_or_zero()`, computed in lanes). Lanes `n..` hold whatever an earlier use
+/// left there; nothing computed from them is used.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct HitLanes {
+    /// The lanes in use.
+    pub n: usize,
+    pub triangle: [u32; LANES],
+    pub u: [f32; LANES],
+    pub v: [f32; LANES],
+    /// By axis and lane.
+    pub direction: [[f32; LANES]; 3],
 }
 
-impl LaneHit {
-    /// The unit direction back along the ray, which [`surface_points`] turns normals toward: the
-    /// scalar form of what it computes in lanes (`PointLanes::toward`).
-    pub fn toward(&self) -> Vec3 {
-        -self.direction.normalize_or_zero()
+impl HitLanes {
+    /// No lanes in use.
+    #[inline(always)]
+    pub fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    /// Puts a hit in the next lane (panics when all [`LANES`] are in use).
+    #[inline(always)]
+    pub fn push(&mut self, triangle: u32, u: f32, v: f32, direction: Vec3) {
+        let l = self.n;
+        self.triangle[l] = triangle;
+        (self.u[l], self.v[l]) = (u, v);
+        set_lane3(&mut self.direction, l, direction);
+        self.n = l + 1;
+    }
+
+    /// Lane `l`'s unit direction back along the ray, which [`surface_points`] turns normals toward:
+    /// the scalar form of what it computes in lanes (`PointLanes::toward`).
+    pub fn toward(&self, l: usize) -> Vec3 {
+        -lane3(&self.direction, l).normalize_or_zero()
     }
 }
 
@@ -164,7 +185,7 @@ pub struct PointLanes {
     pub p_shadow_error: [[f32; LANES]; 3],
     pub ng: [[f32; LANES]; 3],
     pub ns: [[f32; LANES]; 3],
-    /// The hits' [`LaneHit::toward`] (the unit direction to the eye, for camera hits).
+    /// The hits' [`HitLanes::toward`] (the unit direction to the eye, for camera hits).
     pub toward: [[f32; LANES]; 3],
 }
 
@@ -182,14 +203,14 @@ pub fn set_lane3(x: &mut [[f32; LANES]; 3], l: usize, v: Vec3) {
     }
 }
 
-/// [`surface_point_needs`] for up to [`LANES`] hits on one instance, written to `out[..hits.len()]`:
+/// [`surface_point_needs`] for the `hits.n` hits on one instance, written to `out[..hits.n]`:
 /// the same values bit for bit, computed a lane per hit in SIMD registers (positions and their
 /// error bounds, both normals and the shadow-terminator lift; the attributes per hit). Each step is
 /// the scalar function's operation in the same order on the same values (IEEE operations round the
 /// same in every lane; nothing is fused or reordered), with AVX2 where the CPU has it. `lanes` gets
 /// the same points in lanes; an empty `out` asks for the lanes only (no attributes).
-pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
-    assert!(!hits.is_empty() && hits.len() <= LANES && (out.is_empty() || out.len() >= hits.len()));
+pub fn surface_points(inst: &Instance, hits: &HitLanes, needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
+    assert!(hits.n > 0 && hits.n <= LANES && (out.is_empty() || out.len() >= hits.n));
     #[cfg(target_arch = "x86_64")]
     if crate::accel::packet::simd::avx2::available() {
         // SAFETY: the CPU has AVX2 and the bit-manipulation instructions (`avx2::available`).
@@ -201,7 +222,7 @@ pub fn surface_points(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, 
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
-unsafe fn surface_points_avx2(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
+unsafe fn surface_points_avx2(inst: &Instance, hits: &HitLanes, needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
     surface_points_with::<crate::accel::packet::simd::avx2::Avx2>(inst, hits, needs, lift, out, lanes)
 }
 
@@ -297,11 +318,11 @@ impl<B: Backend<LANES>> Lanes<B> {
 }
 
 #[inline(always)]
-unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHit], needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
+unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &HitLanes, needs: AttributeNeeds, lift: bool, out: &mut [SurfacePoint], lanes: &mut PointLanes) {
     type L<B> = Lanes<B>;
     let s = B::splat;
     let mesh = &*inst.mesh;
-    let n = hits.len();
+    let n = hits.n;
     let origin = inst.blas.origin;
     let m = inst.render_from_local;
     let cols = [Vec3::from(m.matrix3.x_axis), Vec3::from(m.matrix3.y_axis), Vec3::from(m.matrix3.z_axis)];
@@ -309,30 +330,26 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &[LaneHi
     let normal_cols = [inst.render_from_local_normal.x_axis, inst.render_from_local_normal.y_axis, inst.render_from_local_normal.z_axis].map(Vec3::from);
     let translation = Vec3::from(m.translation);
 
-    // The lanes' triangles, barycentrics and facing sides (unused lanes repeat the last hit).
+    // The lanes' triangles and their corners (unused lanes repeat the last hit's, which the gathers
+    // may read).
     let mut index = [[0usize; LANES]; 3];
     let mut triangle = [0usize; LANES];
-    let (mut u, mut v) = ([0.0f32; LANES], [0.0f32; LANES]);
-    let mut direction = [[0.0f32; LANES]; 3];
     for l in 0..LANES {
-        let h = hits[l.min(n - 1)];
-        triangle[l] = h.triangle as usize;
+        triangle[l] = hits.triangle[l.min(n - 1)] as usize;
         let corners = mesh.triangle(triangle[l]);
         for j in 0..3 {
             index[j][l] = corners[j] as usize;
         }
-        (u[l], v[l]) = (h.u, h.v);
-        set_lane3(&mut direction, l, h.direction);
     }
     let positions = mesh.positions.as_ptr() as *const [f32; 3];
     let p: [V3<B>; 3] = v3!(j => {
         let q = B::gather3(positions, &index[j]);
         v3!(a => B::sub(q[a], s(origin[a])))
     });
-    let (u, v) = (B::load(&u), B::load(&v));
+    let (u, v) = (B::load(&hits.u), B::load(&hits.v));
     let zero: V3<B> = [s(0.0), s(0.0), s(0.0)];
-    // `LaneHit::toward`: glam's `normalize_or_zero`, then the negation.
-    let toward = L::<B>::neg(&L::<B>::normalize_or(&L::<B>::load(&direction), &zero));
+    // `HitLanes::toward`: glam's `normalize_or_zero`, then the negation.
+    let toward = L::<B>::neg(&L::<B>::normalize_or(&L::<B>::load(&hits.direction), &zero));
     lanes.toward = store3::<B>(&toward);
     let w = B::sub(B::sub(s(1.0), u), v);
     let b = [w, u, v];
@@ -541,15 +558,8 @@ pub fn offset_point(p: Vec3, p_error: Vec3, ng: Vec3, w: Vec3) -> Vec3 {
     if w.dot(ng) < 0.0 {
         offset = -offset;
     }
-    let mut po = p + offset;
-    for i in 0..3 {
-        if offset[i] > 0.0 {
-            po[i] = po[i].next_up();
-        } else if offset[i] < 0.0 {
-            po[i] = po[i].next_down();
-        }
-    }
-    po
+    let po = p + offset;
+    Vec3::new(nudge(po.x, offset.x), nudge(po.y, offset.y), nudge(po.z, offset.z))
 }
 
 #[cfg(test)]
@@ -724,34 +734,36 @@ mod tests {
             }
             let cache = placed(mesh, &mut rng);
             let inst = &cache.scene.instances[0];
+            let mut hits = HitLanes::default();
             for round in 0..60 {
-                let hits: Vec<LaneHit> = (0..1 + rng.below(LANES))
-                    .map(|k| {
-                        let (mut u, mut v) = (rng.f32(), rng.f32());
-                        if u + v > 1.0 {
-                            (u, v) = (1.0 - u, 1.0 - v);
-                        }
-                        let direction = match (k, round % 5) {
-                            (3, 0) => Vec3::ZERO,
-                            (2, 0) => Vec3::splat(f32::NAN),
-                            (1, 0) => rng.unit() * 1e-30,
-                            _ => rng.unit() * rng.range(0.1, 10.0),
-                        };
-                        LaneHit { triangle: rng.below(200) as u32, u, v, direction }
-                    })
-                    .collect();
+                // One `HitLanes` for every round: lanes past `n` hold an earlier round's hits.
+                hits.clear();
+                for k in 0..1 + rng.below(LANES) {
+                    let (mut u, mut v) = (rng.f32(), rng.f32());
+                    if u + v > 1.0 {
+                        (u, v) = (1.0 - u, 1.0 - v);
+                    }
+                    let direction = match (k, round % 5) {
+                        (3, 0) => Vec3::ZERO,
+                        (2, 0) => Vec3::splat(f32::NAN),
+                        (1, 0) => rng.unit() * 1e-30,
+                        _ => rng.unit() * rng.range(0.1, 10.0),
+                    };
+                    hits.push(rng.below(200) as u32, u, v, direction);
+                }
                 for (needs, lift) in [(AttributeNeeds::ALL, true), (AttributeNeeds { uv: [true, false], color: false, tangent: false }, false)] {
                     let mut out = [surface_point(inst, 0, 0.0, 0.0, Vec3::Z); LANES];
                     let (mut baseline, mut lanes, mut baseline_lanes) = (out, PointLanes::default(), PointLanes::default());
                     surface_points(inst, &hits, needs, lift, &mut out, &mut lanes);
                     unsafe { surface_points_with::<crate::accel::packet::simd::scalar::Scalar>(inst, &hits, needs, lift, &mut baseline, &mut baseline_lanes) };
-                    for (l, got) in out[..hits.len()].iter().enumerate() {
+                    for (l, got) in out[..hits.n].iter().enumerate() {
                         let from_lanes = [&lanes.p, &lanes.p_error, &lanes.p_shadow, &lanes.p_shadow_error, &lanes.ng, &lanes.ns, &lanes.toward].map(|x| lane3(x, l));
-                        let scalar = [got.p, got.p_error, got.p_shadow, got.p_shadow_error, got.ng, got.ns, hits[l].toward()];
+                        let scalar = [got.p, got.p_error, got.p_shadow, got.p_shadow_error, got.ng, got.ns, hits.toward(l)];
                         assert_eq!(from_lanes.map(|v| v.to_array().map(f32::to_bits)), scalar.map(|v| v.to_array().map(f32::to_bits)));
                     }
-                    for ((h, got), base) in hits.iter().zip(&out).zip(&baseline) {
-                        let want = surface_point_needs(inst, h.triangle, h.u, h.v, h.toward(), needs, lift);
+                    for (l, (got, base)) in out[..hits.n].iter().zip(&baseline).enumerate() {
+                        let h = (hits.triangle[l], hits.u[l], hits.v[l], lane3(&hits.direction, l));
+                        let want = surface_point_needs(inst, h.0, h.1, h.2, hits.toward(l), needs, lift);
                         assert_eq!(bits(got), bits(&want), "case {case}, {h:?}: {got:?} against {want:?}");
                         assert_eq!(bits(base), bits(&want), "case {case}, {h:?}, baseline instruction set");
                         compared += 1;

@@ -157,6 +157,26 @@ impl Backend<8> for Avx2 {
         let unscaled = _mm256_or_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(e, _mm256_set1_epi32(0xff))), _mm256_cmp_ps::<_CMP_EQ_OQ>(m, _mm256_setzero_ps()));
         _mm256_blendv_ps(_mm256_castsi256_ps(k), _mm256_set1_ps(1.0), unscaled)
     }
+    #[inline(always)]
+    unsafe fn nudge(x: __m256, direction: __m256) -> __m256 {
+        // `next_down(x)` is `-next_up(-x)`: flip the sign where going down, step up, flip back.
+        // `next_up` on the bits: ±0 becomes the smallest subnormal, NaN and +∞ stay, other values
+        // step one away from zero when positive and toward it when negative.
+        let zero = _mm256_setzero_ps();
+        let down = _mm256_cmp_ps::<_CMP_LT_OQ>(direction, zero);
+        let moved = _mm256_or_ps(down, _mm256_cmp_ps::<_CMP_GT_OQ>(direction, zero));
+        let flip = _mm256_and_si256(_mm256_castps_si256(down), _mm256_set1_epi32(i32::MIN));
+        let y = _mm256_xor_si256(_mm256_castps_si256(x), flip);
+        let magnitude = _mm256_and_si256(y, _mm256_set1_epi32(i32::MAX));
+        let step = _mm256_or_si256(_mm256_srai_epi32::<31>(y), _mm256_set1_epi32(1));
+        let stepped = _mm256_add_epi32(y, step);
+        let infinity = _mm256_set1_epi32(0x7f80_0000);
+        let keep = _mm256_or_si256(_mm256_cmpgt_epi32(magnitude, infinity), _mm256_cmpeq_epi32(y, infinity));
+        let up = _mm256_blendv_epi8(stepped, y, keep);
+        let up = _mm256_blendv_epi8(up, _mm256_set1_epi32(1), _mm256_cmpeq_epi32(magnitude, _mm256_setzero_si256()));
+        let result = _mm256_castsi256_ps(_mm256_xor_si256(up, flip));
+        _mm256_blendv_ps(x, result, moved)
+    }
 }
 
 impl super::PairBackend for Avx2 {

@@ -105,6 +105,32 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
         Self::store(&mut a, m);
         Self::load(&a.map(cross_scale))
     }
+
+    /// [`nudge`] per lane.
+    #[inline(always)]
+    unsafe fn nudge(x: Self::F, direction: Self::F) -> Self::F {
+        let (mut a, mut d) = ([0.0; K], [0.0; K]);
+        Self::store(&mut a, x);
+        Self::store(&mut d, direction);
+        for (a, d) in a.iter_mut().zip(d) {
+            *a = nudge(*a, d);
+        }
+        Self::load(&a)
+    }
+}
+
+/// `x` one step toward the sign of `direction`: `x.next_up()` where `direction > 0`, `x.next_down()`
+/// where `direction < 0`, `x` itself where `direction` is zero or NaN (the last step of pbrt-v4's
+/// `OffsetRayOrigin`, §6.8.6).
+#[inline(always)]
+pub fn nudge(x: f32, direction: f32) -> f32 {
+    if direction > 0.0 {
+        x.next_up()
+    } else if direction < 0.0 {
+        x.next_down()
+    } else {
+        x
+    }
 }
 
 /// The power of two `k` that `crate::shade::surface::scaled_cross` scales two edges by, for the
@@ -1014,6 +1040,49 @@ mod tests {
             #[target_feature(enable = "avx,avx2")]
             unsafe fn run() {
                 check_pairs::<super::avx2::Avx2>(10)
+            }
+            if crate::accel::packet::Isa::Avx2.is_available() {
+                unsafe { run() }
+            } else {
+                eprintln!("AVX2 not available: skipped");
+            }
+        }
+    }
+
+    /// `Backend::nudge` against [`nudge`] lane by lane, on zeros, subnormals, the largest finite
+    /// values, infinities, NaNs (their payloads kept) and random bit patterns, toward both signs,
+    /// zero, −0 and NaN.
+    #[inline(always)]
+    unsafe fn check_nudge<B: Backend<8>>() {
+        let mut rng = Rng(11);
+        let odd = [0.0, -0.0, 1e-45, -1e-45, 1e-39, -1e-39, f32::MIN_POSITIVE, f32::MAX, f32::MIN, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, -f32::NAN, 1.0, -1.0];
+        let directions = [1.0, -1.0, 0.0, -0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e-45, -3.5];
+        let mut moved = 0;
+        for round in 0..20_000 {
+            let x: [f32; 8] = std::array::from_fn(|i| match (round + i) % 3 {
+                0 => odd[rng.below(odd.len())],
+                _ => f32::from_bits(rng.next_u64() as u32),
+            });
+            let d: [f32; 8] = std::array::from_fn(|_| directions[rng.below(directions.len())]);
+            let mut got = [0.0; 8];
+            B::store(&mut got, B::nudge(B::load(&x), B::load(&d)));
+            for i in 0..8 {
+                let want = nudge(x[i], d[i]);
+                assert_eq!(got[i].to_bits(), want.to_bits(), "nudge({:e} = {:#x}, {:e})", x[i], x[i].to_bits(), d[i]);
+                moved += usize::from(want.to_bits() != x[i].to_bits());
+            }
+        }
+        assert!(moved > 50_000, "{moved}");
+    }
+
+    #[test]
+    fn nudge_in_lanes_is_next_up_and_next_down() {
+        unsafe { check_nudge::<Scalar>() };
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx,avx2")]
+            unsafe fn run() {
+                check_nudge::<super::avx2::Avx2>()
             }
             if crate::accel::packet::Isa::Avx2.is_available() {
                 unsafe { run() }
