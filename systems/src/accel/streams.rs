@@ -93,9 +93,47 @@ impl ShadowRays {
             self.light.set_len(len + n);
         }
     }
+    /// Room for `n` more rays, as each column's first free entry, for a writer that fills whole
+    /// columns at once (in SIMD); [`ShadowRays::commit`] then appends what it wrote.
+    pub fn spare(&mut self, n: usize) -> SpareColumns {
+        self.reserve(n);
+        SpareColumns {
+            origin: self.origin.spare_capacity_mut().as_mut_ptr() as *mut [f32; 3],
+            direction: self.direction.spare_capacity_mut().as_mut_ptr() as *mut [f32; 3],
+            t_max: self.t_max.spare_capacity_mut().as_mut_ptr() as *mut f32,
+            pixel: self.pixel.spare_capacity_mut().as_mut_ptr() as *mut u32,
+            contribution: self.contribution.spare_capacity_mut().as_mut_ptr() as *mut [f32; 3],
+            light: self.light.spare_capacity_mut().as_mut_ptr() as *mut u32,
+        }
+    }
+    /// Appends the first `n` entries of each column's spare capacity.
+    ///
+    /// # Safety
+    /// The last [`ShadowRays::spare`] reserved at least `n`, nothing changed the columns since, and
+    /// the first `n` entries of every column were written through its pointers.
+    pub unsafe fn commit(&mut self, n: usize) {
+        let len = self.len() + n;
+        self.origin.set_len(len);
+        self.direction.set_len(len);
+        self.t_max.set_len(len);
+        self.pixel.set_len(len);
+        self.contribution.set_len(len);
+        self.light.set_len(len);
+    }
     pub fn ray(&self, i: usize) -> Ray {
         Ray::new(self.origin[i], self.direction[i], 0.0, self.t_max[i])
     }
+}
+
+/// Pointers to the free entries of a [`ShadowRays`]' columns ([`ShadowRays::spare`]); a `Vec3` is
+/// written as its `[x, y, z]`.
+pub struct SpareColumns {
+    pub origin: *mut [f32; 3],
+    pub direction: *mut [f32; 3],
+    pub t_max: *mut f32,
+    pub pixel: *mut u32,
+    pub contribution: *mut [f32; 3],
+    pub light: *mut u32,
 }
 
 impl RaySource for ShadowRays {

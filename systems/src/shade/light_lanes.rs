@@ -244,6 +244,24 @@ unsafe fn light_lanes_with<B: Backend<LANES>, P: PowerLanes>(lights: &LightSet, 
         std::ptr::addr_of_mut!((*r).t_max).write(t);
     }
 
+    if visit.len() == 1 && push[0] == valid {
+        // One light and a ray from every point: the rays are the lanes in order, each column
+        // written whole (all LANES entries, of which the first `n` are kept).
+        // SAFETY: the light pushes, so it wrote its result; `spare` reserved LANES entries in every
+        // column, all of which are written before `commit` appends `n ≤ LANES` of them.
+        let result = results[0].assume_init_ref();
+        let out = shadow.spare(LANES);
+        B::store_interleaved(&L::<B>::load(&result.origin), out.origin);
+        B::store_interleaved(&L::<B>::load(&result.direction), out.direction);
+        B::store_interleaved(&L::<B>::load(&result.contribution), out.contribution);
+        for l in 0..LANES {
+            out.t_max.add(l).write(result.t_max[l]);
+            out.pixel.add(l).write(lit.pixel[l]);
+            out.light.add(l).write(visit[0]);
+        }
+        shadow.commit(n);
+        return;
+    }
     // The rays in `light_point`'s order (point by point, each point's lights in order), appended
     // to the stream at once.
     let mut order = [(0u8, 0u8); LANES * MAX_LANE_LIGHTS];
@@ -310,13 +328,25 @@ mod tests {
     #[test]
     fn lights_in_lanes_are_light_point_bit_for_bit() {
         let mut rng = Rng(41);
-        let mut pushed = 0;
+        let (mut pushed, mut every_lane) = (0, 0);
         for round in 0..400 {
             let centre = if round % 3 == 0 { Vec3::new(3e4, -1e4, 2e3) } else { Vec3::ZERO };
             let n = 1 + rng.below(LANES);
-            let points: Vec<SurfacePoint> = (0..n).map(|_| random_point(&mut rng, centre)).collect();
-            let count = 1 + rng.below(MAX_LANE_LIGHTS);
-            let lights = LightSet { lights: (0..count).map(|_| random_light(&mut rng, centre)).collect(), sources: Vec::new(), ambient: Vec3::ZERO };
+            let mut points: Vec<SurfacePoint> = (0..n).map(|_| random_point(&mut rng, centre)).collect();
+            // Every fourth round, one light that every point faces (so each lane sends a ray).
+            let count = if round % 4 == 0 { 1 } else { 1 + rng.below(MAX_LANE_LIGHTS) };
+            let mut lights = LightSet { lights: (0..count).map(|_| random_light(&mut rng, centre)).collect(), sources: Vec::new(), ambient: Vec3::ZERO };
+            if round % 4 == 0 {
+                let to_light = rng.unit();
+                lights.lights[0] = Light::Directional { to_light, illuminance: rng.vec(0.5, 4.0) };
+                for s in &mut points {
+                    for n in [&mut s.ng, &mut s.ns] {
+                        if n.dot(to_light) <= 0.0 {
+                            *n = (*n - 2.0 * n.dot(to_light) * to_light).normalize();
+                        }
+                    }
+                }
+            }
             let mut opts = ShadeOptions::new(if rng.f32() < 0.5 { Falloff::InverseSquare } else { Falloff::None }, Vec3::ZERO);
             opts.shadow_terminator = rng.f32() < 0.7;
             opts.light_cull_threshold = if rng.f32() < 0.3 { rng.range(0.0, 2.0) } else { 0.0 };
@@ -348,13 +378,16 @@ mod tests {
                 (weight[l], pixel[l]) = (weights[k], 100 + k as u32);
             }
             let lit = LitPoints { n, points: &lanes, ns: None, fixed, reflectances: &reflectances, specular: to_eye.is_some(), weight: &weight, pixel: &pixel };
-            let (mut got, mut got_skipped) = (ShadowRays::default(), SkipCounters::default());
+            // Each stream already holds a ray, which the new ones must follow.
+            let mut earlier = ShadowRays::default();
+            earlier.push(Vec3::ONE, Vec3::Z, 2.0, 7, Vec3::splat(0.5), 3);
+            let (mut got, mut got_skipped) = (earlier.clone(), SkipCounters::default());
             light_lanes(&lights, only.as_deref(), &opts, &lit, &mut got, &mut got_skipped);
-            let (mut baseline, mut baseline_skipped) = (ShadowRays::default(), SkipCounters::default());
+            let (mut baseline, mut baseline_skipped) = (earlier.clone(), SkipCounters::default());
             // SAFETY: the scalar backend runs anywhere.
             unsafe { light_lanes_with::<crate::accel::packet::simd::scalar::Scalar, ScalarPower>(&lights, only.as_deref(), &opts, &lit, &mut baseline, &mut baseline_skipped) };
 
-            let (mut want, mut want_skipped) = (ShadowRays::default(), SkipCounters::default());
+            let (mut want, mut want_skipped) = (earlier.clone(), SkipCounters::default());
             for k in 0..n {
                 let eye = to_eye.as_ref().map(|e| e[k]);
                 light_point(&lights, only.as_deref(), &opts, &points[k], &per_point[k], eye, weights[k], 100 + k as u32, &mut want, &mut want_skipped);
@@ -362,8 +395,9 @@ mod tests {
             assert_eq!(stream_bits(&got), stream_bits(&want), "round {round}: {lights:?}");
             assert_eq!(got_skipped, want_skipped, "round {round}");
             assert_eq!((stream_bits(&baseline), baseline_skipped), (stream_bits(&want), want_skipped), "round {round}, baseline instruction set");
-            pushed += want.len();
+            pushed += want.len() - 1;
+            every_lane += usize::from(count == 1 && want.len() == n + 1);
         }
-        assert!(pushed > 300, "only {pushed} shadow rays");
+        assert!(pushed > 300 && every_lane > 40, "only {pushed} shadow rays, {every_lane} runs with one from every lane");
     }
 }

@@ -158,6 +158,23 @@ impl Backend<8> for Avx2 {
         _mm256_blendv_ps(_mm256_castsi256_ps(k), _mm256_set1_ps(1.0), unscaled)
     }
     #[inline(always)]
+    unsafe fn store_interleaved(v: &[__m256; 3], out: *mut [f32; 3]) {
+        // The 24 floats x0 y0 z0 x1 … z7 as three vectors: lane j of vector q is component
+        // (8q + j) % 3 of point (8q + j) / 3, so each axis is permuted to the points of vector q
+        // and the lanes blended by component (blend bit j set: the second operand).
+        let out = out as *mut f32;
+        let p0 = _mm256_setr_epi32(0, 0, 0, 1, 1, 1, 2, 2);
+        let p1 = _mm256_setr_epi32(2, 3, 3, 3, 4, 4, 4, 5);
+        let p2 = _mm256_setr_epi32(5, 5, 6, 6, 6, 7, 7, 7);
+        let [x, y, z] = *v;
+        let q0 = _mm256_blend_ps::<0x24>(_mm256_blend_ps::<0x92>(_mm256_permutevar8x32_ps(x, p0), _mm256_permutevar8x32_ps(y, p0)), _mm256_permutevar8x32_ps(z, p0));
+        let q1 = _mm256_blend_ps::<0x49>(_mm256_blend_ps::<0x24>(_mm256_permutevar8x32_ps(x, p1), _mm256_permutevar8x32_ps(y, p1)), _mm256_permutevar8x32_ps(z, p1));
+        let q2 = _mm256_blend_ps::<0x92>(_mm256_blend_ps::<0x49>(_mm256_permutevar8x32_ps(x, p2), _mm256_permutevar8x32_ps(y, p2)), _mm256_permutevar8x32_ps(z, p2));
+        _mm256_storeu_ps(out, q0);
+        _mm256_storeu_ps(out.add(8), q1);
+        _mm256_storeu_ps(out.add(16), q2);
+    }
+    #[inline(always)]
     unsafe fn nudge(x: __m256, direction: __m256) -> __m256 {
         // `next_down(x)` is `-next_up(-x)`: flip the sign where going down, step up, flip back.
         // `next_up` on the bits: ±0 becomes the smallest subnormal, NaN and +∞ stay, other values

@@ -106,6 +106,21 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
         Self::load(&a.map(cross_scale))
     }
 
+    /// Writes the K vectors `v` (by axis) as K consecutive `[x, y, z]` at `out`.
+    ///
+    /// # Safety
+    /// `out` must be valid for writes of K `[f32; 3]`s.
+    #[inline(always)]
+    unsafe fn store_interleaved(v: &[Self::F; 3], out: *mut [f32; 3]) {
+        let mut a = [[0.0; K]; 3];
+        for (a, v) in a.iter_mut().zip(v) {
+            Self::store(a, *v);
+        }
+        for i in 0..K {
+            out.add(i).write([a[0][i], a[1][i], a[2][i]]);
+        }
+    }
+
     /// [`nudge`] per lane.
     #[inline(always)]
     unsafe fn nudge(x: Self::F, direction: Self::F) -> Self::F {
