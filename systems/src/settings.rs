@@ -79,7 +79,10 @@ pub struct RenderSettings {
     pub falloff: Falloff,
     /// Radiance of rays that hit nothing (linear RGB).
     pub background: Vec3,
-    /// Edge length of the square screen tiles that are the unit of parallel work.
+    /// Edge length of the square screen tiles that are the unit of parallel work (default 32: each
+    /// tile runs the tracing and shading kernels once per sample, so larger tiles fetch their code
+    /// into the instruction cache fewer times; measured against 16 in docs/design-notes.md, "Tile
+    /// scheduling").
     pub tile_size: u32,
     pub path: TracePath,
     pub shadow_order: ShadowOrder,
@@ -167,7 +170,7 @@ impl Default for RenderSettings {
             camera: None,
             falloff: Falloff::InverseSquare,
             background: Vec3::ZERO,
-            tile_size: 16,
+            tile_size: 32,
             path: TracePath::default(),
             shadow_order: ShadowOrder::default(),
             build_preset: BuildPreset::default(),

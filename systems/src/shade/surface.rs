@@ -375,8 +375,13 @@ unsafe fn surface_points_with<B: Backend<LANES>>(inst: &Instance, hits: &HitLane
         B::sub(B::mul(ea[0], eb[1]), B::mul(eb[0], ea[1])),
     ];
     let mut ng = L::<B>::normalize_or(&L::<B>::mat(&normal_cols, &n_local), &zero);
-    let fallback = L::<B>::normalize_or(&toward, &[s(0.0), s(0.0), s(1.0)]);
-    ng = L::<B>::select(L::<B>::is_zero(&ng), &fallback, &ng);
+    // Only a degenerate triangle (or transform) gives a zero normal: the fallback is computed when a
+    // lane needs it.
+    let degenerate = L::<B>::is_zero(&ng);
+    if B::bits(degenerate) != 0 {
+        let fallback = L::<B>::normalize_or(&toward, &[s(0.0), s(0.0), s(1.0)]);
+        ng = L::<B>::select(degenerate, &fallback, &ng);
+    }
     let flipped = B::lt(L::<B>::dot(&ng, &toward), s(0.0));
     ng = L::<B>::select(flipped, &L::<B>::neg(&ng), &ng);
 

@@ -8,7 +8,8 @@ use super::Backend;
 /// Whether this CPU runs the AVX-512 kernels: AVX-512F and the bit-manipulation instructions they are
 /// compiled with (as for AVX2, [`super::avx2::available`]).
 pub fn available() -> bool {
-    is_x86_feature_detected!("avx512f") && super::avx2::has_bit_manipulation()
+    static DETECTED: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| is_x86_feature_detected!("avx512f") && super::avx2::has_bit_manipulation());
+    *DETECTED
 }
 
 /// Sixteen lanes in one `__m512`.
