@@ -221,6 +221,10 @@ pub struct ProfileArgs {
     /// `raylit profile-rays`.
     #[arg(long, value_name = "PREFIX")]
     pub dump_rays: Option<PathBuf>,
+    /// Edge of the square screen tiles, the unit of parallel work (1 to 256). It decides the order
+    /// of the rays (and so of `--dump-rays` files), never the image.
+    #[arg(long, value_name = "N", default_value_t = raylit::RenderSettings::default().tile_size)]
+    pub tile_size: u32,
 }
 
 /// The settings both profilers take: threads, timing passes, and the tracer's trade-offs.

@@ -11,6 +11,9 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
     if args.width == 0 || args.height == 0 {
         return Err(CliError::usage("--width and --height must be at least 1"));
     }
+    if !(1..=256).contains(&args.tile_size) {
+        return Err(CliError::usage(format!("--tile-size {}: must be 1 to 256", args.tile_size)));
+    }
     let (isa, tuning, build_preset) = args.tracer.parse()?;
     let mut scene = load_scene(args.scene.scene.as_deref(), &args.scene.load_options()).map_err(CliError::failure)?;
     let camera = camera_entity(&scene, args.camera.as_deref())?;
@@ -21,6 +24,7 @@ pub fn run(args: ProfileArgs) -> Result<(), CliError> {
         falloff: args.falloff.into(),
         build_preset,
         shadow_terminator: !args.no_terminator_fix,
+        tile_size: args.tile_size,
         ..Default::default()
     };
     let options = ProfileOptions { threads: args.tracer.threads, repeat: args.tracer.repeat, tuning, isa };

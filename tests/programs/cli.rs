@@ -152,7 +152,7 @@ fn profile_takes_the_packet_width_fallback_leaf_test_and_preset_it_is_asked_for(
     assert_eq!(report["grouped_leaves"], false);
     assert!(report["single_ray_kernels"].as_str().is_some_and(|k| !k.is_empty()), "the single-ray kernels are reported");
     assert_eq!(report["images_identical"], true);
-    for args in [&["profile", "--isa", "mmx"][..], &["profile", "--bvh", "best"], &["profile", "--fallback-below", "0"]] {
+    for args in [&["profile", "--isa", "mmx"][..], &["profile", "--bvh", "best"], &["profile", "--fallback-below", "0"], &["profile", "--tile-size", "0"], &["profile", "--tile-size", "257"]] {
         let o = raylit(args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(args[1]), "{args:?} names the option: {}", stderr(&o));
@@ -218,6 +218,20 @@ fn profile_dumps_the_frames_rays_for_another_tracer() {
         assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("wrote {}", path.display())));
     }
     assert_eq!(raylit::profile::ray_file::read_rays(&d.join("frame.primary.rays")).unwrap().ray_count(), 24 * 16);
+    // Another tile size: the same camera rays in another order.
+    let other = d.join("tiles8");
+    let o = raylit(&["profile", "--width", "24", "--height", "16", "--repeat", "1", "--isa", "scalar", "--tile-size", "8", "--dump-rays", other.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rays = |p: &Path| {
+        let slots = raylit::profile::ray_file::read_rays(p).unwrap();
+        let mut bits: Vec<[u32; 6]> = slots.rays.iter().filter(|r| !raylit::profile::ray_file::RaySlots::is_empty_slot(r)).map(|r| [r.origin.x, r.origin.y, r.origin.z, r.direction.x, r.direction.y, r.direction.z].map(f32::to_bits)).collect();
+        let order = bits.clone();
+        bits.sort_unstable();
+        (order, bits)
+    };
+    let ((order32, set32), (order8, set8)) = (rays(&d.join("frame.primary.rays")), rays(&d.join("tiles8.primary.rays")));
+    assert_eq!(set32, set8, "the same rays");
+    assert_ne!(order32, order8, "in another order");
 }
 
 /// Writes a one-triangle `.gltf` (with its `.bin`) into `dir`; `root_extra` adds root properties.
