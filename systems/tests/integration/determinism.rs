@@ -1,4 +1,4 @@
-//! The same scene and settings give the same film whatever the number of threads.
+//! The same scene and settings give the same film whatever the number of threads and the tile size.
 
 use std::sync::Arc;
 
@@ -33,5 +33,18 @@ fn one_and_two_threads_give_identical_films() {
         let three = render_with(3, &settings);
         assert!(one.pixels.iter().any(|p| p.max_element() > 0.05));
         assert!(one == two && two == three, "spp {spp}: films differ between thread counts");
+    }
+}
+
+#[test]
+fn the_tile_size_does_not_change_the_film() {
+    // Tiles that divide the frame, tiles that leave ragged edges (80 × 60 in 7s and 13s), one tile.
+    for spp in [1, 4] {
+        let film = |tile_size| render_with(2, &RenderSettings { width: 80, height: 60, spp, tile_size, ..Default::default() });
+        let reference = film(RenderSettings::default().tile_size);
+        assert!(reference.pixels.iter().any(|p| p.max_element() > 0.05));
+        for tile_size in [1, 7, 8, 13, 16, 128] {
+            assert!(film(tile_size) == reference, "spp {spp}: tiles of {tile_size} give another film");
+        }
     }
 }
