@@ -116,8 +116,9 @@ pub trait Backend<const K: usize>: Copy + Default + 'static {
         for (a, v) in a.iter_mut().zip(v) {
             Self::store(a, *v);
         }
-        for i in 0..K {
-            out.add(i).write([a[0][i], a[1][i], a[2][i]]);
+        let [x, y, z] = a;
+        for (i, ((x, y), z)) in x.into_iter().zip(y).zip(z).enumerate() {
+            out.add(i).write([x, y, z]);
         }
     }
 
