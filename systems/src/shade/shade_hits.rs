@@ -215,7 +215,7 @@ pub fn shade_hits(
                 i += 1;
             }
             surface_points(plan.inst, &lane_hits, plan.needs, plan.lift, &mut points, &mut point_lanes);
-            let mut k = 0;
+            let mut lane = 0;
             for (j, hit) in hits.iter().enumerate().take(i).skip(start) {
                 let pixel = batch.pixel[j];
                 let Some(weight) = ray_weight(j) else { continue };
@@ -223,8 +223,9 @@ pub fn shade_hits(
                     radiance[pixel as usize] += background * weight;
                     continue;
                 }
+                let k = lane;
+                lane += 1;
                 let s = &mut points[k];
-                k += 1;
                 if let (Some(cone), true) = (opts.cone, plan.textured) {
                     s.uv_footprint = uv_footprint(plan.inst, hit.triangle, cone.surface_width(hit.t, batch.rays[j].direction, s.ng));
                 }
@@ -235,7 +236,6 @@ pub fn shade_hits(
                     skipped.no_direct_term += lights.lights.len() as u64;
                     continue;
                 }
-                let k = k - 1;
                 if plan.in_lanes {
                     (weights[k], pixels[k]) = (weight, pixel);
                     if plan.fixed.is_none() {
@@ -248,7 +248,7 @@ pub fn shade_hits(
                 }
                 light_point(lights, plan.only, opts, s, &r, plan.eye.then(|| lane3(&point_lanes.toward, k)), weight, pixel, shadow, skipped);
             }
-            debug_assert_eq!(k, lane_hits.n);
+            debug_assert_eq!(lane, lane_hits.n);
         }
         if plan.in_lanes {
             let lit = LitPoints {
