@@ -69,7 +69,6 @@ impl ShadowRays {
     /// instead of one per column and ray.
     #[inline(always)]
     pub fn extend_with(&mut self, n: usize, mut ray: impl FnMut(usize) -> (Vec3, Vec3, f32, u32, Vec3, u32)) {
-        let len = self.len();
         self.reserve(n);
         let (origin, direction, t_max) = (&mut self.origin.spare_capacity_mut()[..n], &mut self.direction.spare_capacity_mut()[..n], &mut self.t_max.spare_capacity_mut()[..n]);
         let (pixel, contribution, light) = (&mut self.pixel.spare_capacity_mut()[..n], &mut self.contribution.spare_capacity_mut()[..n], &mut self.light.spare_capacity_mut()[..n]);
@@ -84,14 +83,7 @@ impl ShadowRays {
         }
         // SAFETY: every column has room for `n` more (reserved above), and the first `n` of each
         // column's spare capacity were written.
-        unsafe {
-            self.origin.set_len(len + n);
-            self.direction.set_len(len + n);
-            self.t_max.set_len(len + n);
-            self.pixel.set_len(len + n);
-            self.contribution.set_len(len + n);
-            self.light.set_len(len + n);
-        }
+        unsafe { self.commit(n) }
     }
     /// Room for `n` more rays, as each column's first free entry, for a writer that fills whole
     /// columns at once (in SIMD); [`ShadowRays::commit`] then appends what it wrote.
@@ -109,8 +101,9 @@ impl ShadowRays {
     /// Appends the first `n` entries of each column's spare capacity.
     ///
     /// # Safety
-    /// The last [`ShadowRays::spare`] reserved at least `n`, nothing changed the columns since, and
-    /// the first `n` entries of every column were written through its pointers.
+    /// Every column has room for `n` more (the last [`ShadowRays::spare`] or `reserve` asked for at
+    /// least `n`, and nothing changed the columns since), and the first `n` entries of every column's
+    /// spare capacity were written.
     pub unsafe fn commit(&mut self, n: usize) {
         let len = self.len() + n;
         self.origin.set_len(len);
